@@ -1,0 +1,100 @@
+"""Provenance codes carried by every 2-D sample and 3-D point.
+
+The codes are small integers so that a whole trial's provenance is an
+ndarray with the same leading axes as its coordinates (time first). See
+``docs/conventions.md``.
+"""
+
+from __future__ import annotations
+
+import enum
+
+import numpy as np
+
+__all__ = ["Status", "combine_status", "status_names", "status_from_names"]
+
+
+class Status(enum.IntEnum):
+    """Where a sample came from.
+
+    Examples
+    --------
+    >>> Status.TRACKED.label
+    'tracked'
+    >>> Status.from_label("seeded") is Status.SEEDED
+    True
+    """
+
+    MISSING = 0
+    SEEDED = 1
+    CORRECTED = 2
+    TRACKED = 3
+    PREDICTED = 4
+    INTERPOLATED = 5
+    LOST = 6
+
+    @property
+    def label(self) -> str:
+        """The lower-case name used in CSV files."""
+        return self.name.lower()
+
+    @classmethod
+    def from_label(cls, label: str) -> "Status":
+        """Parse a lower-case status name as written in CSV files."""
+        try:
+            return cls[label.strip().upper()]
+        except KeyError:
+            allowed = ", ".join(s.label for s in cls)
+            raise ValueError(f"status: expected one of {allowed}, got {label!r}") from None
+
+
+_USABLE = (Status.SEEDED, Status.CORRECTED, Status.TRACKED, Status.PREDICTED, Status.INTERPOLATED)
+
+
+def combine_status(status, *, axis: int = 0) -> np.ndarray:
+    """Status of a quantity computed from several samples.
+
+    The result is the least trustworthy usable status along ``axis``, in the
+    order ``seeded < corrected < tracked < predicted < interpolated``;
+    ``missing`` and ``lost`` samples are ignored (they contribute no data),
+    and where no sample is usable the result is ``missing``.
+
+    Parameters
+    ----------
+    status : (..., C, ...) int ndarray
+        Status codes, e.g. ``(C, N)`` for ``C`` views of ``N`` points.
+    axis : int
+        The axis that is combined (the view axis).
+
+    Returns
+    -------
+    (...) int8 ndarray
+        ``status`` with ``axis`` removed.
+
+    Examples
+    --------
+    >>> combine_status([[1, 3, 0], [3, 4, 6]]).tolist()
+    [3, 4, 0]
+    """
+    s = np.asarray(status)
+    if not np.issubdtype(s.dtype, np.integer):
+        raise TypeError(f"status: expected an integer array of Status codes, got dtype {s.dtype}")
+    usable = np.isin(s, np.asarray(_USABLE, dtype=s.dtype))
+    worst = np.where(usable, s, -1).max(axis=axis)
+    return np.where(worst < 0, int(Status.MISSING), worst).astype(np.int8)
+
+
+def status_names(status) -> np.ndarray:
+    """Lower-case labels for an array of status codes (object ndarray)."""
+    s = np.asarray(status)
+    labels = np.array([m.label for m in Status], dtype=object)
+    if s.size and (s.min() < 0 or s.max() >= len(labels)):
+        raise ValueError(f"status: codes must be in 0..{len(labels) - 1}, got {s.min()}..{s.max()}")
+    return labels[s.astype(int)]
+
+
+def status_from_names(names) -> np.ndarray:
+    """Status codes (int8 ndarray) from lower-case labels."""
+    arr = np.asarray(names, dtype=object)
+    out = np.array([int(Status.from_label(str(n))) for n in arr.ravel()], dtype=np.int8)
+    return out.reshape(arr.shape)

@@ -1,0 +1,111 @@
+"""Gap filling: a named step of its own, separate from smoothing.
+
+A gap is a run of missing (NaN) samples along the time axis. A gap of at
+most ``max_gap`` samples with at least two valid samples on each side is
+filled by the cubic polynomial through the two samples before and the two
+after it (3rd-order Lagrange interpolation on the four nodes). For a single
+missing sample between equidistant nodes ``f1, f2, _, f4, f5`` this is the
+paper's formula ``f3 = (4 f2 + 4 f4 - f1 - f5) / 6`` (derived and tested in
+``tests/kinematics``). Longer gaps, gaps at either end and gaps with fewer
+than two samples on a side are left missing: nothing is extrapolated and
+nothing is invented across a long occlusion.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["fill_gaps", "lagrange_weights"]
+
+
+def lagrange_weights(nodes, t) -> np.ndarray:
+    """Weights ``w`` such that ``sum(w * f(nodes))`` is the interpolating polynomial at ``t``.
+
+    Parameters
+    ----------
+    nodes : (n,) float
+        Distinct abscissae.
+    t : float or (m,) float
+        Where to evaluate.
+
+    Returns
+    -------
+    (m, n) float (or (n,) for scalar ``t``)
+
+    Examples
+    --------
+    >>> (6 * lagrange_weights([-2, -1, 1, 2], 0.0)).round(12).tolist()  # the paper's f3
+    [-1.0, 4.0, 4.0, -1.0]
+    """
+    x = np.asarray(nodes, dtype=float)
+    if x.ndim != 1 or x.size < 1 or np.unique(x).size != x.size:
+        raise ValueError(f"nodes: expected distinct 1-D abscissae, got {nodes!r}")
+    tt = np.atleast_1d(np.asarray(t, dtype=float))
+    w = np.ones((tt.size, x.size))
+    for j in range(x.size):
+        for m in range(x.size):
+            if m != j:
+                w[:, j] *= (tt - x[m]) / (x[j] - x[m])
+    return w[0] if np.ndim(t) == 0 else w
+
+
+def _runs(missing: np.ndarray):
+    """(start, stop) of each run of True in a 1-D boolean array."""
+    d = np.diff(np.r_[0, missing.astype(np.int8), 0])
+    return zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1))
+
+
+def fill_gaps(x, *, max_gap: int) -> tuple[np.ndarray, np.ndarray]:
+    """Fill short gaps by cubic interpolation through two samples on each side.
+
+    Parameters
+    ----------
+    x : (T, ...) float
+        Time on axis 0; NaN marks a missing sample. For ``(T, K, 3)``
+        trajectories a sample (all three coordinates) is missing when any
+        coordinate is NaN, and is filled as a whole.
+    max_gap : int
+        Longest gap (samples) that is filled; 0 fills nothing.
+
+    Returns
+    -------
+    filled : (T, ...) float
+        A copy of ``x`` with the short gaps filled.
+    was_filled : (T, ...) bool
+        True where a value was filled; for ``(T, K, 3)`` input its shape is
+        ``(T, K)`` (one flag per sample).
+
+    Examples
+    --------
+    >>> t = np.arange(8.0)
+    >>> x = t**3 - 2 * t; x[3:5] = np.nan
+    >>> filled, flag = fill_gaps(x, max_gap=2)
+    >>> np.allclose(filled, t**3 - 2 * t), flag.nonzero()[0].tolist()
+    (True, [3, 4])
+    """
+    arr = np.asarray(x, dtype=float)
+    if arr.ndim < 1 or arr.shape[0] < 1:
+        raise ValueError(f"x: expected an array with time on axis 0, got shape {arr.shape}")
+    if isinstance(max_gap, bool) or not isinstance(max_gap, (int, np.integer)) or max_gap < 0:
+        raise ValueError(f"max_gap: expected a whole number of samples >= 0, got {max_gap!r}")
+    vector = arr.ndim == 3 and arr.shape[-1] == 3
+    samples = arr.reshape(arr.shape[0], -1, 3) if vector else arr.reshape(arr.shape[0], -1, 1)
+    out = samples.copy()
+    missing = ~np.isfinite(samples).all(axis=-1)  # (T, M)
+    flag = np.zeros(missing.shape, dtype=bool)
+    T = arr.shape[0]
+    for col in np.flatnonzero(missing.any(axis=0)):
+        m = missing[:, col]
+        for start, stop in _runs(m):
+            length = stop - start
+            if length > max_gap or start < 2 or stop > T - 2:
+                continue
+            nodes = np.array([start - 2, start - 1, stop, stop + 1])
+            if m[nodes].any():
+                continue
+            w = lagrange_weights(nodes.astype(float), np.arange(start, stop, dtype=float))
+            out[start:stop, col] = w @ samples[nodes, col]
+            flag[start:stop, col] = True
+    filled = out.reshape(arr.shape)
+    was_filled = flag.reshape(arr.shape[:-1]) if vector else flag.reshape(arr.shape)
+    return filled, was_filled

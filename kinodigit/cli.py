@@ -1,0 +1,160 @@
+"""The ``kinodigit`` command: a thin shell over the pipeline's functions.
+
+Exit codes: 0 success, 2 bad input (a one-line message on stderr names the
+file and what was expected), 1 an unexpected failure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from pathlib import Path
+
+__all__ = ["main", "build_parser"]
+
+
+class _Progress:
+    """tqdm bars keyed by stage name; the pipeline calls ``(stage, done, total)``."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled
+        self.bars = {}
+
+    def __call__(self, stage: str, done: int, total: int) -> None:
+        if not self.enabled:
+            return
+        from tqdm import tqdm
+
+        bar = self.bars.get(stage)
+        if bar is None:
+            bar = self.bars[stage] = tqdm(total=total, desc=f"{stage:<16}", unit="frame", leave=False,
+                                          file=sys.stderr)
+        bar.update(done - bar.n)
+        if done >= total:
+            bar.close()
+
+    def close(self) -> None:
+        for bar in self.bars.values():
+            bar.close()
+
+
+def _synth_arguments(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("synthetic trial")
+    g.add_argument("--cameras", type=int, default=None, help="number of cameras (>= 2; default 2)")
+    g.add_argument("--angle-deg", type=float, default=None, help="angle between neighbouring optical axes (default 90)")
+    g.add_argument("--distance-m", type=float, default=None, help="camera distance from the circle centre")
+    g.add_argument("--height-m", type=float, default=None, help="camera height above the ground")
+    g.add_argument("--roll-deg", type=float, default=None, help="camera roll about the optical axis")
+    g.add_argument("--focal-px", type=float, default=None, help="focal length in pixels")
+    g.add_argument("--image-size", type=int, nargs=2, metavar=("W", "H"), default=None, help="image size in px")
+    g.add_argument("--k1", type=float, default=None, help="radial distortion coefficient k1")
+    g.add_argument("--k2", type=float, default=None, help="radial distortion coefficient k2")
+    g.add_argument("--p1", type=float, default=None, help="tangential distortion coefficient p1")
+    g.add_argument("--p2", type=float, default=None, help="tangential distortion coefficient p2")
+    g.add_argument("--fps", type=float, default=None, help="frames per second")
+    g.add_argument("--duration-s", type=float, default=None, help="length of the trial in seconds")
+    g.add_argument("--noise", type=float, default=None, help="image noise sigma in grey levels (of 255)")
+    g.add_argument("--blur-px", type=float, default=None, help="Gaussian blur sigma in px")
+    g.add_argument("--drift", type=float, default=None, help="brightness drift over the trial (fraction)")
+    g.add_argument("--bit-depth", type=int, choices=(8, 16), default=None, help="PNG bit depth")
+    g.add_argument("--seed", type=int, default=None, help="random seed (texture, noise)")
+
+
+def _synth_settings(args):
+    from .synthtrial import synth_settings_from_options
+
+    options = {
+        "n_cameras": args.cameras, "angle_deg": args.angle_deg, "distance_m": args.distance_m,
+        "height_m": args.height_m, "roll_deg": args.roll_deg, "focal_px": args.focal_px,
+        "image_size": tuple(args.image_size) if args.image_size else None,
+        "k1": args.k1, "k2": args.k2, "p1": args.p1, "p2": args.p2,
+        "fps": args.fps, "duration_s": args.duration_s, "noise_sigma": args.noise, "blur_sigma_px": args.blur_px,
+        "brightness_drift": args.drift, "bit_depth": args.bit_depth, "seed": args.seed,
+    }
+    return synth_settings_from_options({k: v for k, v in options.items() if v is not None})
+
+
+def _run_arguments(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("processing")
+    g.add_argument("--cutoff-hz", type=float, default=10.0, help="Butterworth low-pass cut-off (default 10 Hz)")
+    g.add_argument("--max-gap", type=int, default=10, help="longest gap filled by cubic interpolation, frames (default 10)")
+    g.add_argument("--sex", choices=("male", "female"), default="male", help="segment table (de Leva 1996)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="kinodigit",
+        description="Semi-automatic 3-D digitizer for athletes filmed by two or more synchronised cameras.",
+    )
+    parser.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log what each stage does")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("synth", help="render a synthetic trial with exact ground truth")
+    p.add_argument("out", type=Path, help="trial folder to create (empty or absent)")
+    _synth_arguments(p)
+
+    p = sub.add_parser("run", help="track, triangulate, smooth and compute kinematics of a trial")
+    p.add_argument("trial", type=Path, help="trial folder (see docs/trial-format.md)")
+    _run_arguments(p)
+
+    p = sub.add_parser("demo", help="render a synthetic trial, seed it, run it and print its errors")
+    p.add_argument("out", type=Path, nargs="?", default=Path("kinodigit-demo"),
+                   help="trial folder to create (default ./kinodigit-demo; must be empty or absent)")
+    p.add_argument("--click-sigma-px", type=float, default=0.5, help="simulated click error per axis (px)")
+    _synth_arguments(p)
+    _run_arguments(p)
+    return parser
+
+
+def _run_settings(args):
+    from .pipeline import RunSettings
+
+    return RunSettings(cutoff_hz=args.cutoff_hz, max_gap=args.max_gap, sex=args.sex)
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    from .pipeline import INPUT_ERRORS
+
+    try:
+        synth = _synth_settings(args) if args.command in ("synth", "demo") else None
+        settings = _run_settings(args) if args.command in ("run", "demo") else None
+    except (ValueError, TypeError) as exc:
+        parser.error(str(exc))  # exits 2 with the usage line
+    progress = _Progress(enabled=not args.quiet and sys.stderr.isatty())
+    try:
+        if args.command == "synth":
+            from .synthtrial import make_synthetic_trial
+
+            folder = make_synthetic_trial(args.out, settings=synth, progress=progress)
+            print(f"synthetic trial written to {folder}")
+        elif args.command == "run":
+            from .pipeline import run_trial, write_outputs
+
+            result = run_trial(args.trial, settings=settings, progress=progress)
+            paths = write_outputs(args.trial, result)
+            progress.close()
+            for path in paths:
+                print(f"wrote {path}")
+        elif args.command == "demo":
+            from .demo import run_demo
+
+            demo = run_demo(args.out, synth_settings=synth, run_settings=settings,
+                            click_sigma_px=args.click_sigma_px, progress=progress)
+            progress.close()
+            print(f"demo trial: {demo.folder}")
+            print(demo.table)
+    except INPUT_ERRORS as exc:
+        progress.close()
+        print(f"kinodigit: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,96 @@
+"""``kinodigit synth``: a synthetic trial folder that the pipeline reads like a real one.
+
+``vision.render_synthetic_trial`` renders the frames, the calibration images
+and the ground truth; this module adds what makes the folder a trial:
+``trial.toml`` and ``calibration.toml`` (the true cameras, also kept as
+``truth/cameras.toml``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import shutil
+from pathlib import Path
+
+from calib import write_calibration
+from vision import SynthSettings, render_synthetic_trial, synth_frame_times_s
+
+from .trial import CameraSource, TrialError, TrialSpec, write_trial
+
+__all__ = ["make_synthetic_trial", "synth_settings_from_options"]
+
+
+def synth_settings_from_options(options: dict) -> SynthSettings:
+    """A :class:`vision.SynthSettings` with the given fields changed from the defaults.
+
+    Raises
+    ------
+    ValueError
+        For an unknown option or a bad value (the message names it).
+
+    Examples
+    --------
+    >>> synth_settings_from_options({"n_cameras": 3}).n_cameras
+    3
+    """
+    fields = {f.name for f in dataclasses.fields(SynthSettings)}
+    unknown = sorted(set(options) - fields)
+    if unknown:
+        raise ValueError(f"unknown synthetic-trial options {', '.join(unknown)} (expected some of {', '.join(sorted(fields))})")
+    return SynthSettings(**options)
+
+
+def make_synthetic_trial(out, *, settings: SynthSettings | None = None, progress=None) -> Path:
+    """Render a synthetic trial into the folder ``out`` and make it a complete trial folder.
+
+    Parameters
+    ----------
+    out : str or os.PathLike
+        A folder that does not exist or is empty (a user's files are never
+        overwritten).
+    settings : vision.SynthSettings, optional
+    progress : callable, optional
+        ``progress(stage, done, total)``.
+
+    Returns
+    -------
+    pathlib.Path
+        The trial folder, with ``trial.toml``, ``calibration.toml``,
+        ``frames/``, ``calibration_images/`` and ``truth/``.
+
+    Raises
+    ------
+    TrialError
+        If ``out`` exists and is not an empty folder.
+    """
+    out = Path(out)
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise TrialError(f"{out}: exists and is not an empty folder (choose a new folder for the synthetic trial)")
+    settings = settings or SynthSettings()
+    # half-rendered folders are not left behind: render into a sibling, then rename
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staging = out.parent / f".{out.name}.partial"
+    if staging.exists():
+        shutil.rmtree(staging)
+    cb = None
+    if progress is not None:
+        cb = lambda done: progress("render", done, n_total)  # noqa: E731
+    n_total = len(synth_frame_times_s(settings))
+    try:
+        trial = render_synthetic_trial(staging, settings, progress=cb)
+        write_calibration(staging / "calibration.toml", trial.cameras)
+        write_calibration(staging / "truth" / "cameras.toml", trial.cameras)
+        spec = TrialSpec(
+            name="synthetic throwing turn",
+            fps=trial.fps,
+            landmarks=tuple(trial.landmarks),
+            cameras=tuple(CameraSource(c.name, d) for c, d in zip(trial.cameras, trial.frame_dirs)),
+        )
+        write_trial(staging, spec)
+        if out.exists():
+            out.rmdir()
+        staging.rename(out)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    return out

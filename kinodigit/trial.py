@@ -1,0 +1,336 @@
+"""The trial folder: ``trial.toml`` and ``seeds.csv`` (see ``docs/trial-format.md``).
+
+Readers validate everything and raise :class:`TrialError` with a one-line
+message that names the file (and line, camera, landmark) and what was
+expected. Writers are atomic.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import tomli_w
+
+from calib import atomic_write_text
+
+__all__ = [
+    "TrialError",
+    "CameraSource",
+    "TrialSpec",
+    "Seed",
+    "read_trial",
+    "write_trial",
+    "read_seeds",
+    "write_seeds",
+    "seeds_by_camera",
+    "read_csv_rows",
+    "frames_path",
+    "finite_or_blank",
+    "TRIAL_FORMAT_VERSION",
+]
+
+TRIAL_FORMAT_VERSION = 1
+SEEDS_COLUMNS = ("camera", "frame", "landmark", "x_px", "y_px")
+
+
+class TrialError(ValueError):
+    """A trial folder file that is missing or wrong; the message says where and what."""
+
+
+@dataclass(frozen=True)
+class CameraSource:
+    """Where one camera's frames are.
+
+    Parameters
+    ----------
+    name : str
+        Camera name, as in ``calibration.toml``.
+    frames : str
+        An image folder or a video file, relative to the trial folder (or
+        absolute).
+    """
+
+    name: str
+    frames: str
+
+
+@dataclass(frozen=True)
+class TrialSpec:
+    """The content of ``trial.toml``.
+
+    Parameters
+    ----------
+    name : str
+    fps : float, frames/s
+    landmarks : tuple of str
+        Landmark names in order (the ``K`` axis of every array).
+    cameras : tuple of CameraSource
+        Cameras in order (the ``C`` axis of every array).
+    """
+
+    name: str
+    fps: float
+    landmarks: tuple[str, ...]
+    cameras: tuple[CameraSource, ...]
+
+    @property
+    def camera_names(self) -> tuple[str, ...]:
+        return tuple(c.name for c in self.cameras)
+
+
+@dataclass(frozen=True)
+class Seed:
+    """One manual click: ``camera`` and ``landmark`` are indices into the trial's lists."""
+
+    camera: int
+    frame: int
+    landmark: int
+    x_px: float
+    y_px: float
+    line: int = 0
+
+
+def _load_toml(path: Path) -> dict:
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except FileNotFoundError:
+        raise TrialError(f"{path}: no such file (expected a trial.toml in the trial folder)") from None
+    except UnicodeDecodeError as exc:
+        raise TrialError(f"{path}: not UTF-8 text ({exc})") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise TrialError(f"{path}: not valid TOML ({exc})") from None
+
+
+def _names(value, what: str, path: Path) -> tuple[str, ...]:
+    if not isinstance(value, list) or not value or not all(isinstance(v, str) and v.strip() for v in value):
+        raise TrialError(f"{path}: {what}: expected a non-empty list of names, got {value!r}")
+    names = tuple(v.strip() for v in value)
+    dupes = sorted({n for n in names if names.count(n) > 1})
+    if dupes:
+        raise TrialError(f"{path}: {what}: duplicate names {', '.join(dupes)}")
+    return names
+
+
+def read_trial(folder) -> TrialSpec:
+    """Read and validate ``folder/trial.toml``.
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        The trial folder.
+
+    Returns
+    -------
+    TrialSpec
+
+    Raises
+    ------
+    TrialError
+    """
+    path = Path(folder) / "trial.toml"
+    data = _load_toml(path)
+    required = ("format_version", "name", "fps", "landmarks", "cameras")
+    missing = [k for k in required if k not in data]
+    if missing:
+        raise TrialError(f"{path}: missing keys {', '.join(missing)} (expected {', '.join(required)})")
+    version = data["format_version"]
+    if not isinstance(version, int) or isinstance(version, bool):
+        raise TrialError(f"{path}: format_version: expected an integer, got {version!r}")
+    if version != TRIAL_FORMAT_VERSION:
+        raise TrialError(
+            f"{path}: format_version {version} is not supported (this kinodigit reads version {TRIAL_FORMAT_VERSION})"
+        )
+    name = data["name"]
+    if not isinstance(name, str):
+        raise TrialError(f"{path}: name: expected a string, got {name!r}")
+    fps = data["fps"]
+    if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not math.isfinite(fps) or fps <= 0:
+        raise TrialError(f"{path}: fps: expected a positive number of frames per second, got {fps!r}")
+    landmarks = _names(data["landmarks"], "landmarks", path)
+    entries = data["cameras"]
+    if not isinstance(entries, list) or not entries:
+        raise TrialError(f"{path}: cameras: expected one or more [[cameras]] tables with name and frames")
+    cameras = []
+    for i, entry in enumerate(entries):
+        if not isinstance(entry, dict) or "name" not in entry or "frames" not in entry:
+            raise TrialError(f"{path}: cameras[{i}]: expected keys name and frames, got {entry!r}")
+        cname, frames = entry["name"], entry["frames"]
+        if not isinstance(cname, str) or not cname.strip():
+            raise TrialError(f"{path}: cameras[{i}]: name: expected a non-empty string, got {cname!r}")
+        if not isinstance(frames, str) or not frames.strip():
+            raise TrialError(
+                f"{path}: camera {cname!r}: frames: expected an image folder or video path, got {frames!r}"
+            )
+        cameras.append(CameraSource(cname.strip(), frames))
+    _names([c.name for c in cameras], "cameras", path)
+    return TrialSpec(name, float(fps), landmarks, tuple(cameras))
+
+
+def trial_to_toml(spec: TrialSpec) -> str:
+    """The text of ``trial.toml`` for ``spec``."""
+    return tomli_w.dumps(
+        {
+            "format_version": TRIAL_FORMAT_VERSION,
+            "name": spec.name,
+            "fps": float(spec.fps),
+            "landmarks": list(spec.landmarks),
+            "cameras": [{"name": c.name, "frames": c.frames} for c in spec.cameras],
+        }
+    )
+
+
+def write_trial(folder, spec: TrialSpec) -> Path:
+    """Write ``folder/trial.toml`` atomically; :func:`read_trial` gives ``spec`` back."""
+    if not isinstance(spec, TrialSpec):
+        raise TypeError(f"spec: expected a TrialSpec, got {type(spec).__name__}")
+    return atomic_write_text(Path(folder) / "trial.toml", trial_to_toml(spec))
+
+
+def read_csv_rows(path, columns) -> list[tuple[int, dict[str, str]]]:
+    """Rows of a CSV file with a required header, as ``(line_number, row)`` pairs.
+
+    A UTF-8 byte-order mark and Windows line ends are accepted; blank lines are
+    skipped. Extra columns are allowed and kept.
+
+    Raises
+    ------
+    TrialError
+        Missing file, a header without the required ``columns``, or a row with
+        the wrong number of fields.
+    """
+    path = Path(path)
+    try:
+        text = path.read_bytes().decode("utf-8-sig")
+    except FileNotFoundError:
+        raise TrialError(f"{path}: no such file") from None
+    except UnicodeDecodeError as exc:
+        raise TrialError(f"{path}: not UTF-8 text ({exc})") from None
+    reader = csv.reader(io.StringIO(text, newline=""))
+    try:
+        header = [h.strip() for h in next(reader)]
+    except StopIteration:
+        raise TrialError(f"{path}: empty file (expected a header line {','.join(columns)})") from None
+    missing = [c for c in columns if c not in header]
+    if missing:
+        raise TrialError(
+            f"{path}: line 1: missing columns {', '.join(missing)} (expected header {','.join(columns)})"
+        )
+    rows = []
+    for fields in reader:
+        line = reader.line_num
+        if not fields or all(not f.strip() for f in fields):
+            continue
+        if len(fields) != len(header):
+            raise TrialError(f"{path}: line {line}: expected {len(header)} fields, got {len(fields)}")
+        rows.append((line, {h: f.strip() for h, f in zip(header, fields)}))
+    return rows
+
+
+def _float(text: str, column: str, where: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise TrialError(f"{where}: {column}: expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise TrialError(f"{where}: {column}: expected a finite number, got {text!r}")
+    return value
+
+
+def _int(text: str, column: str, where: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise TrialError(f"{where}: {column}: expected a whole number, got {text!r}") from None
+    if value < 0:
+        raise TrialError(f"{where}: {column}: expected a frame index >= 0, got {value}")
+    return value
+
+
+def read_seeds(folder, spec: TrialSpec) -> tuple[Seed, ...]:
+    """Read ``folder/seeds.csv`` (``camera,frame,landmark,x_px,y_px``).
+
+    Returns
+    -------
+    tuple of Seed
+        With camera and landmark as indices into ``spec``.
+
+    Raises
+    ------
+    TrialError
+        Unknown camera or landmark, bad numbers, or two clicks for the same
+        camera, frame and landmark; the message gives the line.
+    """
+    path = Path(folder) / "seeds.csv"
+    cams = {n: i for i, n in enumerate(spec.camera_names)}
+    lms = {n: i for i, n in enumerate(spec.landmarks)}
+    seen: dict[tuple[int, int, int], int] = {}
+    seeds = []
+    for line, row in read_csv_rows(path, SEEDS_COLUMNS):
+        where = f"{path}: line {line}"
+        if row["camera"] not in cams:
+            raise TrialError(
+                f"{where}: camera {row['camera']!r} is not in trial.toml (expected one of {', '.join(cams)})"
+            )
+        if row["landmark"] not in lms:
+            raise TrialError(
+                f"{where}: landmark {row['landmark']!r} is not in trial.toml (expected one of {', '.join(lms)})"
+            )
+        seed = Seed(
+            cams[row["camera"]],
+            _int(row["frame"], "frame", where),
+            lms[row["landmark"]],
+            _float(row["x_px"], "x_px", where),
+            _float(row["y_px"], "y_px", where),
+            line,
+        )
+        key = (seed.camera, seed.frame, seed.landmark)
+        if key in seen:
+            raise TrialError(
+                f"{where}: a second click for camera {row['camera']!r}, frame {seed.frame}, "
+                f"landmark {row['landmark']!r} (first on line {seen[key]})"
+            )
+        seen[key] = line
+        seeds.append(seed)
+    if not seeds:
+        raise TrialError(f"{path}: no seeds (expected at least one click per landmark to track)")
+    return tuple(seeds)
+
+
+def write_seeds(folder, seeds, spec: TrialSpec) -> Path:
+    """Write ``folder/seeds.csv`` atomically, sorted by camera (trial order), frame, landmark."""
+    lines = [",".join(SEEDS_COLUMNS)]
+    for s in sorted(seeds, key=lambda s: (s.camera, s.frame, s.landmark)):
+        lines.append(
+            f"{spec.cameras[s.camera].name},{s.frame},{spec.landmarks[s.landmark]},{s.x_px!r},{s.y_px!r}"
+        )
+    return atomic_write_text(Path(folder) / "seeds.csv", "\n".join(lines) + "\n")
+
+
+def seeds_by_camera(seeds, n_cameras: int) -> list[dict[int, list[tuple[int, float, float]]]]:
+    """Group seeds for the tracker: per camera, ``landmark -> [(frame, x_px, y_px), ...]``."""
+    out: list[dict[int, list[tuple[int, float, float]]]] = [{} for _ in range(n_cameras)]
+    for s in seeds:
+        out[s.camera].setdefault(s.landmark, []).append((s.frame, s.x_px, s.y_px))
+    for per_cam in out:
+        for clicks in per_cam.values():
+            clicks.sort()
+    return out
+
+
+def frames_path(folder, source: CameraSource) -> Path:
+    """The absolute path of a camera's frames (folder or video)."""
+    p = Path(source.frames)
+    return p if p.is_absolute() else Path(folder) / p
+
+
+def finite_or_blank(value: float) -> str:
+    """A CSV cell: ``repr`` of a finite float, empty for NaN."""
+    return "" if not np.isfinite(value) else repr(float(value))

@@ -1,0 +1,143 @@
+"""The ``kinodigit`` command on good and bad trial folders (exit codes, messages, nothing half-written)."""
+
+import shutil
+
+import cv2
+import numpy as np
+import pytest
+
+from kinodigit.cli import main
+
+
+def run_cli(args, capsys):
+    code = main([*args])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_run_writes_outputs(small_trial, capsys):
+    code, out, err = run_cli(["-q", "run", str(small_trial)], capsys)
+    assert code == 0, err
+    for name in ("tracks2d.csv", "points3d.csv", "kinematics.csv", "summary.json"):
+        assert (small_trial / "out" / name).is_file()
+        assert f"wrote {small_trial / 'out' / name}" in out
+    header = (small_trial / "out" / "tracks2d.csv").read_text().splitlines()[0]
+    assert header == "camera,frame,landmark,x_px,y_px,score,sigma_px,status"
+    header = (small_trial / "out" / "points3d.csv").read_text().splitlines()[0]
+    assert header.startswith("frame,time_s,landmark,x_m,y_m,z_m,ray_gap_m,reproj_px,n_cameras,status")
+    header = (small_trial / "out" / "kinematics.csv").read_text().splitlines()[0]
+    assert header.startswith("frame,time_s,com_x_m,com_y_m,com_z_m,com_vx_m_s")
+
+
+def _rewrite(path, old, new):
+    text = path.read_text()
+    assert old in text
+    path.write_text(text.replace(old, new))
+
+
+def _break_missing_key(trial):
+    _rewrite(trial / "trial.toml", "fps = 100.0\n", "")
+    return "trial.toml: missing keys fps"
+
+
+def _break_seed_camera(trial):
+    with open(trial / "seeds.csv", "a") as fh:
+        fh.write("Z,0,chin,10.0,10.0\n")
+    return "seeds.csv: line .*: camera 'Z' is not in trial.toml"
+
+
+def _break_seed_landmark(trial):
+    with open(trial / "seeds.csv", "a") as fh:
+        fh.write("A,0,nose,10.0,10.0\n")
+    return "seeds.csv: line .*: landmark 'nose' is not in trial.toml"
+
+
+def _break_seed_outside(trial):
+    with open(trial / "seeds.csv", "a") as fh:
+        fh.write("B,3,chin,600.0,10.0\n")
+    return r"seeds.csv: line .*: camera 'B': landmark 'chin': \(600.0, 10.0\) px is outside the 512x384 image"
+
+
+def _break_empty_folder(trial):
+    shutil.rmtree(trial / "frames" / "B")
+    (trial / "frames" / "B").mkdir()
+    return "frames/B"
+
+
+def _break_non_image(trial):
+    (trial / "frames" / "A" / "notes.txt").write_text("film roll 3\n")
+    return "notes.txt"
+
+
+def _break_unreadable_video(trial):
+    (trial / "video.avi").write_bytes(b"this is not a video" * 100)
+    _rewrite(trial / "trial.toml", 'frames = "frames/B"', 'frames = "video.avi"')
+    return "video.avi"
+
+
+def _break_frame_count(trial):
+    files = sorted((trial / "frames" / "B").iterdir())
+    files[-1].unlink()
+    return "different numbers of frames"
+
+
+def _break_damaged_frame(trial):
+    (trial / "frames" / "A" / "frame_00005.png").write_bytes(b"\x89PNG\r\n\x1a\n" + b"\0" * 20)
+    return "frame_00005.png"
+
+
+def _break_calibration(trial):
+    _rewrite(trial / "calibration.toml", 'units = "m"', 'units = "mm"')
+    return "calibration.toml: units"
+
+
+def _break_frame_size(trial):
+    path = trial / "frames" / "A" / "frame_00002.png"
+    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    cv2.imwrite(str(path), img[:-2])
+    return "frame_00002.png"
+
+
+BREAKS = [
+    _break_missing_key, _break_seed_camera, _break_seed_landmark, _break_seed_outside, _break_empty_folder,
+    _break_non_image, _break_unreadable_video, _break_frame_count, _break_damaged_frame, _break_calibration,
+    _break_frame_size,
+]
+
+
+@pytest.mark.parametrize("breaker", BREAKS, ids=[b.__name__[7:] for b in BREAKS])
+def test_bad_input_one_line_exit_2_nothing_written(small_trial, capsys, breaker):
+    pattern = breaker(small_trial)
+    code, out, err = run_cli(["-q", "run", str(small_trial)], capsys)
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err  # one line
+    assert lines[0].startswith("kinodigit: error: ")
+    import re
+
+    assert re.search(pattern, lines[0]), lines[0]
+    assert not (small_trial / "out").exists()  # nothing written, not even the folder
+
+
+def test_failed_run_keeps_previous_outputs(small_trial, capsys):
+    assert run_cli(["-q", "run", str(small_trial)], capsys)[0] == 0
+    before = {p.name: p.read_bytes() for p in (small_trial / "out").iterdir()}
+    _break_seed_landmark(small_trial)
+    assert run_cli(["-q", "run", str(small_trial)], capsys)[0] == 2
+    after = {p.name: p.read_bytes() for p in (small_trial / "out").iterdir()}
+    assert after == before  # untouched, no temporary files left
+
+
+def test_synth_refuses_non_empty_folder(tmp_path, capsys):
+    (tmp_path / "keep.txt").write_text("a user's file")
+    code, out, err = run_cli(["synth", str(tmp_path)], capsys)
+    assert code == 2 and "exists and is not an empty folder" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["keep.txt"]
+
+
+def test_bad_option_exits_2(tmp_path, capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["synth", str(tmp_path / "t"), "--cameras", "1"])
+    assert info.value.code == 2
+    assert "n_cameras" in capsys.readouterr().err
+    assert not (tmp_path / "t").exists()

@@ -1,0 +1,89 @@
+import pytest
+
+from kinodigit import CameraSource, Seed, TrialError, TrialSpec, read_seeds, read_trial, write_seeds, write_trial
+
+SPEC = TrialSpec(
+    name="hammer, trial 2",
+    fps=100.0,
+    landmarks=("r_wrist", "l_wrist", "head_vertex"),  # not alphabetical: order must be kept
+    cameras=(CameraSource("B", "frames/B"), CameraSource("A", "video/A.avi")),
+)
+
+
+def test_trial_round_trip_exact(tmp_path):
+    write_trial(tmp_path, SPEC)
+    assert read_trial(tmp_path) == SPEC
+
+
+def test_seeds_round_trip_exact(tmp_path):
+    seeds = [Seed(1, 4, 2, 10.125, 20.0000001), Seed(0, 0, 0, -0.5, 767.5)]
+    write_seeds(tmp_path, seeds, SPEC)
+    back = read_seeds(tmp_path, SPEC)
+    assert sorted((s.camera, s.frame, s.landmark, s.x_px, s.y_px) for s in back) == sorted(
+        (s.camera, s.frame, s.landmark, s.x_px, s.y_px) for s in seeds
+    )
+
+
+def test_seeds_bom_and_windows_line_ends(tmp_path):
+    (tmp_path / "seeds.csv").write_bytes(
+        "\ufeffcamera,frame,landmark,x_px,y_px\r\nA,3,l_wrist,1.5,2.5\r\n\r\n".encode("utf-8")
+    )
+    (s,) = read_seeds(tmp_path, SPEC)
+    assert (s.camera, s.frame, s.landmark, s.x_px, s.y_px) == (1, 3, 1, 1.5, 2.5)
+
+
+TRIAL_OK = 'format_version = 1\nname = "t"\nfps = 100\nlandmarks = ["a", "b"]\n[[cameras]]\nname = "A"\nframes = "f/A"\n'
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        (TRIAL_OK.replace("fps = 100\n", ""), "missing keys fps"),
+        (TRIAL_OK.replace("format_version = 1\n", ""), "missing keys format_version"),
+        (TRIAL_OK.replace("format_version = 1", "format_version = 9"), "format_version 9 is not supported"),
+        (TRIAL_OK.replace("fps = 100", 'fps = "fast"'), "fps: expected a positive number"),
+        (TRIAL_OK.replace("fps = 100", "fps = -5"), "fps: expected a positive number"),
+        (TRIAL_OK.replace('["a", "b"]', '["a", "a"]'), "landmarks: duplicate names a"),
+        (TRIAL_OK.replace('["a", "b"]', "[]"), "landmarks: expected a non-empty list"),
+        (TRIAL_OK.replace('frames = "f/A"', "frames = 3"), "camera 'A': frames"),
+        (TRIAL_OK.replace('frames = "f/A"\n', ""), r"cameras\[0\]: expected keys name and frames"),
+        (TRIAL_OK + '[[cameras]]\nname = "A"\nframes = "f/B"\n', "cameras: duplicate names A"),
+        ("name = ", "not valid TOML"),
+    ],
+)
+def test_bad_trial_toml(tmp_path, text, match):
+    (tmp_path / "trial.toml").write_text(text, encoding="utf-8")
+    with pytest.raises(TrialError, match=match) as info:
+        read_trial(tmp_path)
+    assert "trial.toml" in str(info.value)  # the message names the file
+
+
+def test_missing_trial_toml(tmp_path):
+    with pytest.raises(TrialError, match="no such file"):
+        read_trial(tmp_path)
+
+
+HEADER = "camera,frame,landmark,x_px,y_px\n"
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        (HEADER + "C,0,r_wrist,1,2\n", r"line 2: camera 'C' is not in trial.toml \(expected one of B, A\)"),
+        (HEADER + "A,0,r_wrist,1,2\nA,0,nose,1,2\n", "line 3: landmark 'nose' is not in trial.toml"),
+        (HEADER + "A,x,r_wrist,1,2\n", "line 2: frame: expected a whole number"),
+        (HEADER + "A,-1,r_wrist,1,2\n", "line 2: frame: expected a frame index >= 0"),
+        (HEADER + "A,0,r_wrist,nan,2\n", "line 2: x_px: expected a finite number"),
+        (HEADER + "A,0,r_wrist,1,inf\n", "line 2: y_px: expected a finite number"),
+        (HEADER + "A,0,r_wrist,1,2\nA,0,r_wrist,3,4\n", r"line 3: a second click .* \(first on line 2\)"),
+        (HEADER + "A,0,r_wrist,1\n", "line 2: expected 5 fields, got 4"),
+        ("camera,frame,landmark,x,y\n", "missing columns x_px, y_px"),
+        ("", "empty file"),
+        (HEADER, "no seeds"),
+    ],
+)
+def test_bad_seeds(tmp_path, text, match):
+    (tmp_path / "seeds.csv").write_text(text, encoding="utf-8")
+    with pytest.raises(TrialError, match=match) as info:
+        read_seeds(tmp_path, SPEC)
+    assert "seeds.csv" in str(info.value)

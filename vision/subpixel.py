@@ -1,0 +1,425 @@
+"""Template extraction and sub-pixel normalised cross-correlation matching.
+
+The building blocks of :mod:`vision.track`: cut a template centred on a
+sub-pixel point (:func:`extract_template`), find it in a search window with
+``cv2.matchTemplate(..., cv2.TM_CCOEFF_NORMED)`` and refine the integer
+correlation peak to sub-pixel precision (:func:`match_template`,
+:func:`subpixel_peak`).
+
+Image points are ``(x, y)`` px with the origin at the centre of the top-left
+pixel (pixel ``(row i, col j)`` is centred on ``x = j``, ``y = i``).
+
+Sub-pixel peak
+--------------
+The 3x3 correlation values around the integer maximum are fitted in the
+least-squares sense by a 2-D quadratic
+``f(u, v) = a + b u + c v + d u^2 + e u v + g v^2`` (``u``, ``v`` in
+``{-1, 0, 1}`` px). The fit has closed-form coefficients (the basis
+``1, u, v, u^2 - 2/3, u v, v^2 - 2/3`` is orthogonal on the 3x3 grid); the
+peak is where the gradient vanishes, ``delta = -H^-1 (b, c)`` with the
+Hessian ``H = [[2d, e], [e, 2g]]``. If ``H`` is not negative definite or the
+offset leaves the central pixel's neighbourhood (``|delta| > 1`` px on an
+axis) each axis falls back to the three-point parabola through the central
+row/column, which always stays within 0.5 px.
+
+Measured bias (``tests/vision/test_track.py``, noise-free, a 17x17 px
+template cut at an integer position, the image shifted by 33 known
+sub-pixel offsets in ``[-0.5, 0.5]`` px): Gaussian blob (sigma 2.5 px) max
+error 0.007 px, RMS 0.002 px; antialiased disk (radius 4 px) max 0.033 px,
+RMS 0.011 px; spline-shifted smooth texture max 0.022 px, RMS 0.012 px.
+
+Uncertainty
+-----------
+``sigma_px`` is a first-order model, not yet calibrated. For a template of
+``N`` pixels matched under additive noise, the NCC peak drops to
+``s ~ 1 - (noise variance / signal variance) / 2`` and the position
+covariance of a least-squares registration is
+``(noise var / signal var) / N * (-H)^-1`` with ``H`` the Hessian of the NCC
+surface (per px^2). Hence the per-axis RMS uncertainty
+
+    sigma_px = sqrt((1 - s) / N * trace((-H)^-1) + 0.02^2)
+
+where 0.02 px is a floor for the peak-fit bias. Curvatures are clipped to
+at least 1e-3 per px^2 so flat (aperture-problem) peaks give a large but
+finite sigma.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+__all__ = [
+    "Match",
+    "ScoreMap",
+    "extract_template",
+    "subpixel_peak",
+    "find_peaks",
+    "correlation_map",
+    "match_template",
+    "normalise_template",
+]
+
+_SIGMA_FLOOR_PX = 0.02
+_MIN_CURVATURE = 1e-3  # per px^2
+# Default contrast guard: windows whose std is below this fraction of the
+# template's score 0 (NCC is meaningless on nearly flat windows).
+_MIN_CONTRAST_RATIO = 0.05
+
+
+def _as_point(xy_px, name: str) -> tuple[float, float]:
+    arr = np.asarray(xy_px, dtype=float)
+    if arr.shape != (2,) or not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name}: expected a finite (x, y) point in px, got {xy_px!r}")
+    return float(arr[0]), float(arr[1])
+
+
+def _as_image(image, name: str = "image") -> np.ndarray:
+    img = np.asarray(image)
+    if img.ndim != 2:
+        raise ValueError(f"{name}: expected a 2-D grey image (H, W), got shape {img.shape}")
+    if not np.issubdtype(img.dtype, np.floating):
+        raise TypeError(f"{name}: expected a float image, got dtype {img.dtype}")
+    return img.astype(np.float32, copy=False)
+
+
+def extract_template(image, xy_px, *, half_px: int) -> np.ndarray:
+    """Cut a square template centred on a sub-pixel point (bilinear interpolation).
+
+    Parameters
+    ----------
+    image : (H, W) float ndarray
+        Grey image.
+    xy_px : (2,) array_like
+        Template centre ``(x, y)`` px; must lie in the image
+        (``-0.5 <= x <= W - 0.5``, same for ``y``). Parts of the template
+        outside the image replicate the border pixels (``cv2.getRectSubPix``).
+    half_px : int
+        Half size; the template is ``(2 half_px + 1, 2 half_px + 1)``.
+
+    Returns
+    -------
+    (2 half_px + 1, 2 half_px + 1) float32 ndarray
+        Element ``[half_px, half_px]`` is the image value at ``xy_px``.
+
+    Examples
+    --------
+    >>> img = np.arange(25, dtype=np.float32).reshape(5, 5)
+    >>> extract_template(img, (2.0, 1.0), half_px=1).tolist()
+    [[1.0, 2.0, 3.0], [6.0, 7.0, 8.0], [11.0, 12.0, 13.0]]
+    >>> float(extract_template(img, (2.5, 1.0), half_px=1)[1, 1])
+    7.5
+    """
+    img = _as_image(image)
+    x, y = _as_point(xy_px, "xy_px")
+    if isinstance(half_px, bool) or not isinstance(half_px, int | np.integer) or half_px < 1:
+        raise ValueError(f"half_px: expected an integer >= 1, got {half_px!r}")
+    h, w = img.shape
+    if not (-0.5 <= x <= w - 0.5 and -0.5 <= y <= h - 0.5):
+        raise ValueError(f"xy_px: expected a point inside the {w}x{h} px image, got ({x:g}, {y:g})")
+    n = 2 * int(half_px) + 1
+    return cv2.getRectSubPix(img, (n, n), (x, y))
+
+
+def normalise_template(template) -> np.ndarray:
+    """Zero-mean, unit-standard-deviation copy of a template (all zeros if flat).
+
+    Examples
+    --------
+    >>> normalise_template(np.array([[1.0, 3.0]])).tolist()
+    [[-1.0, 1.0]]
+    """
+    t = np.asarray(template, dtype=np.float32)
+    std = float(t.std())
+    if not std > 1e-12:
+        return np.zeros_like(t)
+    return (t - t.mean()) / np.float32(std)
+
+
+def subpixel_peak(scores, at=None) -> tuple[float, float, np.ndarray] | None:
+    """Sub-pixel maximum of a correlation map (2-D quadratic fit on the 3x3 neighbourhood).
+
+    Parameters
+    ----------
+    scores : (M, N) float ndarray
+        Correlation map, e.g. from ``cv2.matchTemplate``.
+    at : (row, col) pair of int, optional
+        Integer peak to refine; default the map's maximum. Any local maximum
+        may be refined, e.g. one of :func:`find_peaks`.
+
+    Returns
+    -------
+    (u_px, v_px, hessian) or None
+        ``u_px`` (column) and ``v_px`` (row) of the peak in map pixels, and
+        the (2, 2) Hessian of the fitted quadratic in ``(u, v)`` order (per
+        px^2; negative definite at a proper peak). ``None`` when the
+        integer peak lies on the border of the map (no 3x3 neighbourhood:
+        the true peak may be outside) or the map is not finite there.
+
+    Examples
+    --------
+    >>> v, u = np.mgrid[0:5, 0:5]
+    >>> u_px, v_px, hess = subpixel_peak(-((u - 2.3) ** 2) - 2 * (v - 1.8) ** 2)
+    >>> round(u_px, 6), round(v_px, 6), hess.round(6).tolist()
+    (2.3, 1.8, [[-2.0, 0.0], [0.0, -4.0]])
+    """
+    r = np.asarray(scores, dtype=float)
+    if r.ndim != 2 or r.size == 0:
+        raise ValueError(f"scores: expected a non-empty 2-D array, got shape {r.shape}")
+    if at is None:
+        i, j = np.unravel_index(int(np.nanargmax(r)) if np.any(np.isfinite(r)) else 0, r.shape)
+    else:
+        i, j = (int(a) for a in at)
+    if not (0 < i < r.shape[0] - 1 and 0 < j < r.shape[1] - 1):
+        return None
+    p = r[i - 1 : i + 2, j - 1 : j + 2]
+    if not np.all(np.isfinite(p)):
+        return None
+    cols = p.sum(axis=0)  # sums over v for u = -1, 0, 1
+    rows = p.sum(axis=1)  # sums over u for v = -1, 0, 1
+    b = (cols[2] - cols[0]) / 6.0
+    c = (rows[2] - rows[0]) / 6.0
+    d = (cols[0] - 2.0 * cols[1] + cols[2]) / 6.0
+    g = (rows[0] - 2.0 * rows[1] + rows[2]) / 6.0
+    e = (p[0, 0] - p[0, 2] - p[2, 0] + p[2, 2]) / 4.0
+    hess = np.array([[2.0 * d, e], [e, 2.0 * g]])
+    det = hess[0, 0] * hess[1, 1] - e * e
+    delta = None
+    if hess[0, 0] < 0 and det > 0:
+        delta = -np.linalg.solve(hess, [b, c])
+        if np.any(np.abs(delta) > 1.0):
+            delta = None
+    if delta is None:  # separable three-point parabolas through the centre
+        delta = np.zeros(2)
+        for axis, (lo, mid, hi) in enumerate(((p[1, 0], p[1, 1], p[1, 2]), (p[0, 1], p[1, 1], p[2, 1]))):
+            curv = lo - 2.0 * mid + hi
+            if curv < 0:
+                delta[axis] = np.clip(0.5 * (lo - hi) / curv, -0.5, 0.5)
+    return float(j + delta[0]), float(i + delta[1]), hess
+
+
+def find_peaks(scores, *, min_separation_px: float, max_peaks: int = 8) -> list[tuple[int, int, float]]:
+    """The highest local maxima of a correlation map, at least ``min_separation_px`` apart.
+
+    A local maximum is a finite value no smaller than its 8 neighbours (map
+    border values count: a peak may continue outside the map). Greedy
+    non-maximum suppression keeps the best and drops every maximum within
+    ``min_separation_px`` (Euclidean, map pixels) of a kept one.
+
+    Returns
+    -------
+    list of (row, col, score)
+        Best first; at most ``max_peaks``.
+
+    Examples
+    --------
+    >>> m = np.zeros((5, 9), np.float32); m[2, 1] = 0.9; m[2, 3] = 0.5; m[2, 7] = 0.8
+    >>> [(i, j, round(s, 2)) for i, j, s in find_peaks(m, min_separation_px=3)[:3]]
+    [(2, 1, 0.9), (2, 7, 0.8), (0, 4, 0.0)]
+    """
+    r = np.asarray(scores, dtype=np.float32)
+    if r.ndim != 2 or r.size == 0:
+        raise ValueError(f"scores: expected a non-empty 2-D array, got shape {r.shape}")
+    finite = np.isfinite(r)
+    r = np.where(finite, r, -np.inf).astype(np.float32)
+    is_max = (r >= cv2.dilate(r, np.ones((3, 3), np.uint8), borderType=cv2.BORDER_REPLICATE)) & finite
+    ii, jj = np.nonzero(is_max)
+    order = np.argsort(-r[ii, jj], kind="stable")
+    kept: list[tuple[int, int, float]] = []
+    sep2 = float(min_separation_px) ** 2
+    for n in order:
+        i, j = int(ii[n]), int(jj[n])
+        if all((i - a) ** 2 + (j - b) ** 2 >= sep2 for a, b, _ in kept):
+            kept.append((i, j, float(r[i, j])))
+            if len(kept) >= max_peaks:
+                break
+    return kept
+
+
+@dataclass(frozen=True)
+class Match:
+    """Result of :func:`match_template`.
+
+    Attributes
+    ----------
+    xy_px : (2,) tuple of float
+        Sub-pixel position ``(x, y)`` px of the template centre in the image;
+        NaN when no peak was found.
+    score : float
+        NCC score at the integer peak, in [-1, 1]; NaN when there was no
+        search window.
+    sigma_px : float
+        Per-axis RMS position uncertainty, px (module docstring); NaN when no
+        peak was found.
+    failure : str
+        Empty when a peak was found, else why not (``"window outside image"``,
+        ``"peak on window edge"``, ``"flat template"``).
+    """
+
+    xy_px: tuple[float, float]
+    score: float
+    sigma_px: float
+    failure: str = ""
+
+    @property
+    def found(self) -> bool:
+        """Whether a proper (interior) correlation peak was found."""
+        return not self.failure
+
+
+_NAN2 = (math.nan, math.nan)
+
+
+def _window_std(window: np.ndarray, th: int, tw: int) -> np.ndarray:
+    """Standard deviation of every (th, tw) sub-window (the valid correlation positions)."""
+    s, sq = cv2.integral2(window, sdepth=cv2.CV_64F, sqdepth=cv2.CV_64F)
+    n = th * tw
+
+    def box(a):
+        return a[th:, tw:] - a[:-th, tw:] - a[th:, :-tw] + a[:-th, :-tw]
+
+    mean = box(s) / n
+    var = box(sq) / n - mean * mean
+    return np.sqrt(np.maximum(var, 0.0))
+
+
+@dataclass(frozen=True, eq=False)
+class ScoreMap:
+    """NCC scores of a template at every integer position of a search window (:func:`correlation_map`).
+
+    Attributes
+    ----------
+    scores : (M, N) float32 ndarray
+        ``scores[i, j]`` is the score with the template centre at
+        ``(x, y) = (origin_xy_px[0] + j, origin_xy_px[1] + i)`` px; empty
+        when ``failure`` is set.
+    origin_xy_px : (2,) tuple of int
+        Image position of ``scores[0, 0]``.
+    n_pixels : int
+        Number of template pixels (for ``sigma_px``).
+    failure : str
+        Empty, or why there is no map (``"window outside image"``,
+        ``"flat template"``).
+    """
+
+    scores: np.ndarray
+    origin_xy_px: tuple[int, int]
+    n_pixels: int
+    failure: str = ""
+
+    def xy_px(self, row: float, col: float) -> tuple[float, float]:
+        """Image point ``(x, y)`` px of map position ``(row, col)``."""
+        return self.origin_xy_px[0] + float(col), self.origin_xy_px[1] + float(row)
+
+    def match(self, at=None) -> Match:
+        """Sub-pixel :class:`Match` at the integer peak ``at = (row, col)`` (default the maximum)."""
+        if self.failure:
+            return Match(_NAN2, 0.0 if self.failure == "flat template" else math.nan, math.nan, self.failure)
+        best = float(np.max(self.scores)) if at is None else float(self.scores[at[0], at[1]])
+        peak = subpixel_peak(self.scores, at)
+        if peak is None:
+            return Match(_NAN2, best, math.nan, "peak on window edge")
+        u, v, hess = peak
+        curv = -hess
+        if curv[0, 0] > 0 and np.linalg.det(curv) > 0:
+            cov_trace = float(np.trace(np.linalg.inv(curv)))
+        else:
+            cov_trace = float(np.sum(1.0 / np.maximum(np.diag(curv), _MIN_CURVATURE)))
+        cov_trace = min(cov_trace, 2.0 / _MIN_CURVATURE)
+        sigma = math.sqrt(max(1.0 - best, 0.0) / self.n_pixels * cov_trace + _SIGMA_FLOOR_PX**2)
+        return Match(self.xy_px(v, u), best, sigma)
+
+
+def correlation_map(image, template, *, centre_xy_px, search_radius_px: int,
+                    min_contrast: float | None = None) -> ScoreMap:
+    """``TM_CCOEFF_NORMED`` scores of a template around a point (see :func:`match_template`).
+
+    Parameters and the window rules are those of :func:`match_template`;
+    the whole map is returned so that callers can look at several peaks
+    (:func:`find_peaks`) and refine any of them (:meth:`ScoreMap.match`).
+
+    Examples
+    --------
+    >>> yy, xx = np.mgrid[0:40, 0:40]
+    >>> img = (np.exp(-((xx - 12) ** 2 + (yy - 20) ** 2) / 8.0) + np.exp(-((xx - 27) ** 2 + (yy - 20) ** 2) / 8.0))
+    >>> tpl = extract_template(img.astype(np.float32), (12, 20), half_px=4)
+    >>> smap = correlation_map(img, tpl, centre_xy_px=(20, 20), search_radius_px=12)
+    >>> [smap.xy_px(i, j) for i, j, _ in find_peaks(smap.scores, min_separation_px=3)[:2]]
+    [(12.0, 20.0), (27.0, 20.0)]
+    """
+    img = _as_image(image)
+    tpl = _as_image(template, "template")
+    th, tw = tpl.shape
+    if th % 2 == 0 or tw % 2 == 0:
+        raise ValueError(f"template: expected odd height and width, got shape {tpl.shape}")
+    cx, cy = _as_point(centre_xy_px, "centre_xy_px")
+    if isinstance(search_radius_px, bool) or not isinstance(search_radius_px, int | np.integer) or search_radius_px < 1:
+        raise ValueError(f"search_radius_px: expected an integer >= 1, got {search_radius_px!r}")
+    empty = np.zeros((0, 0), np.float32)
+    tpl_std = float(tpl.std())
+    if not tpl_std > 1e-12:
+        return ScoreMap(empty, (0, 0), th * tw, "flat template")
+    hh, hw, r = th // 2, tw // 2, int(search_radius_px)
+    h, w = img.shape
+    icx, icy = int(round(cx)), int(round(cy))
+    x0, x1 = max(icx - r - hw, 0), min(icx + r + hw + 1, w)
+    y0, y1 = max(icy - r - hh, 0), min(icy + r + hh + 1, h)
+    if x1 - x0 < tw + 2 or y1 - y0 < th + 2:
+        return ScoreMap(empty, (0, 0), th * tw, "window outside image")
+    window = img[y0:y1, x0:x1]
+    scores = cv2.matchTemplate(window, tpl, cv2.TM_CCOEFF_NORMED)
+    if min_contrast is None:
+        min_contrast = _MIN_CONTRAST_RATIO * tpl_std
+    elif not (isinstance(min_contrast, int | float | np.floating) and min_contrast >= 0):
+        raise ValueError(f"min_contrast: expected a number >= 0, got {min_contrast!r}")
+    if min_contrast > 0:
+        scores[_window_std(window, th, tw) < min_contrast] = 0.0
+    return ScoreMap(scores, (x0 + hw, y0 + hh), th * tw)
+
+
+def match_template(image, template, *, centre_xy_px, search_radius_px: int,
+                   min_contrast: float | None = None) -> Match:
+    """Find a template near a point by normalised cross-correlation, to sub-pixel precision.
+
+    The template centre is tried at every integer position within
+    ``search_radius_px`` (per axis) of ``round(centre_xy_px)``; the window
+    is clipped to the image, so positions where the template would leave
+    the image are not tried. The best ``TM_CCOEFF_NORMED`` score is refined
+    by :func:`subpixel_peak`. Windows with a standard deviation below
+    ``min_contrast`` score 0: NCC is contrast-invariant, so it would match
+    noise on a flat region as well as the real landmark.
+
+    Parameters
+    ----------
+    image : (H, W) float ndarray
+        Grey image.
+    template : (h, w) float ndarray
+        Template with odd ``h`` and ``w``; its centre pixel is the tracked point.
+    centre_xy_px : (2,) array_like
+        Centre ``(x, y)`` px of the search.
+    search_radius_px : int
+        Half size of the square search region, px (>= 1).
+    min_contrast : float, optional
+        Smallest standard deviation of an image window worth matching, in
+        image intensity units; default 5 % of the template's standard
+        deviation (pass an explicit value for a normalised template).
+
+    Returns
+    -------
+    Match
+        Position, score, uncertainty, or the failure reason.
+
+    Examples
+    --------
+    >>> yy, xx = np.mgrid[0:40, 0:40]
+    >>> blob = lambda x0, y0: np.exp(-((xx - x0) ** 2 + (yy - y0) ** 2) / 8.0).astype(np.float32)
+    >>> tpl = extract_template(blob(20, 20), (20, 20), half_px=6)
+    >>> m = match_template(blob(22.3, 18.6), tpl, centre_xy_px=(20, 20), search_radius_px=5)
+    >>> [round(v, 2) for v in m.xy_px], m.score > 0.95, m.found
+    ([22.3, 18.6], True, True)
+    """
+    return correlation_map(image, template, centre_xy_px=centre_xy_px, search_radius_px=search_radius_px,
+                           min_contrast=min_contrast).match()

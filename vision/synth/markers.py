@@ -1,0 +1,219 @@
+"""Exact sub-pixel markers: disks drawn with their exact pixel-area coverage.
+
+Pixel ``(row i, col j)`` covers ``x in [j - 0.5, j + 0.5]``, ``y in [i - 0.5,
+i + 0.5]`` (its centre is ``(x, y) = (j, i)``). A marker is a bright inner
+disk (:data:`MARKER_INNER_FRACTION` of the radius) in a dark ring; each pixel
+takes each disk's colour in proportion to the exact area of the pixel that
+the disk covers (:func:`disk_coverage`, closed form). The intensity centroid
+of a marker over a flat background is therefore its centre up to the
+difference between a pixel's area integral and its centre sample (measured
+over random sub-pixel centres: below 5e-3 px for radii from 3 px, below
+1.5e-3 px from 10 px, the default markers' size; the rounding of float32
+images included).
+
+A marker is a camera-facing disk of radius ``fx * marker_radius_m / depth``
+centred exactly on the true distorted projection of its point
+(``calib.project``), not the image of a sphere (a projected sphere's image is
+not centred on the projection of its centre).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from calib import Camera, project
+
+__all__ = [
+    "MARKER_BRIGHT",
+    "MARKER_RING",
+    "MARKER_INNER_FRACTION",
+    "disk_coverage",
+    "draw_marker",
+    "draw_markers",
+]
+
+#: Grey level of a marker's inner disk (8-bit scale).
+MARKER_BRIGHT = 230.0
+#: Grey level of a marker's ring.
+MARKER_RING = 25.0
+#: Radius of the inner bright disk as a fraction of the marker radius.
+MARKER_INNER_FRACTION = 0.55
+_NEAR_M = 0.05
+
+
+def _check_camera(camera) -> Camera:
+    if not isinstance(camera, Camera):
+        raise TypeError(f"camera: expected a calib.Camera, got {type(camera).__name__}")
+    return camera
+
+
+def _check_image(image, camera: Camera, name: str = "image") -> np.ndarray:
+    img = np.asarray(image)
+    w, h = camera.image_size
+    if img.shape != (h, w):
+        raise ValueError(
+            f"{name}: expected shape (height, width) = {(h, w)} for camera {camera.name!r}, got {img.shape}"
+        )
+    return img
+
+
+def _check_radius(marker_radius_m) -> float:
+    if isinstance(marker_radius_m, bool) or not isinstance(marker_radius_m, (int, float, np.floating)):
+        raise TypeError(f"marker_radius_m: expected a number, got {type(marker_radius_m).__name__}")
+    r = float(marker_radius_m)
+    if not (math.isfinite(r) and r > 0):
+        raise ValueError(f"marker_radius_m: expected a positive radius (m), got {marker_radius_m!r}")
+    return r
+
+
+def _corner_area(X, Y, r: float):
+    """Area of ``{x <= X, y <= Y}`` inside the disk of radius ``r`` at the origin."""
+    rr = r * r
+
+    def H(x):  # antiderivative of sqrt(r^2 - x^2)
+        return 0.5 * (x * np.sqrt(np.maximum(rr - x * x, 0.0)) + rr * np.arcsin(np.clip(x / r, -1.0, 1.0)))
+
+    Xc = np.clip(X, -r, r)
+    Ya = np.minimum(np.abs(Y), r)
+    a = np.sqrt(rr - Ya * Ya)
+    m = np.clip(Xc, -a, a)
+    base = H(Xc) + 0.25 * math.pi * rr  # integral of the half-chord from -r to Xc
+    D = H(m) - H(-a) - Ya * (m + a)
+    return base + np.sign(Y) * (base - D)
+
+
+def disk_coverage(center_px, radius_px: float, window) -> np.ndarray:
+    """Exact fraction of each pixel of a window covered by a disk.
+
+    Parameters
+    ----------
+    center_px : (2,) float, px
+        Disk centre ``(x, y)``.
+    radius_px : float, px
+        Disk radius (0 gives zeros).
+    window : (x0, y0, width, height) int
+        The window: image columns ``x0 .. x0 + width - 1``, rows ``y0 ..
+        y0 + height - 1``.
+
+    Returns
+    -------
+    (height, width) float
+        Area of each pixel inside the disk (pixels are 1 x 1), exact to
+        rounding (~1e-13).
+
+    Examples
+    --------
+    >>> cov = disk_coverage((2.0, 2.0), 1.5, (0, 0, 5, 5))
+    >>> round(float(cov.sum()), 12) == round(math.pi * 1.5 ** 2, 12)
+    True
+    >>> float(cov[2, 2])
+    1.0
+    """
+    cx, cy = (float(v) for v in np.asarray(center_px, dtype=float).ravel()[:2])
+    x0, y0, nx, ny = (int(v) for v in window)
+    r = float(radius_px)
+    if not (math.isfinite(r) and r >= 0):
+        raise ValueError(f"radius_px: expected a non-negative radius, got {radius_px!r}")
+    if nx <= 0 or ny <= 0:
+        return np.zeros((max(ny, 0), max(nx, 0)))
+    if r == 0:
+        return np.zeros((ny, nx))
+    X = (x0 - 0.5 + np.arange(nx + 1) - cx)[None, :]
+    Y = (y0 - 0.5 + np.arange(ny + 1) - cy)[:, None]
+    F = _corner_area(X, Y, r)
+    cov = F[1:, 1:] - F[1:, :-1] - F[:-1, 1:] + F[:-1, :-1]
+    return np.clip(cov, 0.0, 1.0)
+
+
+def _window(cx: float, cy: float, half: float, size: tuple[int, int]):
+    w, h = size
+    x0 = max(int(math.floor(cx - half)), 0)
+    x1 = min(int(math.ceil(cx + half)) + 1, w)
+    y0 = max(int(math.floor(cy - half)), 0)
+    y1 = min(int(math.ceil(cy + half)) + 1, h)
+    return x0, y0, x1 - x0, y1 - y0
+
+
+def draw_marker(image, center_px, radius_px: float, *, mask=None) -> np.ndarray:
+    """Draw one marker (bright disk in a dark ring) with exact area coverage.
+
+    Parameters
+    ----------
+    image : (H, W) float
+        Grey levels; not modified.
+    center_px : (2,) float, px
+    radius_px : float, px
+        Outer radius; the bright disk has :data:`MARKER_INNER_FRACTION` of it.
+    mask : (H, W) float, optional
+        Fraction of each pixel where the marker shows (1 everywhere if not
+        given); used for occlusion.
+
+    Returns
+    -------
+    (H, W) float32
+        A new image.
+
+    Examples
+    --------
+    >>> img = draw_marker(np.zeros((21, 21)), (10.3, 9.8), 6.0)
+    >>> y, x = np.mgrid[:21, :21]
+    >>> round(float((img * x).sum() / img.sum()), 2), round(float((img * y).sum() / img.sum()), 2)
+    (10.3, 9.8)
+    """
+    out = np.array(image, dtype=np.float32, copy=True)
+    if out.ndim != 2:
+        raise ValueError(f"image: expected a 2-D grey image, got shape {out.shape}")
+    h, w = out.shape
+    _marker_into(out, np.asarray(center_px, dtype=float), float(radius_px), (w, h), mask)
+    return out
+
+
+def _marker_into(out, q, r_o: float, size, mask=None, occ=None):
+    """Draw a marker into ``out`` in place; return its outer coverage in its window."""
+    win = _window(q[0], q[1], r_o + 1.0, size)
+    x0, y0, nx, ny = win
+    if nx <= 0 or ny <= 0 or not r_o > 0:
+        return np.zeros((max(ny, 0), max(nx, 0)))
+    cov_o = disk_coverage(q, r_o, win)
+    cov_i = disk_coverage(q, MARKER_INNER_FRACTION * r_o, win)
+    show = np.ones_like(cov_o)
+    if mask is not None:
+        show = np.asarray(mask, dtype=float)[y0 : y0 + ny, x0 : x0 + nx]
+    if occ is not None:
+        show = show * (1.0 - occ)
+    box = out[y0 : y0 + ny, x0 : x0 + nx]
+    value = MARKER_RING * cov_o + (MARKER_BRIGHT - MARKER_RING) * cov_i
+    box[...] = box * (1.0 - cov_o * show) + value * show
+    return cov_o
+
+
+def draw_markers(image, points_m, camera: Camera, *, marker_radius_m: float) -> np.ndarray:
+    """Draw 3-D points as markers (far to near), with nothing to hide them.
+
+    Parameters
+    ----------
+    image : (H, W) float
+        Not modified.
+    points_m : (P, 3) float, m
+        World points; each marker is centred on ``calib.project(point)``.
+    camera : calib.Camera
+    marker_radius_m : float, m
+
+    Returns
+    -------
+    (H, W) float32
+    """
+    camera = _check_camera(camera)
+    out = np.array(_check_image(image, camera), dtype=np.float32, copy=True)
+    pts = np.asarray(points_m, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        raise ValueError(f"points_m: expected shape (P, 3), got {pts.shape}")
+    r_m = _check_radius(marker_radius_m)
+    q = project(pts, camera)
+    z = (pts @ camera.R.T + camera.t)[:, 2]
+    for k in np.argsort(-np.where(np.isfinite(z), z, np.inf), kind="stable"):
+        if z[k] > _NEAR_M and np.all(np.isfinite(q[k])):
+            _marker_into(out, q[k], camera.fx_px * r_m / z[k], camera.image_size)
+    return out

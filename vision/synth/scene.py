@@ -1,0 +1,419 @@
+"""The synthetic scene: settings, cameras around the throwing circle, control points.
+
+Cameras stand on a circle of radius ``distance_m`` around the throwing
+circle's centre, at height ``height_m``, each aimed at ``target_height_m``
+above the centre; camera ``c`` stands at azimuth ``azimuth_deg + c *
+angle_deg`` (degrees counter-clockwise from ``+x``, the throwing direction),
+so neighbouring optical axes meet at ``angle_deg`` in plan view.
+
+The default focal length makes a performance space of 4 m span the image
+width at the circle centre (``focal_px = width * distance_m / 4``: 12800 px
+for the defaults, so a 0.04 m marker is about 10 px in radius).
+
+Lens distortion uses OpenCV's ``k1, k2, p1, p2`` (and ``k3``) in normalised
+coordinates. A 50 m camera with a 4 m field of view sees normalised radii of
+at most ~0.05, so its coefficients are large for a visible effect: the
+default ``k1 = -2`` moves the image corners ~3 px inwards (barrel
+distortion). Settings whose distortion folds over inside the image are
+refused.
+
+Examples
+--------
+>>> s = SynthSettings()
+>>> s.n_frames, s.focal_length_px, s.names
+(121, 12800.0, ('A', 'B'))
+>>> cams = build_cameras(s)
+>>> [c.name for c in cams]
+['A', 'B']
+>>> control_points_m().shape
+(18, 3)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+from dataclasses import dataclass
+
+import numpy as np
+
+from calib import Camera, look_at_camera
+
+from .body import DEFAULT_DURATION_S
+
+__all__ = [
+    "SynthSettings",
+    "build_cameras",
+    "control_points_m",
+    "control_point_names",
+    "frame_times_s",
+]
+
+_NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+_PERFORMANCE_SPACE_M = 4.0
+
+
+def _number(value, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name}: expected a number, got {type(value).__name__}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"{name}: expected a finite number, got {value}")
+    return value
+
+
+def _integer(value, name: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise TypeError(f"{name}: expected an int, got {type(value).__name__}")
+    return int(value)
+
+
+@dataclass(frozen=True)
+class SynthSettings:
+    """Everything that defines a synthetic trial (a frozen, validated bundle).
+
+    Parameters
+    ----------
+    n_cameras : int, default 2
+        Number of cameras, at least 2.
+    angle_deg : float, deg, default 90
+        Angle between the optical axes of neighbouring cameras (plan view),
+        in ``(0, 360)``; no two cameras may stand at the same place.
+    azimuth_deg : float, deg, default -45
+        Azimuth of camera 0's position, counter-clockwise from ``+x`` (the
+        throwing direction): by default the cameras stand front-right and
+        front-left of the circle.
+    distance_m : float, m, default 50
+        Horizontal distance of every camera from the circle centre, at least
+        5 m (50 m is about 20 times the performance space).
+    height_m : float, m, default 1.5
+        Camera height above the ground, in ``[0.05, 100]``.
+    target_height_m : float, m, default 1.0
+        Height above the circle centre that every optical axis passes through.
+    roll_deg : float, deg, default 0
+        Roll of every camera about its optical axis.
+    image_size : (int, int), px, default (1024, 768)
+        ``(width, height)``, each in ``[16, 16384]``.
+    focal_px : float or None, px, default None
+        Focal length; None for ``width * distance_m / 4`` (a 4 m performance
+        space spans the image width).
+    k1, k2, p1, p2, k3 : float, default -2, 0, 0, 0, 0
+        OpenCV distortion coefficients of every camera (normalised
+        coordinates); refused if the distortion folds over in the image.
+    fps : float, Hz, default 100
+        Frame rate.
+    duration_s : float, s, default 1.2
+        Duration of the trial, at most ``turn_duration_s``: frames are taken
+        at ``i / fps`` for every ``i / fps <= duration_s`` (121 frames for
+        the defaults), so a shorter trial films the start of the turn.
+    turn_duration_s : float, s, default 1.2
+        Duration of the athlete's turn (the motion is time-scaled to it; its
+        path does not change).
+    marker_radius_m : float, m, default 0.04
+        Radius of each landmark's marker (a bright disk inside a dark ring),
+        about 10 px with the defaults.
+    noise_sigma : float, grey levels, default 2
+        Standard deviation of the Gaussian image noise, in grey levels of
+        the 8-bit scale (0-255) whatever ``bit_depth``.
+    blur_sigma_px : float, px, default 0.6
+        Standard deviation of the Gaussian blur (0: none), in ``[0, 20]``.
+    brightness_drift : float, default 0.06
+        Relative change of the image gain over the trial: the gain goes
+        linearly from ``1 - drift / 2`` at the first frame to
+        ``1 + drift / 2`` at ``duration_s``; ``|drift| <= 0.5``.
+    bit_depth : int, default 8
+        8 or 16 (PNG bit depth; 16-bit values are 257 times the 8-bit ones).
+    seed : int, default 0
+        Seed of the texture and the noise (``np.random.default_rng``).
+    camera_names : tuple of str, default ()
+        Camera names (letters, digits, ``_ - .``); empty for ``"A", "B",
+        ...`` (see :attr:`names`).
+    """
+
+    n_cameras: int = 2
+    angle_deg: float = 90.0
+    azimuth_deg: float = -45.0
+    distance_m: float = 50.0
+    height_m: float = 1.5
+    target_height_m: float = 1.0
+    roll_deg: float = 0.0
+    image_size: tuple[int, int] = (1024, 768)
+    focal_px: float | None = None
+    k1: float = -2.0
+    k2: float = 0.0
+    p1: float = 0.0
+    p2: float = 0.0
+    k3: float = 0.0
+    fps: float = 100.0
+    duration_s: float = DEFAULT_DURATION_S
+    turn_duration_s: float = DEFAULT_DURATION_S
+    marker_radius_m: float = 0.04
+    noise_sigma: float = 2.0
+    blur_sigma_px: float = 0.6
+    brightness_drift: float = 0.06
+    bit_depth: int = 8
+    seed: int = 0
+    camera_names: tuple[str, ...] = ()
+
+    def __post_init__(self):
+        n = _integer(self.n_cameras, "n_cameras")
+        if n < 2:
+            raise ValueError(f"n_cameras: expected at least 2 cameras, got {n}")
+        for name in (
+            "angle_deg",
+            "azimuth_deg",
+            "distance_m",
+            "height_m",
+            "target_height_m",
+            "roll_deg",
+            "k1",
+            "k2",
+            "p1",
+            "p2",
+            "k3",
+            "fps",
+            "duration_s",
+            "turn_duration_s",
+            "marker_radius_m",
+            "noise_sigma",
+            "blur_sigma_px",
+            "brightness_drift",
+        ):
+            object.__setattr__(self, name, _number(getattr(self, name), name))
+        if not 0.0 < self.angle_deg < 360.0:
+            raise ValueError(f"angle_deg: expected an angle in (0, 360) deg, got {self.angle_deg}")
+        for d in range(1, n):
+            gap = (d * self.angle_deg) % 360.0
+            if min(gap, 360.0 - gap) < 1.0:
+                raise ValueError(
+                    f"angle_deg: {n} cameras {self.angle_deg} deg apart put two cameras at the same place"
+                )
+        if self.distance_m < 5.0:
+            raise ValueError(
+                f"distance_m: expected at least 5 m from the circle centre, got {self.distance_m}"
+            )
+        if not 0.05 <= self.height_m <= 100.0:
+            raise ValueError(f"height_m: expected a camera height in [0.05, 100] m, got {self.height_m}")
+        if not -1.0 <= self.target_height_m <= 3.0:
+            raise ValueError(f"target_height_m: expected a height in [-1, 3] m, got {self.target_height_m}")
+        size = self.image_size
+        if (
+            not isinstance(size, (tuple, list))
+            or len(size) != 2
+            or any(isinstance(v, bool) or not isinstance(v, (int, np.integer)) for v in size)
+        ):
+            raise TypeError(f"image_size: expected (width, height) as two ints, got {size!r}")
+        size = (int(size[0]), int(size[1]))
+        if min(size) < 16 or max(size) > 16384:
+            raise ValueError(f"image_size: expected sides in [16, 16384] px, got {size}")
+        object.__setattr__(self, "image_size", size)
+        if self.focal_px is not None:
+            f = _number(self.focal_px, "focal_px")
+            if f <= 0:
+                raise ValueError(f"focal_px: expected a positive focal length, got {f}")
+            object.__setattr__(self, "focal_px", f)
+        if self.fps <= 0 or self.fps > 100000:
+            raise ValueError(f"fps: expected a frame rate in (0, 100000] Hz, got {self.fps}")
+        if not 0.05 <= self.turn_duration_s <= 60:
+            raise ValueError(
+                f"turn_duration_s: expected a duration in [0.05, 60] s, got {self.turn_duration_s}"
+            )
+        if not 0 < self.duration_s <= self.turn_duration_s * (1 + 1e-12):
+            raise ValueError(
+                f"duration_s: expected a duration in (0, turn_duration_s = {self.turn_duration_s}] s, "
+                f"got {self.duration_s}"
+            )
+        if self.n_frames < 2:
+            raise ValueError(
+                f"duration_s, fps: expected at least 2 frames, got {self.n_frames} "
+                f"({self.duration_s} s at {self.fps} Hz)"
+            )
+        if not 0.0 < self.marker_radius_m <= 0.2:
+            raise ValueError(f"marker_radius_m: expected a radius in (0, 0.2] m, got {self.marker_radius_m}")
+        if self.noise_sigma < 0:
+            raise ValueError(f"noise_sigma: expected a non-negative sigma, got {self.noise_sigma}")
+        if not 0.0 <= self.blur_sigma_px <= 20.0:
+            raise ValueError(f"blur_sigma_px: expected a sigma in [0, 20] px, got {self.blur_sigma_px}")
+        if abs(self.brightness_drift) > 0.5:
+            raise ValueError(
+                f"brightness_drift: expected a relative drift in [-0.5, 0.5], got {self.brightness_drift}"
+            )
+        if _integer(self.bit_depth, "bit_depth") not in (8, 16):
+            raise ValueError(f"bit_depth: expected 8 or 16, got {self.bit_depth}")
+        seed = _integer(self.seed, "seed")
+        if seed < 0:
+            raise ValueError(f"seed: expected a non-negative int, got {seed}")
+        object.__setattr__(self, "seed", seed)
+        object.__setattr__(self, "bit_depth", int(self.bit_depth))
+        object.__setattr__(self, "n_cameras", n)
+        names = self.camera_names
+        if isinstance(names, str) or not isinstance(names, (tuple, list)):
+            raise TypeError(f"camera_names: expected a tuple of str, got {type(names).__name__}")
+        names = tuple(names)
+        if names:
+            if len(names) != n:
+                raise ValueError(f"camera_names: expected {n} names (n_cameras), got {len(names)}")
+            for name in names:
+                if not isinstance(name, str) or not _NAME_RE.match(name):
+                    raise ValueError(
+                        f"camera_names: expected names of letters, digits, '_', '-', '.', got {name!r}"
+                    )
+            if len(set(names)) != n:
+                raise ValueError(f"camera_names: expected unique names, got {names}")
+        elif n > 26:
+            raise ValueError(f"camera_names: give names for more than 26 cameras (n_cameras = {n})")
+        object.__setattr__(self, "camera_names", names)
+        self._check_distortion()
+
+    # -- derived values --------------------------------------------------------
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The camera names in order (``camera_names`` or ``"A", "B", ...``)."""
+        if self.camera_names:
+            return self.camera_names
+        return tuple(chr(ord("A") + c) for c in range(self.n_cameras))
+
+    @property
+    def n_frames(self) -> int:
+        """Number of frames: every ``i / fps <= duration_s``."""
+        return int(math.floor(self.duration_s * self.fps * (1 + 1e-12) + 1e-9)) + 1
+
+    @property
+    def focal_length_px(self) -> float:
+        """The focal length in use (px)."""
+        if self.focal_px is not None:
+            return self.focal_px
+        return self.image_size[0] * self.distance_m / _PERFORMANCE_SPACE_M
+
+    @property
+    def dist(self) -> tuple[float, ...]:
+        """OpenCV distortion coefficients ``(k1, k2, p1, p2, k3)``; empty if all are zero."""
+        d = (self.k1, self.k2, self.p1, self.p2, self.k3)
+        return d if any(v != 0.0 for v in d) else ()
+
+    def replace(self, **changes) -> SynthSettings:
+        """A copy with some fields changed (``dataclasses.replace``)."""
+        return dataclasses.replace(self, **changes)
+
+    def _check_distortion(self) -> None:
+        if not self.dist:
+            return
+        w, h = self.image_size
+        f = self.focal_length_px
+        # Normalised corner radius (principal point at the image centre), with margin.
+        r_max = 1.2 * math.hypot(w / 2.0, h / 2.0) / f
+        r = np.linspace(0.0, r_max, 512)
+        r2 = r * r
+        radial = 1 + self.k1 * r2 + self.k2 * r2**2 + self.k3 * r2**3
+        slope = 1 + 3 * self.k1 * r2 + 5 * self.k2 * r2**2 + 7 * self.k3 * r2**3
+        tangential = 6.0 * (abs(self.p1) + abs(self.p2)) * r
+        if np.any(radial <= 0.5) or np.any(slope - tangential <= 0.2):
+            raise ValueError(
+                "k1, k2, p1, p2, k3: the lens distortion is too strong (it folds over or "
+                f"shrinks the image by half within its corners at focal_px = {f:g})"
+            )
+
+
+def frame_times_s(settings: SynthSettings) -> np.ndarray:
+    """Times of the frames.
+
+    Parameters
+    ----------
+    settings : SynthSettings
+
+    Returns
+    -------
+    (T,) float, s
+        ``i / fps`` for ``i = 0 .. n_frames - 1``.
+
+    Examples
+    --------
+    >>> frame_times_s(SynthSettings(fps=10.0, duration_s=0.3)).tolist()
+    [0.0, 0.1, 0.2, 0.3]
+    """
+    _check_settings(settings)
+    return np.arange(settings.n_frames) / settings.fps
+
+
+def _check_settings(settings) -> SynthSettings:
+    if not isinstance(settings, SynthSettings):
+        raise TypeError(f"settings: expected a SynthSettings, got {type(settings).__name__}")
+    return settings
+
+
+def build_cameras(settings: SynthSettings) -> tuple[Camera, ...]:
+    """The cameras of the scene, in order.
+
+    Parameters
+    ----------
+    settings : SynthSettings
+
+    Returns
+    -------
+    tuple of calib.Camera
+        Camera ``c`` stands at azimuth ``azimuth_deg + c * angle_deg``,
+        ``distance_m`` from the circle centre and ``height_m`` above the
+        ground, aimed at ``(0, 0, target_height_m)``.
+
+    Examples
+    --------
+    >>> cam = build_cameras(SynthSettings(azimuth_deg=0.0))[0]
+    >>> np.round(cam.center_m, 6).tolist()
+    [50.0, 0.0, 1.5]
+    """
+    s = _check_settings(settings)
+    cams = []
+    for c, name in enumerate(s.names):
+        az = math.radians(s.azimuth_deg + c * s.angle_deg)
+        position = (s.distance_m * math.cos(az), s.distance_m * math.sin(az), s.height_m)
+        cams.append(
+            look_at_camera(
+                name,
+                position_m=position,
+                target_m=(0.0, 0.0, s.target_height_m),
+                image_size=s.image_size,
+                focal_px=s.focal_length_px,
+                roll_deg=s.roll_deg,
+                dist=s.dist,
+            )
+        )
+    return tuple(cams)
+
+
+_POLE_RADIUS_M = 1.5
+_POLE_AZIMUTHS_DEG = (30.0, 90.0, 150.0, 210.0, 270.0, 330.0)
+_POLE_HEIGHTS_M = (0.25, 0.95, 1.65)
+
+
+def control_points_m() -> np.ndarray:
+    """The calibration frame: 18 markers on 6 vertical poles around the circle.
+
+    The poles stand 1.5 m from the centre (outside the 1.0675 m circle) at
+    azimuths 30, 90, ..., 330 deg; each carries 3 markers, at 0.25, 0.95 and
+    1.65 m plus 0.1 m times the pole's index modulo 3, so no two markers are
+    at the same height on neighbouring poles and the points are far from
+    coplanar.
+
+    Returns
+    -------
+    (18, 3) float, m
+        Pole by pole, bottom to top (names in :func:`control_point_names`).
+
+    Examples
+    --------
+    >>> p = control_points_m()
+    >>> np.round(np.hypot(p[:, 0], p[:, 1]), 6).tolist() == [1.5] * 18
+    True
+    """
+    pts = []
+    for k, az_deg in enumerate(_POLE_AZIMUTHS_DEG):
+        az = math.radians(az_deg)
+        for h in _POLE_HEIGHTS_M:
+            pts.append((_POLE_RADIUS_M * math.cos(az), _POLE_RADIUS_M * math.sin(az), h + 0.1 * (k % 3)))
+    return np.array(pts)
+
+
+def control_point_names() -> tuple[str, ...]:
+    """Names of the control points: ``"P00"`` .. ``"P17"``, in the order of :func:`control_points_m`."""
+    return tuple(f"P{k:02d}" for k in range(len(_POLE_AZIMUTHS_DEG) * len(_POLE_HEIGHTS_M)))
