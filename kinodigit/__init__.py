@@ -7,7 +7,7 @@ imports it back.
 from .demo import DemoResult, run_demo, simulated_clicks
 from .evaluate import ErrorStats, Truth, error_stats, evaluate_run, format_table, load_truth
 from .outputs import read_tracks2d, write_kinematics, write_points3d, write_tracks2d
-from .pipeline import INPUT_ERRORS, RunResult, RunSettings, load_trial_inputs, run_trial, write_outputs
+from .pipeline import INPUT_ERRORS, RunResult, RunSettings, load_trial_inputs, reconstruct, run_trial, write_outputs
 from .synthtrial import make_synthetic_trial, synth_settings_from_options
 from .trial import (
     CameraSource,
@@ -40,6 +40,7 @@ __all__ = [
     "INPUT_ERRORS",
     "load_trial_inputs",
     "run_trial",
+    "reconstruct",
     "write_outputs",
     "make_synthetic_trial",
     "synth_settings_from_options",

@@ -93,6 +93,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("synth", help="render a synthetic trial with exact ground truth")
     p.add_argument("out", type=Path, help="trial folder to create (empty or absent)")
+    p.add_argument("--replace", action="store_true", help="replace OUT if it is an earlier synthetic trial")
     _synth_arguments(p)
 
     p = sub.add_parser("run", help="track, triangulate, smooth and compute kinematics of a trial")
@@ -101,7 +102,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("demo", help="render a synthetic trial, seed it, run it and print its errors")
     p.add_argument("out", type=Path, nargs="?", default=Path("kinodigit-demo"),
-                   help="trial folder to create (default ./kinodigit-demo; must be empty or absent)")
+                   help="trial folder to create (default ./kinodigit-demo; an earlier demo there is replaced)")
     p.add_argument("--click-sigma-px", type=float, default=0.5, help="simulated click error per axis (px)")
     _synth_arguments(p)
     _run_arguments(p)
@@ -131,7 +132,7 @@ def main(argv=None) -> int:
         if args.command == "synth":
             from .synthtrial import make_synthetic_trial
 
-            folder = make_synthetic_trial(args.out, settings=synth, progress=progress)
+            folder = make_synthetic_trial(args.out, settings=synth, replace=args.replace, progress=progress)
             print(f"synthetic trial written to {folder}")
         elif args.command == "run":
             from .pipeline import run_trial, write_outputs

@@ -77,7 +77,8 @@ def run_demo(out, *, synth_settings=None, run_settings: RunSettings | None = Non
     Parameters
     ----------
     out : str or os.PathLike
-        The trial folder to create (must be empty or absent).
+        The trial folder to create: absent, empty, or an earlier synthetic
+        trial (which is replaced).
     synth_settings : vision.SynthSettings, optional
     run_settings : RunSettings, optional
     click_sigma_px : float, px
@@ -93,7 +94,7 @@ def run_demo(out, *, synth_settings=None, run_settings: RunSettings | None = Non
     """
     timings = {}
     t0 = time.perf_counter()
-    folder = make_synthetic_trial(out, settings=synth_settings, progress=progress)
+    folder = make_synthetic_trial(out, settings=synth_settings, replace=True, progress=progress)
     timings["render synthetic trial"] = time.perf_counter() - t0
     truth = load_truth(folder)
     spec = read_trial(folder)

@@ -30,7 +30,7 @@ from vision import FrameError, TrackerSettings, open_frames, track_camera
 from .outputs import write_kinematics, write_points3d, write_tracks2d
 from .trial import TrialError, TrialSpec, frames_path, read_seeds, read_trial, seeds_by_camera
 
-__all__ = ["RunSettings", "RunResult", "load_trial_inputs", "run_trial", "write_outputs", "INPUT_ERRORS"]
+__all__ = ["RunSettings", "RunResult", "load_trial_inputs", "run_trial", "reconstruct", "write_outputs", "INPUT_ERRORS"]
 
 logger = logging.getLogger(__name__)
 
@@ -196,6 +196,55 @@ def run_trial(folder, *, settings: RunSettings | None = None, progress=None) -> 
         tracks[c], score[c], sigma[c], status2d[c] = result.xy_px, result.score, result.sigma_px, result.status
         timings[f"track {cameras[c].name}"] = time.perf_counter() - t0
 
+    recon = reconstruct(tracks, status2d, cameras, fps=spec.fps, landmarks=spec.landmarks, settings=settings)
+    timings.update(recon.pop("timings_s"))
+    return RunResult(
+        spec=spec,
+        cameras=cameras,
+        tracks_px=tracks,
+        score=score,
+        sigma_px=sigma,
+        status2d=status2d,
+        settings=settings,
+        timings_s=timings,
+        **recon,
+    )
+
+
+def reconstruct(tracks_px, status2d, cameras, *, fps: float, landmarks, settings: RunSettings | None = None) -> dict:
+    """The stages after tracking: triangulate, fill gaps, smooth, differentiate, centre of mass.
+
+    Parameters
+    ----------
+    tracks_px : (C, T, K, 2) float, px
+        Distorted image points per camera, NaN where missing.
+    status2d : (C, T, K) int8
+        Their provenance (``calib.Status``).
+    cameras : sequence of calib.Camera
+        In the order of axis 0.
+    fps : float, frames/s
+    landmarks : sequence of str
+        Names of the ``K`` landmarks (the segment table refers to them).
+    settings : RunSettings, optional
+
+    Returns
+    -------
+    dict
+        The :class:`RunResult` fields ``time_s, raw_m, reproj_px, ray_gap_m,
+        n_cameras, status3d, points_m, velocity_m_s, acceleration_m_s2,
+        com_m, com_velocity_m_s, com_acceleration_m_s2, notes`` and the
+        stage wall times ``timings_s``.
+    """
+    settings = settings or RunSettings()
+    tracks = np.asarray(tracks_px, dtype=float)
+    if tracks.ndim != 4 or tracks.shape[-1] != 2 or tracks.shape[0] != len(cameras):
+        raise ValueError(f"tracks_px: expected shape ({len(cameras)}, T, K, 2), got {tracks.shape}")
+    C, T, K, _ = tracks.shape
+    status2d = np.asarray(status2d)
+    if status2d.shape != (C, T, K):
+        raise ValueError(f"status2d: expected shape {(C, T, K)}, got {status2d.shape}")
+    timings: dict[str, float] = {}
+
     t0 = time.perf_counter()
     tri = triangulate(tracks.reshape(C, T * K, 2), cameras)
     raw = tri.points_m.reshape(T, K, 3)
@@ -210,7 +259,6 @@ def run_trial(folder, *, settings: RunSettings | None = None, progress=None) -> 
     timings["fill gaps"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    fps = spec.fps
     notes = []
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RuntimeWarning)
@@ -224,19 +272,13 @@ def run_trial(folder, *, settings: RunSettings | None = None, progress=None) -> 
 
     t0 = time.perf_counter()
     table = load_segment_table(sex=settings.sex)
-    com = body_com(smooth, spec.landmarks, table)
-    com_v = body_com(vel, spec.landmarks, table)
-    com_a = body_com(acc, spec.landmarks, table)
+    com = body_com(smooth, tuple(landmarks), table)
+    com_v = body_com(vel, tuple(landmarks), table)
+    com_a = body_com(acc, tuple(landmarks), table)
     timings["centre of mass"] = time.perf_counter() - t0
 
-    return RunResult(
-        spec=spec,
-        cameras=cameras,
+    return dict(
         time_s=np.arange(T) / fps,
-        tracks_px=tracks,
-        score=score,
-        sigma_px=sigma,
-        status2d=status2d,
         raw_m=filled,
         reproj_px=tri.reproj_px.reshape(T, K),
         ray_gap_m=tri.ray_gap_m.reshape(T, K),
@@ -248,9 +290,8 @@ def run_trial(folder, *, settings: RunSettings | None = None, progress=None) -> 
         com_m=com,
         com_velocity_m_s=com_v,
         com_acceleration_m_s2=com_a,
-        settings=settings,
-        timings_s=timings,
         notes=tuple(notes),
+        timings_s=timings,
     )
 
 

@@ -40,7 +40,11 @@ def synth_settings_from_options(options: dict) -> SynthSettings:
     return SynthSettings(**options)
 
 
-def make_synthetic_trial(out, *, settings: SynthSettings | None = None, progress=None) -> Path:
+MARKER_FILE = ".kinodigit-synthetic"
+
+
+def make_synthetic_trial(out, *, settings: SynthSettings | None = None, replace: bool = False,
+                         progress=None) -> Path:
     """Render a synthetic trial into the folder ``out`` and make it a complete trial folder.
 
     Parameters
@@ -49,6 +53,11 @@ def make_synthetic_trial(out, *, settings: SynthSettings | None = None, progress
         A folder that does not exist or is empty (a user's files are never
         overwritten).
     settings : vision.SynthSettings, optional
+    replace : bool
+        Allow ``out`` to be a synthetic trial made earlier by this function
+        (it carries a ``.kinodigit-synthetic`` marker file); it is replaced
+        as a whole once the new trial is complete. Any other non-empty
+        folder is still refused.
     progress : callable, optional
         ``progress(stage, done, total)``.
 
@@ -64,8 +73,12 @@ def make_synthetic_trial(out, *, settings: SynthSettings | None = None, progress
         If ``out`` exists and is not an empty folder.
     """
     out = Path(out)
-    if out.exists() and (not out.is_dir() or any(out.iterdir())):
-        raise TrialError(f"{out}: exists and is not an empty folder (choose a new folder for the synthetic trial)")
+    previous = out.is_dir() and (out / MARKER_FILE).is_file()
+    if out.exists() and (not out.is_dir() or any(out.iterdir())) and not (replace and previous):
+        hint = " or pass --replace" if previous else ""
+        raise TrialError(
+            f"{out}: exists and is not an empty folder (choose a new folder for the synthetic trial{hint})"
+        )
     settings = settings or SynthSettings()
     # half-rendered folders are not left behind: render into a sibling, then rename
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -87,9 +100,15 @@ def make_synthetic_trial(out, *, settings: SynthSettings | None = None, progress
             cameras=tuple(CameraSource(c.name, d) for c, d in zip(trial.cameras, trial.frame_dirs)),
         )
         write_trial(staging, spec)
+        (staging / MARKER_FILE).write_text("made by kinodigit synth; may be replaced by kinodigit demo\n")
         if out.exists():
-            out.rmdir()
-        staging.rename(out)
+            old = out.parent / f".{out.name}.old"
+            shutil.rmtree(old, ignore_errors=True)
+            out.rename(old)
+            staging.rename(out)
+            shutil.rmtree(old)
+        else:
+            staging.rename(out)
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise

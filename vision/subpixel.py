@@ -4,7 +4,11 @@ The building blocks of :mod:`vision.track`: cut a template centred on a
 sub-pixel point (:func:`extract_template`), find it in a search window with
 ``cv2.matchTemplate(..., cv2.TM_CCOEFF_NORMED)`` and refine the integer
 correlation peak to sub-pixel precision (:func:`match_template`,
-:func:`subpixel_peak`).
+:func:`subpixel_peak`). :func:`correlation_map` keeps the whole score map so
+that several peaks (:func:`find_peaks`) can be compared and any of them
+refined (:meth:`ScoreMap.match`). Two helpers look at the feature under a
+click: :func:`symmetric_centre` (the centre of a point-symmetric feature such
+as a marker) and :func:`blob_scale` (its size).
 
 Image points are ``(x, y)`` px with the origin at the centre of the top-left
 pixel (pixel ``(row i, col j)`` is centred on ``x = j``, ``y = i``).
@@ -61,6 +65,8 @@ __all__ = [
     "correlation_map",
     "match_template",
     "normalise_template",
+    "symmetric_centre",
+    "blob_scale",
 ]
 
 _SIGMA_FLOOR_PX = 0.02
@@ -423,3 +429,92 @@ def match_template(image, template, *, centre_xy_px, search_radius_px: int,
     """
     return correlation_map(image, template, centre_xy_px=centre_xy_px, search_radius_px=search_radius_px,
                            min_contrast=min_contrast).match()
+
+
+def symmetric_centre(image, xy_px, *, half_px: int, max_shift_px: float, min_symmetry: float = 0.8,
+                     iterations: int = 2) -> tuple[tuple[float, float], float]:
+    """The centre of a point-symmetric feature (a marker) near a point, or the point itself.
+
+    The patch centred on a point ``c`` is turned by half a turn and matched
+    near ``c``: when the feature's centre of symmetry is at ``c + e`` the
+    turned patch fits best at ``c + 2 e``, so ``e`` is half the match's
+    offset (sub-pixel, :func:`match_template`). Repeated ``iterations`` times.
+
+    Parameters
+    ----------
+    image : (H, W) float ndarray
+        Grey image.
+    xy_px : (2,) array_like
+        Starting point ``(x, y)`` px (a click).
+    half_px : int
+        Half size of the patch, px (about the feature's radius plus a margin).
+    max_shift_px : float
+        Largest accepted correction, px; a farther centre leaves the point
+        unchanged.
+    min_symmetry : float
+        Smallest NCC between the patch and its half turn for the feature to
+        count as symmetric (a disk marker scores about 0.95, a marker half
+        hidden by a limb about 0.6, most natural features much less).
+
+    Returns
+    -------
+    ((x, y), symmetry)
+        The centre (or ``xy_px`` unchanged) and the last symmetry score.
+
+    Examples
+    --------
+    >>> yy, xx = np.mgrid[0:40, 0:40]
+    >>> img = np.exp(-((xx - 20.3) ** 2 + (yy - 19.6) ** 2) / 8.0).astype(np.float32)
+    >>> (x, y), sym = symmetric_centre(img, (21.0, 19.0), half_px=6, max_shift_px=1.5)
+    >>> round(x, 2), round(y, 2), sym > 0.95
+    (20.3, 19.6, True)
+    """
+    img = _as_image(image)
+    x0, y0 = _as_point(xy_px, "xy_px")
+    c = (x0, y0)
+    sym = math.nan
+    for _ in range(int(iterations)):
+        patch = extract_template(img, c, half_px=half_px)
+        turned = np.ascontiguousarray(patch[::-1, ::-1])
+        m = match_template(img, turned, centre_xy_px=c, search_radius_px=math.ceil(2 * max_shift_px) + 1)
+        sym = m.score
+        if not m.found or not m.score >= min_symmetry:
+            return (x0, y0), sym
+        c = (0.5 * (c[0] + m.xy_px[0]), 0.5 * (c[1] + m.xy_px[1]))
+    if math.dist(c, (x0, y0)) > max_shift_px:
+        return (x0, y0), sym
+    return c, sym
+
+
+#: Gaussian scales (px) tried by :func:`blob_scale`.
+BLOB_SCALES_PX = (1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 5.0, 6.0, 7.0, 8.0, 10.0)
+
+
+def blob_scale(image, xy_px) -> float:
+    """Characteristic size of the feature at a point: the scale-normalised Laplacian's best scale, px.
+
+    The Gaussian standard deviation ``s`` in :data:`BLOB_SCALES_PX` that
+    maximises ``s^2 |LoG_s * image|`` at ``xy_px`` (Lindeberg's scale
+    selection): about ``sigma`` for a Gaussian blob of standard deviation
+    ``sigma``, ``r / sqrt(2)`` for a disk of radius ``r``.
+
+    Examples
+    --------
+    >>> yy, xx = np.mgrid[0:80, 0:80]
+    >>> blob_scale(np.exp(-((xx - 40) ** 2 + (yy - 40) ** 2) / (2 * 4.0**2)), (40, 40))
+    4.0
+    >>> blob_scale((np.hypot(xx - 40, yy - 40) < 7.0).astype(float), (40.2, 39.8))
+    5.0
+    """
+    img = _as_image(np.asarray(image, dtype=np.float32))
+    x, y = _as_point(xy_px, "xy_px")
+    h, w = img.shape
+    ix, iy = min(max(int(round(x)), 0), w - 1), min(max(int(round(y)), 0), h - 1)
+    r = int(3 * BLOB_SCALES_PX[-1]) + 2
+    y0, x0 = max(iy - r, 0), max(ix - r, 0)
+    patch = np.ascontiguousarray(img[y0 : iy + r + 1, x0 : ix + r + 1])
+    best = (-1.0, BLOB_SCALES_PX[0])
+    for s in BLOB_SCALES_PX:
+        lap = cv2.Laplacian(cv2.GaussianBlur(patch, (0, 0), s, borderType=cv2.BORDER_REPLICATE), cv2.CV_32F)
+        best = max(best, (s * s * abs(float(lap[iy - y0, ix - x0])), s))
+    return best[1]

@@ -9,69 +9,95 @@ frame by frame, so each frame is decoded once per pass:
 * a backward pass from the latest *first* seed of any landmark down to
   frame 0 (each landmark is tracked backwards from its own first seed).
 
-At a seed frame the sample is the click itself (``Status.SEEDED``) and the
-click's template becomes the landmark's reference template from then on
-(a later seed re-anchors the forward pass).
+At a seed frame the sample is the click itself (``Status.SEEDED``). Tracking
+starts from the centre of the point-symmetric feature under the click (a
+marker; ``snap_seeds_px``) when there is one, and the patch there becomes
+the landmark's reference template (a later seed re-anchors the forward pass).
 
-Per frame and landmark (see :class:`TrackerSettings` for the numbers):
+Two templates per landmark (see :class:`TrackerSettings` for the numbers):
+the *matching* template (``template_half_px``: the tracked detail itself)
+finds candidates, gives the sub-pixel position and the score; the larger
+*context* template (``context_half_px``: the detail's surroundings, e.g. the
+limb) only chooses between candidates that the matching template scores
+alike, such as two identical markers. By default both sizes follow the size
+of the feature under each seed (``template_scale``).
+
+Per frame, first for the landmarks being tracked:
 
 1. **predict** the position from the last measured samples
    (:func:`vision.motion.predict_position`: constant acceleration from three
    consecutive samples, else constant velocity, else the last position);
-2. **search** the template in a window around the prediction whose half size
-   grows with the landmark's speed (``search_radius_px +
-   search_speed_factor * speed``), or ``initial_search_radius_px`` while no
-   velocity is known (the first frame after a seed or a re-acquisition);
-   the template is large (``template_half_px``, several times a marker or a
-   joint) so that its surroundings tell apart landmarks that look alike;
-3. **classify** the best correlation peak:
+2. **search** a window around the prediction whose half size grows with the
+   speed (``search_radius_px + search_speed_factor * speed``), or
+   ``initial_search_radius_px`` while no velocity is known (the first frame
+   after a seed or a re-acquisition); the candidates are the peaks within
+   the *gate* ``max_jump_px + jump_speed_factor * speed`` of the prediction;
+3. **classify** the best candidate:
 
    * ``LOST`` (NaN position; the last position is never held): no interior
-     peak (window outside the image, peak on the window edge), a score
-     ``< lost_score`` or ``lost_drop`` below the landmark's *typical score*
-     (the median of its recent confident scores: an occlusion makes the score
-     fall even where the absolute level stays high), or a distance from the
-     prediction beyond the gate ``max_jump_px + jump_speed_factor * speed``;
-   * doubtful, ``PREDICTED``: a score ``< min_score`` or ``doubtful_drop``
-     below the typical score, or *ambiguous*: another peak, farther than
-     half the template size from the best and within the gate, scores
-     within ``ambiguity_margin`` of it (two candidates the appearance cannot
-     separate). The sample is the *prediction* (the code's meaning: "the
+     peak, no peak within the gate, a score ``< lost_score`` or more than
+     ``lost_drop`` below the landmark's *typical score* (the median of its
+     recent confident scores: an occluder makes the score fall even where
+     its absolute level stays high);
+   * doubtful, ``PREDICTED``: a score ``< min_score`` or more than
+     ``doubtful_drop`` below the typical score, or *ambiguous* (another
+     candidate within ``ambiguity_margin`` of the best, matching plus
+     context). The sample is the *prediction* (the code's meaning: "the
      tracker's prediction, the match was doubtful"), its ``sigma_px`` the
      match's combined with the match-prediction distance; more than
      ``max_predicted_frames`` doubtful frames in a row are a loss;
-   * otherwise ``TRACKED``; the position is refined with the template's
-     central ``refine_half_px`` part (the landmark itself, without the
-     surroundings that move differently) within 2 px of the peak;
+   * otherwise ``TRACKED`` (after doubtful frames only if :func:`verify
+     <vision.track_state.verify>` does not refute it, see 6.);
 
-4. **exclusion**: two landmarks cannot be at the same place. When two
-   ``TRACKED`` candidates of a frame are closer than ``min_separation_px``
-   (one landmark jumped onto another, or one hides the other), the one whose
-   score fell more below its typical score is ``LOST``; a seed always wins;
-5. **re-acquisition**: after a loss the landmark is searched for
-   ``reacquire_frames`` frames around its extrapolated position in a window
-   that grows with the frames lost (up to ``reacquire_radius_px``); it is
-   re-acquired (``TRACKED``) only on an unambiguous peak scoring at least
-   ``reacquire_score`` and no more than ``doubtful_drop`` below its typical
-   score (and not on another landmark); after that it stays ``LOST`` until
-   the next seed.
+4. **exclusion**: two landmarks cannot be at one place. When two ``TRACKED``
+   candidates are closer than ``min_separation_px`` (one jumped onto the
+   other, or one hides the other), the more surprising one (farther from its
+   prediction, further below its typical score) is ``LOST``; seeds and the
+   other pass's confident samples always win;
 
-Template update policy: the match template is
-``w * R + (1 - w) * A`` (``w = reference_weight``), where ``R`` is the
-normalised (zero-mean, unit-std) template cut at the latest seed and ``A``
-an adaptive template, reset to ``R`` at every seed and updated after every
-``TRACKED`` sample as ``A <- (1 - a) A + a P`` (``a = update_rate``, ``P`` the
-normalised patch at the matched sub-pixel position). The reference keeps
-the adaptive part from drifting; the adaptive part follows slow changes in
-appearance (a limb turning). Doubtful and lost samples do not update it.
+then for the lost landmarks, knowing where the others are:
+
+5. **re-acquisition**: a lost landmark is searched for (up to
+   ``reacquire_frames`` frames) around the segment from its last sample to
+   its extrapolation (it may have slowed down or kept going), with a gate
+   growing with the frames lost up to ``reacquire_radius_px``; peaks on other
+   landmarks' confident positions do not count. The best peak scoring at
+   least ``reacquire_score`` (and no more than ``doubtful_drop`` below the
+   typical score) is a *candidate*; when others are as good (matching plus
+   context score within ``ambiguity_margin``) they are candidates too, and
+   only a single survivor of the verification is kept;
+6. **verification** of every candidate (re-acquisitions, and matches after
+   doubtful frames): it is followed back in time, with its own appearance,
+   through the frames since the landmark's last confident sample. It is
+   refuted if it sat on another landmark's confident sample, if it stayed in
+   view all along but away from where the landmark was ("continuous"
+   candidates must end there), or if it emerged from an occlusion outside
+   the landmark's region. A candidate that emerged more than a frame after
+   the last confident sample is moreover withdrawn when another
+   unaccounted-for landmark (lost, or doubtful) could have got there too
+   (identical markers cannot be told apart after an occlusion, so the
+   tracker would rather stay ``LOST``), or when the landmark's own motion is
+   not known yet;
+7. a surviving re-acquisition is tentative (stored ``LOST``) until the next
+   frame confirms it with a confident match; then it and the positions found
+   on the way back are ``TRACKED``.
+
+Template update policy: each template is ``w * R + (1 - w) * A``
+(``w = reference_weight``), where ``R`` is the normalised (zero-mean,
+unit-std) patch at the latest seed and ``A`` an adaptive template, reset to
+``R`` at every seed and updated after every ``TRACKED`` sample as
+``A <- (1 - a) A + a P`` (``a = update_rate``, ``P`` the normalised patch at
+the matched sub-pixel position). The reference keeps the adaptive part from
+drifting; the adaptive part follows slow changes in appearance (a limb
+turning). Doubtful and lost samples do not update it.
 """
 
 from __future__ import annotations
 
+import collections
 import logging
 import math
 import operator
-import statistics
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -81,44 +107,61 @@ import numpy as np
 from calib.provenance import Status
 
 from vision.frames import FrameSource
-from vision.motion import Prediction, predict_position
-from vision.subpixel import Match, correlation_map, extract_template, find_peaks, normalise_template
+from vision.track_state import CONFIDENT, CONFIRMING, GAVE_UP, LOST, OFF, TRACKING, LandmarkTrack, decide
 
 __all__ = ["TrackerSettings", "TrackResult", "track_camera"]
 
 logger = logging.getLogger(__name__)
 
 _MOTION_MODELS = ("position", "velocity", "acceleration")
+_HISTORY_FRAMES = 12  # frames kept to follow re-acquisition candidates back in time
 
 
 @dataclass(frozen=True)
 class TrackerSettings:
-    """Parameters of :func:`track_camera` (module docstring for how they act).
+    """Parameters of :func:`track_camera` (the module docstring says how they act).
+
+    The defaults suit landmarks about 10 px in radius (the synthetic trials'
+    markers at 1024x768) filmed at 100 frames/s; scale the pixel sizes with
+    the landmarks' size in the image.
 
     Attributes
     ----------
     template_half_px : int
-        Template half size, px: the template is ``2 n + 1`` pixels square.
-        Make it 2-2.5 times the size of the tracked detail (a marker's radius,
-        a joint's half width) so that it holds some surroundings.
-    refine_half_px : int
-        Half size of the central part of the template that refines the
-        position, px; ``< template_half_px``; 0 refines with the whole template.
+        Half size of the matching template, px (``2 n + 1`` pixels square):
+        the tracked detail itself (a marker, a joint) with a small margin. It
+        finds the candidates and gives the position and the score (see also
+        ``template_scale``).
+    context_half_px : int
+        Half size of the context template, px: 0 for none, else
+        ``> template_half_px``, about twice the tracked detail's size so that
+        it holds its surroundings (the limb, the neighbouring landmarks). It
+        only chooses between candidates the matching template scores alike.
+    template_scale : float
+        When > 0, each landmark's template sizes are set at its seed from the
+        size of the feature under the click: the matching template's half size
+        is ``template_scale`` times the feature's blob scale
+        (:func:`vision.subpixel.blob_scale`), between 3 px and
+        ``2 * template_half_px``, and the context template keeps its ratio to
+        it. 0 uses ``template_half_px`` and ``context_half_px`` as they are.
+    candidate_margin : float
+        Peaks scoring within this margin of the best one (inside the gate)
+        are candidates, compared by matching plus context score, in [0, 1].
     search_radius_px : int
         Half size of the square search window for a landmark at rest, px.
     search_speed_factor : float
         Extra search half size per px/frame of the landmark's speed, >= 0.
     initial_search_radius_px : int
         Search half size while no velocity is known (the first frame after a
-        seed or a re-acquisition), px; ``>= search_radius_px``.
+        seed), px; ``>= search_radius_px``.
     max_jump_px : float
         Gate at rest: the largest plausible distance between the match and
-        the prediction, px; a farther match is a loss. While no velocity is
+        the prediction, px (a farther match is a loss). While no velocity is
         known only the search window limits the step.
     jump_speed_factor : float
         Gate growth per px/frame of speed, >= 0.
     min_score : float
-        NCC score below which a match is doubtful (``PREDICTED``).
+        NCC score below which a match is doubtful (``PREDICTED``), in [-1, 1].
     lost_score : float
         NCC score below which the landmark is ``LOST``; ``< min_score``.
     doubtful_drop : float
@@ -127,16 +170,16 @@ class TrackerSettings:
         A score this far below the typical score is an occlusion (``LOST``);
         ``> doubtful_drop``.
     ambiguity_margin : float
-        A second peak within the gate scoring within this margin of the best
-        makes the match doubtful, in [0, 1] (0 disables the test).
+        A second candidate scoring (matching plus context) within this margin
+        of the best makes the match doubtful, in [0, 1]; 0 disables the test.
     min_separation_px : float
-        Two landmarks tracked closer than this in one frame are one too
-        many, px (0 disables the test).
+        Two landmarks closer than this in one frame are one too many, px;
+        also how far from other landmarks' confident positions a
+        re-acquisition candidate must be; 0 disables the test.
     reference_weight : float
-        Weight in [0, 1] of the seed template in the match template (1: never
-        adapt).
+        Weight in [0, 1] of the seed template in each template (1: never adapt).
     update_rate : float
-        Rate in [0, 1] of the adaptive template's exponential update.
+        Rate in [0, 1] of the adaptive templates' exponential update.
     motion_model : str
         Highest prediction model: ``"position"`` (search around the last
         sample), ``"velocity"`` or ``"acceleration"`` (:mod:`vision.motion`).
@@ -144,51 +187,65 @@ class TrackerSettings:
         Most doubtful (``PREDICTED``) frames in a row before the landmark is
         declared lost.
     reacquire_frames : int
-        Frames after a loss during which the landmark is searched for again.
+        Frames after a loss during which the landmark is searched for again
+        (0: a lost landmark stays lost until its next seed).
     reacquire_radius_px : int
-        Largest search half size (also while re-acquiring), px;
+        Largest gate while re-acquiring (and largest search half size), px;
         ``>= initial_search_radius_px``.
     reacquire_score : float
-        NCC score needed to re-acquire a lost landmark; ``>= min_score``.
+        NCC score needed to re-acquire a lost landmark (and to follow a
+        candidate back in time); ``>= min_score``.
     min_contrast_ratio : float
         Image windows whose intensity standard deviation is below this
         fraction of the seed patch's score 0 (NCC is contrast-invariant and
         would otherwise match noise on a flat occluder), in [0, 1].
     seed_sigma_px : float
         ``sigma_px`` given to seeded (clicked) samples, px.
+    snap_seeds_px : float
+        Largest correction of a click to the centre of a point-symmetric
+        feature under it (a marker; :func:`vision.subpixel.symmetric_centre`),
+        px; 0 tracks from the clicks as they are. The seed sample keeps the
+        click; the templates and the track start from the centre.
+    snap_min_symmetry : float
+        Smallest symmetry score (NCC of the patch with its half turn) that
+        allows the correction, in [-1, 1].
 
     Examples
     --------
     >>> TrackerSettings(search_radius_px=12).template_half_px
-    20
+    12
     >>> TrackerSettings(min_score=0.3)
     Traceback (most recent call last):
     ...
     ValueError: lost_score: expected a value below min_score=0.3, got 0.35
     """
 
-    template_half_px: int = 20
-    refine_half_px: int = 12
+    template_half_px: int = 12
+    context_half_px: int = 24
+    template_scale: float = 3.4
+    candidate_margin: float = 0.15
     search_radius_px: int = 8
     search_speed_factor: float = 0.5
     initial_search_radius_px: int = 40
     max_jump_px: float = 6.0
     jump_speed_factor: float = 0.3
-    min_score: float = 0.6
+    min_score: float = 0.85
     lost_score: float = 0.35
     doubtful_drop: float = 0.1
     lost_drop: float = 0.25
     ambiguity_margin: float = 0.05
-    min_separation_px: float = 4.0
+    min_separation_px: float = 6.0
     reference_weight: float = 0.5
     update_rate: float = 0.2
     motion_model: str = "acceleration"
     max_predicted_frames: int = 3
-    reacquire_frames: int = 10
+    reacquire_frames: int = 15
     reacquire_radius_px: int = 60
-    reacquire_score: float = 0.75
+    reacquire_score: float = 0.9
     min_contrast_ratio: float = 0.2
     seed_sigma_px: float = 0.5
+    snap_seeds_px: float = 1.5
+    snap_min_symmetry: float = 0.8
 
     def __post_init__(self):
         def integer(name: str, low: int) -> None:
@@ -209,10 +266,12 @@ class TrackerSettings:
                 raise ValueError(f"{name}: expected >= {other}={getattr(self, other):g}, got {getattr(self, name):g}")
 
         integer("template_half_px", 1)
-        integer("refine_half_px", 0)
-        if self.refine_half_px >= self.template_half_px:
-            raise ValueError(f"refine_half_px: expected a value below template_half_px={self.template_half_px}, "
-                             f"got {self.refine_half_px}")
+        integer("context_half_px", 0)
+        if 0 < self.context_half_px <= self.template_half_px:
+            raise ValueError(f"context_half_px: expected 0 or a value above template_half_px={self.template_half_px}, "
+                             f"got {self.context_half_px}")
+        real("template_scale", 0.0, math.inf)
+        real("candidate_margin", 0.0, 1.0)
         integer("search_radius_px", 1)
         real("search_speed_factor", 0.0, math.inf)
         integer("initial_search_radius_px", 1)
@@ -243,6 +302,8 @@ class TrackerSettings:
         at_least("reacquire_score", "min_score")
         real("min_contrast_ratio", 0.0, 1.0)
         real("seed_sigma_px", 0.0, math.inf, open_low=True)
+        real("snap_seeds_px", 0.0, math.inf)
+        real("snap_min_symmetry", -1.0, 1.0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -283,213 +344,6 @@ class TrackResult:
     def n_landmarks(self) -> int:
         """Number of landmarks ``K``."""
         return int(self.status.shape[1])
-
-
-_OFF, _TRACKING, _LOST, _GAVE_UP = range(4)
-_NAN2 = (math.nan, math.nan)
-_TYPICAL_OF = 8  # the typical score is the median of this many recent confident scores
-_REFINE_RADIUS_PX = 2
-
-
-@dataclass
-class _Proposal:
-    """What a landmark's search found in a frame, before the exclusion test."""
-
-    status: Status
-    xy_px: tuple[float, float] = _NAN2
-    score: float = math.nan
-    sigma_px: float = math.nan
-    why: str = ""
-    surprise: float = 0.0  # exclusion ranking: the less surprising match keeps the place
-
-    @property
-    def sample(self):
-        return self.status, self.xy_px, self.score, self.sigma_px
-
-
-class _Landmark:
-    """Tracking state of one landmark during one pass."""
-
-    def __init__(self, index: int, settings: TrackerSettings):
-        self.index = index
-        self.s = settings
-        self.mode = _OFF
-        self.samples: list[tuple[int, tuple[float, float]]] = []  # last measured (t, xy)
-        self.scores: list[float] = []  # recent confident scores
-        self.reference = self.adaptive = None
-        self.min_contrast = 0.0
-        self.doubtful_for = self.lost_for = 0
-        self.speed_px = 0.0  # last known speed, px/frame
-
-    # -- state ---------------------------------------------------------------------------------
-    def seed(self, frame: np.ndarray, t: int, xy: tuple[float, float]) -> None:
-        patch = extract_template(frame, xy, half_px=self.s.template_half_px)
-        self.reference = normalise_template(patch)
-        self.min_contrast = self.s.min_contrast_ratio * float(patch.std())
-        if not self.reference.any():
-            logger.warning("landmark %d: the seed at frame %d, (%.1f, %.1f) px, is on a flat patch; "
-                           "it cannot be tracked", self.index, t, *xy)
-        self.adaptive = self.reference.copy()
-        if self.samples and self.mode == _TRACKING:
-            pred = self.predict(t)
-            if math.dist(pred.xy_px, xy) > self.gate(pred):
-                self.samples = []  # the track before this seed disagrees with it: no velocity across
-        else:
-            self.samples = []
-        self._push(t, xy)
-        self.scores = []
-        self.mode = _TRACKING
-        self.doubtful_for = self.lost_for = 0
-
-    def _push(self, t: int, xy) -> None:
-        self.samples = [*self.samples[-2:], (t, (float(xy[0]), float(xy[1])))]
-
-    @property
-    def typical(self) -> float:
-        """Median of the recent confident scores; NaN before two of them."""
-        return statistics.median(self.scores) if len(self.scores) >= 2 else math.nan
-
-    def predict(self, t: int) -> Prediction:
-        model = self.s.motion_model
-        if model == "position":
-            ta, xy = self.samples[-1]
-            return Prediction(xy, _NAN2, 0, abs(t - ta))
-        return predict_position(self.samples, t, use_acceleration=model == "acceleration")
-
-    def search_radius(self, pred: Prediction) -> int:
-        s = self.s
-        if not pred.has_velocity:
-            r = s.initial_search_radius_px
-        else:
-            r = s.search_radius_px + s.search_speed_factor * pred.speed_px
-        return int(min(math.ceil(r), s.reacquire_radius_px))
-
-    def gate(self, pred: Prediction) -> float:
-        if not pred.has_velocity:
-            return math.inf
-        return self.s.max_jump_px + self.s.jump_speed_factor * pred.speed_px
-
-    def template(self) -> np.ndarray:
-        w = np.float32(self.s.reference_weight)
-        return w * self.reference + (np.float32(1.0) - w) * self.adaptive
-
-    # -- one frame -----------------------------------------------------------------------------
-    def _surprise(self, m: Match, pred: Prediction, radius: int, reacquired: bool) -> float:
-        """How unexpected a match is: jump / window + score drop / lost_drop (+1 for a re-acquisition)."""
-        drop = self.typical - m.score if len(self.scores) >= 2 else 0.0
-        return math.dist(m.xy_px, pred.xy_px) / radius + max(drop, 0.0) / self.s.lost_drop + float(reacquired)
-
-    def _search(self, frame, pred: Prediction, radius: int, gate: float):
-        """(best match, ambiguous?) of the template around the prediction."""
-        tpl = self.template()
-        smap = correlation_map(frame, tpl, centre_xy_px=pred.xy_px, search_radius_px=radius,
-                               min_contrast=self.min_contrast)
-        if smap.failure:
-            return smap.match(), False
-        neighbourhood = max(self.s.template_half_px / 2.0, 2.0)
-        peaks = find_peaks(smap.scores, min_separation_px=neighbourhood, max_peaks=6)
-        m = smap.match(peaks[0][:2])
-        ambiguous = False
-        if self.s.ambiguity_margin > 0:
-            for i, j, sc in peaks[1:]:
-                if sc >= m.score - self.s.ambiguity_margin and math.dist(smap.xy_px(i, j), pred.xy_px) <= gate:
-                    ambiguous = True
-                    break
-        if m.found and self.s.refine_half_px > 0:
-            c, n = self.s.template_half_px, self.s.refine_half_px
-            core = tpl[c - n : c + n + 1, c - n : c + n + 1]
-            fine = correlation_map(frame, core, centre_xy_px=m.xy_px, search_radius_px=_REFINE_RADIUS_PX,
-                                   min_contrast=self.min_contrast).match()
-            if fine.found and math.dist(fine.xy_px, m.xy_px) <= _REFINE_RADIUS_PX - 0.5:
-                m = Match(fine.xy_px, m.score, fine.sigma_px)
-        return m, ambiguous
-
-    def propose(self, frame: np.ndarray, t: int) -> _Proposal:
-        """Search frame ``t``; no state changes (see :meth:`commit`)."""
-        s = self.s
-        if self.mode == _GAVE_UP or self.mode == _LOST and self.lost_for >= s.reacquire_frames:
-            return _Proposal(Status.LOST, why="gave up")
-        pred = self.predict(t)
-        h, w = frame.shape
-        inside = -0.5 <= pred.xy_px[0] <= w - 0.5 and -0.5 <= pred.xy_px[1] <= h - 0.5
-        typical = self.typical
-        if self.mode == _LOST:
-            if not inside:
-                return _Proposal(Status.LOST, why="predicted outside the image")
-            speed = pred.speed_px if pred.has_velocity else self.speed_px
-            grow = s.max_jump_px + s.jump_speed_factor * speed  # per frame since the last sample
-            radius = int(min(math.ceil(s.search_radius_px + s.search_speed_factor * speed + pred.steps * grow),
-                             s.reacquire_radius_px))
-            m, ambiguous = self._search(frame, pred, radius, math.inf)
-            if (m.found and not ambiguous and m.score >= s.reacquire_score
-                    and not m.score < typical - s.doubtful_drop):
-                return _Proposal(Status.TRACKED, m.xy_px, m.score, m.sigma_px, "re-acquired",
-                                 self._surprise(m, pred, radius, True))
-            return _Proposal(Status.LOST, score=m.score, why="not re-acquired")
-        if not inside:
-            return _Proposal(Status.LOST, why="predicted outside the image")
-        gate, radius = self.gate(pred), self.search_radius(pred)
-        m, ambiguous = self._search(frame, pred, radius, gate)
-        if not m.found:
-            return _Proposal(Status.LOST, score=m.score, why=m.failure)
-        if m.score < s.lost_score:
-            return _Proposal(Status.LOST, score=m.score, why=f"score {m.score:.2f} < lost_score")
-        if m.score < typical - s.lost_drop:
-            return _Proposal(Status.LOST, score=m.score, why=f"score {m.score:.2f} fell from {typical:.2f}")
-        jump = math.dist(m.xy_px, pred.xy_px)
-        if jump > gate:
-            return _Proposal(Status.LOST, score=m.score, why=f"jump of {jump:.1f} px > gate {gate:.1f} px")
-        if m.score >= s.min_score and not m.score < typical - s.doubtful_drop and not ambiguous:
-            return _Proposal(Status.TRACKED, m.xy_px, m.score, m.sigma_px,
-                             surprise=self._surprise(m, pred, radius, False))
-        why = "ambiguous" if ambiguous else f"score {m.score:.2f} doubtful"
-        if self.doubtful_for >= s.max_predicted_frames:
-            return _Proposal(Status.LOST, score=m.score, why=f"{self.doubtful_for + 1} doubtful frames in a row")
-        return _Proposal(Status.PREDICTED, pred.xy_px, m.score, math.hypot(m.sigma_px, jump), why)
-
-    def commit(self, frame: np.ndarray, t: int, p: _Proposal):
-        """Apply a (possibly demoted) proposal; returns the sample (status, xy_px, score, sigma_px)."""
-        if p.status == Status.TRACKED:
-            if len(self.samples) >= 1:
-                pred = self.predict(t)
-                if pred.has_velocity:
-                    self.speed_px = pred.speed_px
-            if self.mode == _LOST:
-                logger.debug("landmark %d re-acquired at frame %d (score %.2f)", self.index, t, p.score)
-            self.mode = _TRACKING
-            self._push(t, p.xy_px)
-            self.scores = [*self.scores[-(_TYPICAL_OF - 1):], p.score]
-            self.doubtful_for = self.lost_for = 0
-            a = np.float32(self.s.update_rate)
-            if a > 0:
-                patch = normalise_template(extract_template(frame, p.xy_px, half_px=self.s.template_half_px))
-                self.adaptive = (np.float32(1.0) - a) * self.adaptive + a * patch
-        elif p.status == Status.PREDICTED:
-            self.doubtful_for += 1
-        elif self.mode == _TRACKING:
-            logger.debug("landmark %d lost at frame %d: %s", self.index, t, p.why)
-            self.mode, self.lost_for = _LOST, 0
-        elif self.mode == _LOST:
-            self.lost_for += 1
-            if self.lost_for > self.s.reacquire_frames:
-                self.mode = _GAVE_UP
-        return p.sample
-
-
-def _exclude(proposals: dict[int, _Proposal], seeded: dict[int, tuple[float, float]], min_sep: float) -> None:
-    """Demote to LOST the more surprising of every two TRACKED proposals closer than ``min_sep`` (seeds win)."""
-    if min_sep <= 0:
-        return
-    tracked = sorted((k for k, p in proposals.items() if p.status == Status.TRACKED),
-                     key=lambda k: (proposals[k].surprise, -proposals[k].score))
-    kept = list(seeded.items())
-    for k in tracked:
-        p = proposals[k]
-        other = next((j for j, xy in kept if math.dist(p.xy_px, xy) < min_sep), None)
-        if other is not None:
-            proposals[k] = _Proposal(Status.LOST, score=p.score, why=f"on landmark {other}")
-        else:
-            kept.append((k, p.xy_px))
 
 
 def _parse_seeds(seeds, n_landmarks: int, n_frames: int, size: tuple[int, int]):
@@ -639,7 +493,8 @@ def track_camera(frames, seeds, *, n_landmarks: int, settings: TrackerSettings |
 
     passes = [("forward", fwd_start, 1)] + ([("backward", bwd_start, -1)] if bwd_start > 0 else [])
     for name, start, step in passes:
-        tracks = {k: _Landmark(k, s) for k in sorted(clicks)}
+        tracks = {k: LandmarkTrack(k, s) for k in sorted(clicks)}
+        history: collections.deque = collections.deque(maxlen=_HISTORY_FRAMES)
         tic, count = time.perf_counter(), 0
         for t, frame in _iterate(frames, start, step, shape):
             seeded = {k: clicks[k][t] for k in tracks
@@ -647,11 +502,15 @@ def track_camera(frames, seeds, *, n_landmarks: int, settings: TrackerSettings |
             for k, xy0 in seeded.items():
                 tracks[k].seed(frame, t, xy0)
                 store(t, k, Status.SEEDED, xy0, 1.0, s.seed_sigma_px)
-            proposals = {k: lm.propose(frame, t) for k, lm in tracks.items()
-                         if k not in seeded and lm.mode != _OFF}
-            _exclude(proposals, seeded, s.min_separation_px)
-            for k, p in proposals.items():
-                store(t, k, *tracks[k].commit(frame, t, p))
+            # places already taken: this frame's seeds and the other pass's confident samples
+            taken = {int(k): tuple(xy[t, k]) for k in np.flatnonzero(np.isin(status[t], CONFIDENT))
+                     if int(k) not in tracks or tracks[int(k)].mode == OFF or int(k) in seeded}
+            tracking = [k for k, lm in tracks.items() if k not in seeded and lm.mode in (TRACKING, CONFIRMING)]
+            lost = [k for k, lm in tracks.items() if k not in seeded and lm.mode in (LOST, GAVE_UP)]
+            decide(tracking, tracks, frame, t, history, taken, xy, status, store, s.min_separation_px)
+            taken.update({k: tuple(xy[t, k]) for k in tracking if status[t, k] == Status.TRACKED})
+            decide(lost, tracks, frame, t, history, taken, xy, status, store, s.min_separation_px)
+            history.append((t, frame))
             count += 1
             done += 1
             if progress is not None:

@@ -141,3 +141,14 @@ def test_bad_option_exits_2(tmp_path, capsys):
     assert info.value.code == 2
     assert "n_cameras" in capsys.readouterr().err
     assert not (tmp_path / "t").exists()
+
+
+def test_synth_replaces_only_its_own_trials(small_trial, capsys):
+    code, out, err = run_cli(["synth", str(small_trial), "--image-size", "64", "48", "--duration-s", "0.02"], capsys)
+    assert code == 2 and "--replace" in err  # refused without --replace, and says how
+    code, out, err = run_cli(["synth", str(small_trial), "--replace", "--image-size", "64", "48", "--duration-s",
+                              "0.02"], capsys)
+    assert code == 0, err
+    assert len(list((small_trial / "frames" / "A").iterdir())) == 3  # the new, shorter trial
+    assert not (small_trial / "seeds.csv").exists()  # replaced as a whole
+    assert not list(small_trial.parent.glob(".trial.*"))  # no staging folders left

@@ -15,7 +15,17 @@ from scipy import ndimage
 
 from calib.provenance import Status
 from vision.frames import ArrayFrames
-from vision.subpixel import extract_template, match_template, normalise_template, subpixel_peak
+from vision.motion import predict_position
+from vision.subpixel import (
+    blob_scale,
+    correlation_map,
+    extract_template,
+    find_peaks,
+    match_template,
+    normalise_template,
+    subpixel_peak,
+    symmetric_centre,
+)
 from vision.track import TrackerSettings, TrackResult, track_camera
 
 SIZE = (160, 120)  # (width, height) px
@@ -213,18 +223,29 @@ def test_normalise_template():
     [
         (dict(template_half_px=0), r"template_half_px: expected an integer >= 1, got 0"),
         (dict(template_half_px=2.5), r"template_half_px: expected an integer >= 1, got 2\.5"),
+        (dict(context_half_px=5), r"context_half_px: expected 0 or a value above template_half_px=12, got 5"),
+        (dict(template_scale=-1.0), r"template_scale: expected a number in \[0, inf\], got -1\.0"),
+        (dict(candidate_margin=-0.1), r"candidate_margin: expected a number in \[0, 1\], got -0\.1"),
         (dict(search_radius_px=True), r"search_radius_px: expected an integer >= 1, got True"),
+        (dict(search_speed_factor=-1), r"search_speed_factor: expected a number in \[0, inf\], got -1"),
+        (dict(initial_search_radius_px=4), r"initial_search_radius_px: expected >= search_radius_px=8, got 4"),
         (dict(min_score=1.5), r"min_score: expected a number in \[-1, 1\], got 1\.5"),
-        (dict(lost_score=0.7), r"lost_score: expected a value below min_score=0\.6, got 0\.7"),
+        (dict(lost_score=0.9), r"lost_score: expected a value below min_score=0\.85, got 0\.9"),
+        (dict(lost_drop=0.05), r"lost_drop: expected a value above doubtful_drop=0\.1, got 0\.05"),
         (dict(max_jump_px=0.0), r"max_jump_px: expected a number in \(0, inf\], got 0\.0"),
+        (dict(jump_speed_factor=math.inf), r"jump_speed_factor: expected a number in \[0, inf\], got inf"),
+        (dict(ambiguity_margin=2.0), r"ambiguity_margin: expected a number in \[0, 1\], got 2\.0"),
+        (dict(min_separation_px=-1.0), r"min_separation_px: expected a number in \[0, inf\], got -1\.0"),
         (dict(reference_weight=-0.1), r"reference_weight: expected a number in \[0, 1\]"),
         (dict(update_rate=math.nan), r"update_rate: expected a number in \[0, 1\], got nan"),
-        (dict(predict_velocity=1), r"predict_velocity: expected True or False, got 1"),
+        (dict(motion_model="jerk"), r"motion_model: expected one of 'position', 'velocity', 'acceleration', got 'jerk'"),
         (dict(max_predicted_frames=-1), r"max_predicted_frames: expected an integer >= 0"),
-        (dict(reacquire_radius_px=10), r"reacquire_radius_px: expected >= search_radius_px=20, got 10"),
-        (dict(reacquire_score=0.5), r"reacquire_score: expected >= min_score=0\.6, got 0\.5"),
+        (dict(reacquire_radius_px=10), r"reacquire_radius_px: expected >= initial_search_radius_px=40, got 10"),
+        (dict(reacquire_score=0.5), r"reacquire_score: expected >= min_score=0\.85, got 0\.5"),
         (dict(min_contrast_ratio=2.0), r"min_contrast_ratio: expected a number in \[0, 1\]"),
         (dict(seed_sigma_px="0.5"), r"seed_sigma_px: expected a number in \(0, inf\], got '0\.5'"),
+        (dict(snap_seeds_px=-1.0), r"snap_seeds_px: expected a number in \[0, inf\], got -1\.0"),
+        (dict(snap_min_symmetry=1.5), r"snap_min_symmetry: expected a number in \[-1, 1\], got 1\.5"),
     ],
 )
 def test_settings_validation(kwargs, match):
@@ -333,7 +354,8 @@ def test_doubtful_matches_are_predicted_then_lost():
     t = np.arange(20, dtype=float)
     truth = np.stack([30 + 1.5 * t, 40 + 0.5 * t], axis=1)
     frames = _render(truth, seed=8)
-    s = TrackerSettings(min_score=0.999, lost_score=0.3, reacquire_score=0.999, max_predicted_frames=4)
+    s = TrackerSettings(min_score=0.999, lost_score=0.3, reacquire_score=0.999, max_predicted_frames=4,
+                        snap_seeds_px=0.0)
     seeds = {0: [(0, *truth[0]), (1, *truth[1])]}
     res = track_camera(frames, seeds, n_landmarks=1, settings=s)
     st = res.status[:, 0]
@@ -341,7 +363,7 @@ def test_doubtful_matches_are_predicted_then_lost():
     # the sample is the constant-velocity prediction from the two seeds: exact here
     assert_allclose(res.xy_px[2:6, 0], truth[2:6], atol=1e-9)
     assert np.all(res.sigma_px[2:6, 0] > 0)
-    # the fifth doubtful frame in a row is a loss; re-acquisition needs min_score: never
+    # the fifth doubtful frame in a row is a loss; re-acquisition needs reacquire_score: never
     assert_array_equal(st[6:], Status.LOST)
 
 
@@ -355,18 +377,22 @@ def test_fast_motion_right_after_a_seed():
     assert _rms_px(res.xy_px[:, 0], truth) < 0.2
 
 
-def test_implausible_jump_is_lost():
+def test_implausible_jump_is_lost_not_followed():
     # the marker moves steadily, then teleports 18 px sideways (inside the
-    # search window, beyond max_jump_px) and stays there
+    # search window, beyond the gate) and stays there: whatever is there now
+    # is not where the landmark can have gone, so it stays lost
     t = np.arange(16, dtype=float)
     truth = np.stack([30 + 2.0 * t, 50 + 0 * t], axis=1)
     truth[10:, 1] += 18.0
     frames = _render(truth, seed=15)
     res = track_camera(frames, {0: [(0, *truth[0])]}, n_landmarks=1)
-    assert res.status[10, 0] == Status.LOST and np.isnan(res.xy_px[10, 0]).all()
-    # then re-acquired in the larger window
-    assert_array_equal(res.status[11:, 0], Status.TRACKED)
-    assert _rms_px(res.xy_px[11:, 0], truth[11:]) < 0.2
+    assert_array_equal(res.status[1:10, 0], Status.TRACKED)
+    assert_array_equal(res.status[10:, 0], Status.LOST)
+    assert np.isnan(res.xy_px[10:, 0]).all()
+    # with a gate that admits such jumps it is followed
+    res = track_camera(frames, {0: [(0, *truth[0])]}, n_landmarks=1, settings=TrackerSettings(max_jump_px=19.0))
+    assert_array_equal(res.status[1:, 0], Status.TRACKED)
+    assert _rms_px(res.xy_px[10:, 0], truth[10:]) < 0.2
 
 
 def test_leaving_the_image_is_lost_not_held():
@@ -375,7 +401,8 @@ def test_leaving_the_image_is_lost_not_held():
     frames = _render(truth, seed=9)
     res = track_camera(frames, {0: [(0, *truth[0])]}, n_landmarks=1)
     st = res.status[:, 0]
-    inside = truth[:, 0] < SIZE[0] - 1 - 10 - 1  # the 21 px template still fits with a margin
+    half = TrackerSettings().template_half_px
+    inside = truth[:, 0] < SIZE[0] - 1 - half - 1  # the matching template still fits with a margin
     assert np.all(st[inside][1:] == Status.TRACKED)
     assert np.all(st[truth[:, 0] > SIZE[0] - 0.5] == Status.LOST)
     assert np.isnan(res.xy_px[st == Status.LOST]).all()
@@ -473,3 +500,184 @@ def test_no_seeds_gives_all_missing():
 def test_result_shapes_are_checked():
     with pytest.raises(ValueError, match=r"xy_px: expected shape \(2, 3, 2\)"):
         TrackResult(np.zeros((2, 3)), np.zeros((2, 3)), np.zeros((2, 3)), np.zeros((2, 3), np.int8))
+
+
+# --- motion prediction, peaks, symmetric centres -------------------------------------------
+
+
+def test_predict_position_models():
+    # constant acceleration from three consecutive samples: exact on a parabola
+    samples = [(t, (2.0 * t + 0.5 * t * t, 10.0 - t)) for t in range(3)]
+    p = predict_position(samples, 3)
+    assert p.order == 2 and p.has_velocity
+    assert_allclose(p.xy_px, (2.0 * 3 + 4.5, 7.0), atol=1e-12)
+    # too far ahead for the acceleration: constant velocity at the last sample
+    assert predict_position(samples, 9).order == 1
+    # a gap: constant velocity over it, unless it is longer than max_velocity_gap
+    gapped = [(0, (0.0, 0.0)), (3, (6.0, 3.0))]
+    assert_allclose(predict_position(gapped, 4, max_velocity_gap=3).xy_px, (8.0, 4.0))
+    assert predict_position(gapped, 4).order == 0  # the default gap is 2 frames
+    # backwards in time, and no velocity from one sample
+    assert_allclose(predict_position([(5, (10.0, 0.0)), (4, (12.0, 1.0))], 3).xy_px, (14.0, 2.0))
+    one = predict_position([(2, (1.0, 1.0))], 3)
+    assert not one.has_velocity and math.isnan(one.speed_px) and one.xy_px == (1.0, 1.0)
+    with pytest.raises(ValueError, match=r"samples: expected at least one"):
+        predict_position([], 1)
+    with pytest.raises(ValueError, match=r"t: expected a frame other than the last sample's \(2\)"):
+        predict_position([(2, (1.0, 1.0))], 2)
+
+
+def test_find_peaks_and_score_maps():
+    img = _render([[(40.0, 40.0), (62.3, 41.6)]], noise=0.0, size=(100, 80))[0]
+    tpl = extract_template(img, (40.0, 40.0), half_px=8)
+    smap = correlation_map(img, tpl, centre_xy_px=(50, 40), search_radius_px=20)
+    peaks = find_peaks(smap.scores, min_separation_px=8)
+    first, second = (smap.match(pk[:2]) for pk in peaks[:2])
+    assert_allclose(first.xy_px, (40.0, 40.0), atol=0.05)
+    assert_allclose(second.xy_px, (62.3, 41.6), atol=0.1)  # the other marker, refined on its own
+    assert first.score > 0.99 and second.score > 0.9
+    assert smap.match().xy_px == first.xy_px  # the default is the maximum
+    assert correlation_map(img, tpl, centre_xy_px=(300, 40), search_radius_px=3).failure == "window outside image"
+
+
+def test_symmetric_centre():
+    c = (40.3, 30.7)
+    img = _render([c], seed=21, noise=0.01, size=(80, 60))[0]
+    snapped, sym = symmetric_centre(img, (41.2, 30.1), half_px=8, max_shift_px=1.5)
+    assert sym > 0.8 and math.dist(snapped, c) < 0.1
+    # farther than max_shift_px: the point is left alone
+    assert symmetric_centre(img, (42.5, 30.7), half_px=8, max_shift_px=1.0)[0] == (42.5, 30.7)
+    # a feature without point symmetry (a corner) is left alone
+    corner = np.zeros((60, 80), np.float32)
+    corner[30:, 40:] = 1.0
+    assert symmetric_centre(corner, (40.5, 30.5), half_px=8, max_shift_px=1.5)[0] == (40.5, 30.5)
+
+
+# --- robustness: identity, occlusion, speed ------------------------------------------------
+
+
+def _flat_scene(markers, bars=(), *, size=(200, 120), noise=0.02, seed=0, hide=()):
+    """Frames of bright disks (radius 5) and dark bars on a flat grey background.
+
+    ``markers`` is (T, K, 2) px; ``bars`` are ``(x0, y0, x1, y1, k)`` boxes
+    relative to marker ``k`` (they move with it); ``hide`` maps a frame to the
+    markers a flat grey square covers there.
+    """
+    rng = np.random.default_rng(seed)
+    w, h = size
+    frames = []
+    for t, points in enumerate(np.asarray(markers, dtype=float)):
+        img = np.full((h, w), 0.4)
+        yy, xx = np.mgrid[0:h, 0:w]
+        for x0, y0, x1, y1, k in bars:
+            x, y = points[k]
+            img[(xx >= x + x0) & (xx <= x + x1) & (yy >= y + y0) & (yy <= y + y1)] = 0.15
+        for k, xy in enumerate(points):
+            c = _disk_coverage(img.shape, xy, 5.0)
+            img = img * (1 - c) + 0.9 * c
+            if k in dict(hide).get(t, ()):
+                x, y = np.round(xy).astype(int)
+                img[y - 6 : y + 7, x - 6 : x + 7] = 0.4
+        frames.append(img + noise * rng.standard_normal(img.shape))
+    return np.asarray(frames, dtype=np.float32)
+
+
+def test_identical_markers_are_told_apart_by_their_surroundings():
+    # Two identical disks 20 px apart moving 12 px/frame; landmark 0 (right) is
+    # seeded, so on the first frame nothing tells its velocity: its old place
+    # is 8 px from the other disk and 12 px from itself. The matching template
+    # (half 12) sees a lone disk either way; the context template (half 24)
+    # sees the bar behind the left disk.
+    t = np.arange(6, dtype=float)[:, None]
+    truth = np.stack([np.hstack([70 + 12 * t, 60 + 0 * t]), np.hstack([50 + 12 * t, 60 + 0 * t])], axis=1)
+    frames = _flat_scene(truth, bars=[(-30, -4, -16, 4, 1)], seed=1)
+    res = track_camera(frames, {0: [(0, *truth[0, 0])]}, n_landmarks=1)
+    assert_array_equal(res.status[1:, 0], Status.TRACKED)
+    assert _rms_px(res.xy_px[:, 0], truth[:, 0]) < 0.1
+    # without the context the two are a tie: doubtful, then lost, never the wrong disk
+    res = track_camera(frames, {0: [(0, *truth[0, 0])]}, n_landmarks=1,
+                       settings=TrackerSettings(context_half_px=0))
+    assert res.status[1, 0] == Status.PREDICTED
+    assert not np.any((res.status[:, 0] == Status.TRACKED) & (np.hypot(*(res.xy_px[:, 0] - truth[:, 0]).T) > 1))
+
+
+@pytest.mark.parametrize("seed_the_other", [True, False], ids=["other-tracked", "other-unseeded"])
+def test_an_occluded_marker_is_lost_not_swapped_and_comes_back(seed_the_other):
+    # landmark 0 (4 px/frame) is covered for frames 15..22 while an identical,
+    # still marker stays in view 11 px beside its path: as the search region
+    # grows it takes in that marker, which must not be taken for landmark 0,
+    # whether it is tracked itself (another landmark's place) or not (it was in
+    # view, away from landmark 0, all along)
+    t = np.arange(32, dtype=float)
+    truth = np.stack([np.stack([40 + 4 * t, 60 + 0 * t], axis=1), np.tile([112.0, 71.0], (32, 1))], axis=1)
+    covered = range(15, 23)
+    frames = _flat_scene(truth, hide={f: (0,) for f in covered}, seed=2)
+    seeds = {0: [(0, *truth[0, 0])]} | ({1: [(0, *truth[0, 1])]} if seed_the_other else {})
+    res = track_camera(frames, seeds, n_landmarks=2)
+    st = res.status
+    assert_array_equal(st[covered, 0], Status.LOST)
+    assert np.isnan(res.xy_px[covered, 0]).all()
+    if seed_the_other:
+        assert_array_equal(st[1:, 1], Status.TRACKED)  # the other one is not disturbed
+        assert _rms_px(res.xy_px[:, 1], truth[:, 1]) < 0.1
+    # back on the first uncovered frame (confirmed on the next one), on itself
+    assert_array_equal(st[23:, 0], Status.TRACKED)
+    assert _rms_px(res.xy_px[23:, 0], truth[23:, 0]) < 0.1
+
+
+def test_a_fast_accelerating_marker_is_followed():
+    # a circle of radius 90 px at 0.4 rad/frame: 36 px/frame, 14 px/frame^2
+    # (a constant-velocity prediction is 14 px off, a constant-acceleration one < 1 px)
+    a = 0.4 * np.arange(15)
+    truth = np.stack([200 + 90 * np.cos(a), 150 + 90 * np.sin(a)], axis=1)
+    frames = _render(truth, seed=16, size=(400, 300))
+    res = track_camera(frames, {0: [(0, *truth[0])]}, n_landmarks=1)
+    assert_array_equal(res.status[1:, 0], Status.TRACKED)
+    assert _rms_px(res.xy_px[:, 0], truth) < 0.2
+
+
+def test_backward_pass_does_not_run_into_the_occlusion_before_the_first_seed():
+    # landmark 1 is hidden for frames 0..11 and seeded at its first visible
+    # frame 12, 20 px from landmark 0 (seeded at frame 0): the backward pass
+    # must not latch onto landmark 0 or anything else in frames 0..11
+    t = np.arange(20, dtype=float)[:, None]
+    truth = np.stack([np.hstack([50 + 1.0 * t, 60 + 0 * t]), np.hstack([70 + 1.0 * t, 60 + 0 * t])], axis=1)
+    frames = _flat_scene(truth, hide={f: (1,) for f in range(12)}, seed=3)
+    seeds = {0: [(0, *truth[0, 0])], 1: [(12, *truth[12, 1])]}
+    res = track_camera(frames, seeds, n_landmarks=2)
+    assert_array_equal(res.status[:12, 1], Status.LOST)
+    assert np.isnan(res.xy_px[:12, 1]).all()
+    assert_array_equal(res.status[13:, 1], Status.TRACKED)
+    assert_array_equal(res.status[1:, 0], Status.TRACKED)
+
+
+def test_a_click_off_the_marker_centre_is_corrected():
+    truth = _curve(20)
+    frames = _render(truth, seed=17, noise=0.01)
+    click = truth[0] + (0.9, -0.7)
+    res = track_camera(frames, {0: [(0, *click)]}, n_landmarks=1)
+    assert_allclose(res.xy_px[0, 0], click, rtol=0, atol=0)  # the seed sample is the click
+    assert _rms_px(res.xy_px[1:, 0], truth[1:]) < 0.15  # the track is the marker's centre
+    res = track_camera(frames, {0: [(0, *click)]}, n_landmarks=1, settings=TrackerSettings(snap_seeds_px=0.0))
+    assert _rms_px(res.xy_px[1:, 0], truth[1:]) > 0.5  # as clicked, the track keeps the offset
+
+
+def test_template_sizes_follow_the_size_of_the_seeded_feature():
+    # a small marker (radius 2.5 px) 9 px from the left edge: its own,
+    # smaller templates fit there, the fixed 25 px one does not
+    t = np.arange(12, dtype=float)
+    truth = np.stack([9.0 + 0 * t, 30 + 2.0 * t], axis=1)
+    frames = _render(truth, seed=18, radius_px=2.5)
+    res = track_camera(frames, {0: [(0, *truth[0])]}, n_landmarks=1)
+    assert_array_equal(res.status[1:, 0], Status.TRACKED)
+    assert _rms_px(res.xy_px[:, 0], truth) < 0.2
+    fixed = track_camera(frames, {0: [(0, *truth[0])]}, n_landmarks=1, settings=TrackerSettings(template_scale=0.0))
+    assert_array_equal(fixed.status[1:, 0], Status.LOST)
+
+
+def test_blob_scale():
+    # a Gaussian blob's own sigma; a disk's radius / sqrt(2) (to the scale grid)
+    yy, xx = np.mgrid[0:90, 0:90]
+    for sigma in (1.5, 3.0, 6.0):
+        assert blob_scale(np.exp(-((xx - 45) ** 2 + (yy - 44) ** 2) / (2 * sigma**2)), (45, 44)) == sigma
+    assert blob_scale(_disk_coverage((90, 90), (45.3, 44.6), 8.5), (45, 45)) == 6.0

@@ -1,0 +1,69 @@
+"""The pipeline on the small synthetic trial: stages after tracking by construction, the whole run measured."""
+
+import json
+
+import numpy as np
+from numpy.testing import assert_allclose
+
+from calib import Status, read_calibration
+from kinematics import body_com, load_segment_table
+from kinodigit import RunSettings, evaluate_run, load_truth, read_trial, reconstruct, run_trial, write_outputs
+
+
+def test_reconstruct_from_true_projections(small_trial_template):
+    """True 2-D points in, true 3-D out: triangulation exact, smoothing and derivatives close."""
+    folder = small_trial_template
+    truth = load_truth(folder)
+    spec = read_trial(folder)
+    cameras = read_calibration(folder / "calibration.toml")
+    tracks = np.where(truth.visible[..., None], truth.points2d_px, np.nan)
+    status = np.where(truth.visible, Status.TRACKED, Status.MISSING).astype(np.int8)
+    rec = reconstruct(tracks, status, cameras, fps=spec.fps, landmarks=spec.landmarks,
+                      settings=RunSettings(max_gap=0))
+    seen2 = truth.visible.sum(axis=0) >= 2
+    # exact projections through exact cameras: triangulation is exact to rounding (acceptance: 1e-6 m)
+    assert_allclose(rec["raw_m"][seen2], truth.positions_m[seen2], atol=1e-6)
+    assert np.isnan(rec["raw_m"][~seen2]).all()
+    assert (rec["status3d"][seen2] == Status.TRACKED).all() and (rec["status3d"][~seen2] == Status.MISSING).all()
+    assert np.nanmax(rec["ray_gap_m"]) < 1e-6 and np.nanmax(rec["reproj_px"]) < 1e-6
+
+
+def test_reconstruct_gap_filling_and_com(small_trial_template):
+    """Occlusion gaps filled (and flagged), then the CoM chain: smoothing of exact data costs little."""
+    folder = small_trial_template
+    truth = load_truth(folder)
+    spec = read_trial(folder)
+    cameras = read_calibration(folder / "calibration.toml")
+    status = np.full(truth.visible.shape, Status.TRACKED, dtype=np.int8)
+    tracks = truth.points2d_px.copy()
+    tracks[0, 10:13, 4] = np.nan  # navel unseen by camera A for 3 frames
+    status[0, 10:13, 4] = Status.LOST
+    rec = reconstruct(tracks, status, cameras, fps=spec.fps, landmarks=spec.landmarks,
+                      settings=RunSettings(max_gap=5, cutoff_hz=15.0))
+    assert (rec["status3d"][10:13, 4] == Status.INTERPOLATED).all()
+    # cubic through 2+2 neighbours of a smooth 0.03 s gap: sub-millimetre
+    assert_allclose(rec["raw_m"][10:13, 4], truth.positions_m[10:13, 4], atol=1e-3)
+    table = load_segment_table(sex="male")
+    com_true = body_com(truth.positions_m, spec.landmarks, table)
+    err_mm = 1000 * np.linalg.norm(rec["com_m"] - com_true, axis=-1)
+    # a 15 Hz low-pass of a smooth turn moves the CoM by millimetres at most (measured ~0.3 mm)
+    assert err_mm.max() < 3.0
+
+
+def test_run_small_trial_end_to_end(small_trial):
+    result = run_trial(small_trial)
+    truth = load_truth(small_trial)
+    ev = evaluate_run(result, truth)
+    rows = ev["rows"]
+    good = np.isin(result.status2d, [Status.SEEDED, Status.TRACKED])
+    err = np.linalg.norm(result.tracks_px - truth.points2d_px, axis=-1)[good]
+    measured = {name: (st.rms, st.p95, st.max) for name, st in rows.items()}
+    print(json.dumps(measured, indent=1), ev["lost_fraction"])
+    # reported positions exist for most visible samples of this short, 0.3 s trial
+    assert ev["lost_fraction"] < 0.35
+    # samples the tracker calls good are close to the truth: the median within a pixel
+    assert np.median(err) < 1.0
+    paths = write_outputs(small_trial, result)
+    assert [p.name for p in paths] == ["tracks2d.csv", "points3d.csv", "kinematics.csv", "summary.json"]
+    summary = json.loads((small_trial / "out" / "summary.json").read_text())
+    assert summary["format_version"] == 1 and sum(summary["status_counts_2d"].values()) == good.size
