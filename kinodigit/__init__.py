@@ -4,7 +4,7 @@ This package sits on top of ``calib``, ``vision`` and ``kinematics``; nothing
 imports it back.
 """
 
-from .demo import DemoResult, run_demo, simulated_clicks
+from .demo import DemoResult, operator_reclicks, run_demo, simulated_clicks
 from .evaluate import ErrorStats, Truth, error_stats, evaluate_run, format_table, load_truth
 from .outputs import read_tracks2d, write_kinematics, write_points3d, write_tracks2d
 from .pipeline import INPUT_ERRORS, RunResult, RunSettings, load_trial_inputs, reconstruct, run_trial, write_outputs
@@ -51,6 +51,7 @@ __all__ = [
     "evaluate_run",
     "format_table",
     "simulated_clicks",
+    "operator_reclicks",
     "run_demo",
     "DemoResult",
 ]

@@ -39,6 +39,11 @@ class _Progress:
             bar.close()
 
 
+#: The demo films with three cameras 120 degrees apart unless told otherwise: with two, a turning
+#: athlete hides some landmark the centre of mass needs from one camera in nearly every frame.
+DEMO_CAMERAS = {"n_cameras": 3, "angle_deg": 120.0}
+
+
 def _synth_arguments(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("synthetic trial")
     g.add_argument("--cameras", type=int, default=None, help="number of cameras (>= 2; default 2)")
@@ -72,7 +77,10 @@ def _synth_settings(args):
         "fps": args.fps, "duration_s": args.duration_s, "noise_sigma": args.noise, "blur_sigma_px": args.blur_px,
         "brightness_drift": args.drift, "bit_depth": args.bit_depth, "seed": args.seed,
     }
-    return synth_settings_from_options({k: v for k, v in options.items() if v is not None})
+    options = {k: v for k, v in options.items() if v is not None}
+    if args.command == "demo" and args.cameras is None and args.angle_deg is None:
+        options.update(DEMO_CAMERAS)
+    return synth_settings_from_options(options)
 
 
 def _run_arguments(p: argparse.ArgumentParser) -> None:
@@ -100,10 +108,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("trial", type=Path, help="trial folder (see docs/trial-format.md)")
     _run_arguments(p)
 
-    p = sub.add_parser("demo", help="render a synthetic trial, seed it, run it and print its errors")
+    p = sub.add_parser(
+        "demo", help="render a synthetic trial, seed it, run it and print its errors",
+        description="Render a synthetic trial (three cameras 120 degrees apart unless --cameras or --angle-deg "
+                    "is given), seed it with simulated clicks, run it and print its errors against the truth.",
+    )
     p.add_argument("out", type=Path, nargs="?", default=Path("kinodigit-demo"),
                    help="trial folder to create (default ./kinodigit-demo; an earlier demo there is replaced)")
     p.add_argument("--click-sigma-px", type=float, default=0.5, help="simulated click error per axis (px)")
+    p.add_argument("--review-rounds", type=int, default=2,
+                   help="rounds in which the simulated operator re-clicks landmarks lost while in view (default 2)")
     _synth_arguments(p)
     _run_arguments(p)
     return parser
@@ -146,7 +160,8 @@ def main(argv=None) -> int:
             from .demo import run_demo
 
             demo = run_demo(args.out, synth_settings=synth, run_settings=settings,
-                            click_sigma_px=args.click_sigma_px, progress=progress)
+                            click_sigma_px=args.click_sigma_px,
+                            review_rounds=args.review_rounds, progress=progress)
             progress.close()
             print(f"demo trial: {demo.folder}")
             print(demo.table)

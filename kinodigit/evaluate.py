@@ -93,7 +93,9 @@ def evaluate_run(result, truth: Truth, *, trim_frames: int = 0) -> dict:
     dict
         ``rows``: name -> ErrorStats (2-D px, 3-D mm, CoM mm, velocity m/s,
         acceleration m/s²); ``lost_fraction``: the fraction of truly visible
-        2-D samples that the tracker lost or never had.
+        2-D samples that the tracker lost or never had; ``com_frames``: the
+        number of frames (of ``n_frames``) with every landmark the segment
+        table needs, hence a centre of mass.
     """
     if tuple(result.spec.landmarks) != truth.landmarks:
         raise ValueError("truth: landmarks differ from the run's trial.toml")
@@ -118,7 +120,8 @@ def evaluate_run(result, truth: Truth, *, trim_frames: int = 0) -> dict:
         "acceleration (m/s^2)": error_stats(_norm(result.acceleration_m_s2, truth.accelerations_m_s2)[sl]),
         "CoM acceleration (m/s^2)": error_stats(_norm(result.com_acceleration_m_s2, com_a_true)[sl]),
     }
-    return {"rows": rows, "lost_fraction": lost_fraction}
+    com_frames = int(np.isfinite(result.com_m).all(axis=-1).sum())
+    return {"rows": rows, "lost_fraction": lost_fraction, "com_frames": com_frames, "n_frames": len(truth.time_s)}
 
 
 def format_table(evaluation: dict, timings_s: dict) -> str:
@@ -127,6 +130,7 @@ def format_table(evaluation: dict, timings_s: dict) -> str:
     for name, st in evaluation["rows"].items():
         lines.append(f"{name:<28}{st.rms:>10.3f}{st.p95:>10.3f}{st.max:>10.3f}{st.n:>8d}")
     lines.append(f"{'lost 2-D samples (fraction)':<28}{evaluation['lost_fraction']:>10.4f}")
+    lines.append(f"{'frames with a CoM':<28}{evaluation['com_frames']:>10d} of {evaluation['n_frames']}")
     lines.append("")
     lines.append(f"{'stage':<28}{'wall time (s)':>14}")
     for name, seconds in timings_s.items():

@@ -152,3 +152,23 @@ def test_synth_replaces_only_its_own_trials(small_trial, capsys):
     assert len(list((small_trial / "frames" / "A").iterdir())) == 3  # the new, shorter trial
     assert not (small_trial / "seeds.csv").exists()  # replaced as a whole
     assert not list(small_trial.parent.glob(".trial.*"))  # no staging folders left
+
+
+def test_demo_prints_measured_table(tmp_path, capsys):
+    code, out, err = run_cli(["-q", "demo", str(tmp_path / "demo"), "--image-size", "384", "288",
+                              "--duration-s", "0.15", "--review-rounds", "1"], capsys)
+    assert code == 0, err
+    for row in ("2-D position (px)", "3-D smoothed (mm)", "CoM (mm)", "velocity (m/s)", "acceleration (m/s^2)",
+                "lost 2-D samples (fraction)", "track A", "track B", "render synthetic trial", "clicks:"):
+        assert row in out
+    assert (tmp_path / "demo" / "out" / "kinematics.csv").is_file()
+    # the figures are measured: the printed 2-D RMS is the one recomputed from out/tracks2d.csv and the truth
+    import re
+
+    from kinodigit import load_truth, read_trial, read_tracks2d
+
+    rms = float(re.search(r"2-D position \(px\)\s+([0-9.]+)", out).group(1))
+    truth = load_truth(tmp_path / "demo")
+    xy = read_tracks2d(tmp_path / "demo" / "out" / "tracks2d.csv", read_trial(tmp_path / "demo"), len(truth.time_s))[0]
+    err = np.linalg.norm(xy - truth.points2d_px, axis=-1)[truth.visible]
+    assert abs(rms - np.sqrt(np.nanmean(err**2))) <= 0.0005  # printed with 3 decimals

@@ -31,3 +31,18 @@ def test_simulated_clicks_statistics():
 def test_simulated_clicks_bad_shapes():
     with pytest.raises(ValueError, match="expected shapes"):
         simulated_clicks(np.zeros((2, 3, 2)), np.ones((2, 3), bool))
+
+
+def test_operator_reclicks_only_long_gaps_in_view():
+    from kinodigit import operator_reclicks
+
+    truth = np.arange(2 * 12 * 1 * 2, dtype=float).reshape(2, 12, 1, 2)
+    vis = np.ones((2, 12, 1), dtype=bool)
+    vis[1, 6:, 0] = False  # hidden: no click however long the gap
+    tracks = truth.copy()
+    tracks[0, 2:4] = np.nan  # 2 frames: left to gap filling
+    tracks[0, 6:10] = np.nan  # 4 frames: clicked at 6
+    tracks[1, 5:] = np.nan  # in view at 5 only, then hidden: too short
+    seeds = operator_reclicks(tracks, truth, vis, click_sigma_px=0.0, min_run=3)
+    assert [(s.camera, s.frame) for s in seeds] == [(0, 6)]
+    assert (seeds[0].x_px, seeds[0].y_px) == tuple(truth[0, 6, 0])  # zero noise: the true point
