@@ -54,12 +54,10 @@ def test_run_small_trial_end_to_end(small_trial):
     result = run_trial(small_trial)
     truth = load_truth(small_trial)
     ev = evaluate_run(result, truth)
-    rows = ev["rows"]
+    assert ev["rows"]["3-D smoothed (mm)"].n > 0
     good = np.isin(result.status2d, [Status.SEEDED, Status.TRACKED])
     err = np.linalg.norm(result.tracks_px - truth.points2d_px, axis=-1)[good]
-    measured = {name: (st.rms, st.p95, st.max) for name, st in rows.items()}
-    print(json.dumps(measured, indent=1), ev["lost_fraction"])
-    # reported positions exist for most visible samples of this short, 0.3 s trial
+    # measured 0.28 on this 0.3 s trial (2026-12-13); a tracker that loses more than a third regressed
     assert ev["lost_fraction"] < 0.35
     # samples the tracker calls good are close to the truth: the median within a pixel
     assert np.median(err) < 1.0
