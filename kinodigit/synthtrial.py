@@ -13,7 +13,7 @@ import shutil
 from pathlib import Path
 
 from calib import write_calibration
-from vision import SynthSettings, render_synthetic_trial, synth_frame_times_s
+from vision import SynthSettings, render_synthetic_trial
 
 from .trial import CameraSource, TrialError, TrialSpec, write_trial
 
@@ -87,8 +87,8 @@ def make_synthetic_trial(out, *, settings: SynthSettings | None = None, replace:
         shutil.rmtree(staging)
     cb = None
     if progress is not None:
-        cb = lambda done: progress("render", done, n_total)  # noqa: E731
-    n_total = len(synth_frame_times_s(settings))
+        def cb(done: int) -> None:
+            progress("render", done, settings.n_frames)
     try:
         trial = render_synthetic_trial(staging, settings, progress=cb)
         write_calibration(staging / "calibration.toml", trial.cameras)

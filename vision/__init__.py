@@ -16,7 +16,6 @@ from .frames import (
 )
 from .subpixel import Match, extract_template, match_template, subpixel_peak
 from .synth import LANDMARKS, SynthSettings, SynthTrial, render_synthetic_trial
-from .synth import frame_times_s as synth_frame_times_s
 from .track import TrackerSettings, TrackResult, track_camera
 from .video import VideoFrames
 
@@ -41,5 +40,4 @@ __all__ = [
     "SynthSettings",
     "SynthTrial",
     "render_synthetic_trial",
-    "synth_frame_times_s",
 ]
