@@ -5,10 +5,31 @@ imports it back.
 """
 
 from .demo import DemoResult, operator_reclicks, run_demo, simulated_clicks
-from .evaluate import ErrorStats, Truth, error_stats, evaluate_run, format_table, load_truth
-from .outputs import read_tracks2d, write_kinematics, write_points3d, write_tracks2d
-from .pipeline import INPUT_ERRORS, RunResult, RunSettings, load_trial_inputs, reconstruct, run_trial, write_outputs
+from .evaluate import (
+    ErrorStats,
+    Truth,
+    error_stats,
+    evaluate_run,
+    format_table,
+    load_truth,
+)
+from .outputs import write_kinematics, write_points3d
+from .pipeline import (
+    INPUT_ERRORS,
+    RunResult,
+    load_trial_inputs,
+    run_trial,
+    write_outputs,
+)
+from .reconstruct import (
+    Reconstruction,
+    reconstruct,
+    reconstruction_summary,
+    write_reconstruction,
+)
+from .settings import RunSettings
 from .synthtrial import make_synthetic_trial, synth_settings_from_options
+from .tracks_io import read_tracks2d, write_tracks2d
 from .trial import (
     CameraSource,
     Seed,
@@ -22,36 +43,39 @@ from .trial import (
 )
 
 __all__ = [
+    "INPUT_ERRORS",
     "CameraSource",
-    "TrialSpec",
+    "DemoResult",
+    "ErrorStats",
+    "Reconstruction",
+    "RunResult",
+    "RunSettings",
     "Seed",
     "TrialError",
-    "read_trial",
-    "write_trial",
-    "read_seeds",
-    "write_seeds",
-    "seeds_by_camera",
-    "write_tracks2d",
-    "read_tracks2d",
-    "write_points3d",
-    "write_kinematics",
-    "RunSettings",
-    "RunResult",
-    "INPUT_ERRORS",
-    "load_trial_inputs",
-    "run_trial",
-    "reconstruct",
-    "write_outputs",
-    "make_synthetic_trial",
-    "synth_settings_from_options",
+    "TrialSpec",
     "Truth",
-    "load_truth",
-    "ErrorStats",
     "error_stats",
     "evaluate_run",
     "format_table",
-    "simulated_clicks",
+    "load_trial_inputs",
+    "load_truth",
+    "make_synthetic_trial",
     "operator_reclicks",
+    "read_seeds",
+    "read_tracks2d",
+    "read_trial",
+    "reconstruct",
+    "reconstruction_summary",
     "run_demo",
-    "DemoResult",
+    "run_trial",
+    "seeds_by_camera",
+    "simulated_clicks",
+    "synth_settings_from_options",
+    "write_kinematics",
+    "write_outputs",
+    "write_points3d",
+    "write_reconstruction",
+    "write_seeds",
+    "write_tracks2d",
+    "write_trial",
 ]

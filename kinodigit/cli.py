@@ -11,7 +11,7 @@ import logging
 import sys
 from pathlib import Path
 
-__all__ = ["main", "build_parser"]
+__all__ = ["build_parser", "main"]
 
 
 class _Progress:
@@ -90,6 +90,19 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--sex", choices=("male", "female"), default="male", help="segment table (de Leva 1996)")
 
 
+#: Subcommands kept in modules of their own (``kinodigit.<name>``), one line each. Each module has
+#: ``COMMAND`` (the subcommand's name), ``add_parser(subparsers)`` (adds its sub-parser) and
+#: ``run(args, progress) -> int`` (the exit code; raises one of ``INPUT_ERRORS`` on bad input).
+_COMMAND_MODULES: tuple[str, ...] = (
+)
+
+
+def _command_modules() -> dict:
+    import importlib
+
+    return {name: importlib.import_module(f".{name}", __package__) for name in _COMMAND_MODULES}
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="kinodigit",
@@ -120,11 +133,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="rounds in which the simulated operator re-clicks landmarks lost while in view (default 2)")
     _synth_arguments(p)
     _run_arguments(p)
+    for module in _command_modules().values():
+        module.add_parser(sub)
     return parser
 
 
 def _run_settings(args):
-    from .pipeline import RunSettings
+    from .settings import RunSettings
 
     return RunSettings(cutoff_hz=args.cutoff_hz, max_gap=args.max_gap, sex=args.sex)
 
@@ -142,7 +157,12 @@ def main(argv=None) -> int:
     except (ValueError, TypeError) as exc:
         parser.error(str(exc))  # exits 2 with the usage line
     progress = _Progress(enabled=not args.quiet and sys.stderr.isatty())
+    modules = {getattr(m, "COMMAND", None): m for m in _command_modules().values()}
     try:
+        if args.command in modules:
+            code = modules[args.command].run(args, progress)
+            progress.close()
+            return code
         if args.command == "synth":
             from .synthtrial import make_synthetic_trial
 

@@ -17,11 +17,12 @@ from pathlib import Path
 import numpy as np
 
 from .evaluate import evaluate_run, format_table, load_truth
-from .pipeline import RunSettings, run_trial, write_outputs
+from .pipeline import run_trial, write_outputs
+from .settings import RunSettings
 from .synthtrial import make_synthetic_trial
 from .trial import Seed, read_trial, write_seeds
 
-__all__ = ["simulated_clicks", "operator_reclicks", "run_demo", "DemoResult"]
+__all__ = ["DemoResult", "operator_reclicks", "run_demo", "simulated_clicks"]
 
 
 def simulated_clicks(points2d_px, visible, *, click_sigma_px: float = 0.5, seed: int = 0) -> list[Seed]:

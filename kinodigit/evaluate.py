@@ -13,7 +13,7 @@ import numpy as np
 
 from kinematics import body_com, load_segment_table
 
-__all__ = ["Truth", "load_truth", "ErrorStats", "error_stats", "evaluate_run", "format_table"]
+__all__ = ["ErrorStats", "Truth", "error_stats", "evaluate_run", "format_table", "load_truth"]
 
 
 @dataclass(frozen=True)
@@ -112,15 +112,15 @@ def evaluate_run(result, truth: Truth, *, trim_frames: int = 0) -> dict:
     sl = slice(trim_frames, len(truth.time_s) - trim_frames)
     rows = {
         "2-D position (px)": error_stats(np.where(visible, err2d, np.nan)),
-        "3-D unsmoothed (mm)": error_stats(1000 * _norm(result.raw_m, truth.positions_m)),
-        "3-D smoothed (mm)": error_stats(1000 * _norm(result.points_m, truth.positions_m)),
-        "CoM (mm)": error_stats(1000 * _norm(result.com_m, com_true)),
-        "velocity (m/s)": error_stats(_norm(result.velocity_m_s, truth.velocities_m_s)[sl]),
-        "CoM velocity (m/s)": error_stats(_norm(result.com_velocity_m_s, com_v_true)[sl]),
-        "acceleration (m/s^2)": error_stats(_norm(result.acceleration_m_s2, truth.accelerations_m_s2)[sl]),
-        "CoM acceleration (m/s^2)": error_stats(_norm(result.com_acceleration_m_s2, com_a_true)[sl]),
+        "3-D unsmoothed (mm)": error_stats(1000 * _norm(result.recon.raw_m, truth.positions_m)),
+        "3-D smoothed (mm)": error_stats(1000 * _norm(result.recon.points_m, truth.positions_m)),
+        "CoM (mm)": error_stats(1000 * _norm(result.recon.com_m, com_true)),
+        "velocity (m/s)": error_stats(_norm(result.recon.velocity_m_s, truth.velocities_m_s)[sl]),
+        "CoM velocity (m/s)": error_stats(_norm(result.recon.com_velocity_m_s, com_v_true)[sl]),
+        "acceleration (m/s^2)": error_stats(_norm(result.recon.acceleration_m_s2, truth.accelerations_m_s2)[sl]),
+        "CoM acceleration (m/s^2)": error_stats(_norm(result.recon.com_acceleration_m_s2, com_a_true)[sl]),
     }
-    com_frames = int(np.isfinite(result.com_m).all(axis=-1).sum())
+    com_frames = int(np.isfinite(result.recon.com_m).all(axis=-1).sum())
     return {"rows": rows, "lost_fraction": lost_fraction, "com_frames": com_frames, "n_frames": len(truth.time_s)}
 
 

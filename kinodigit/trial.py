@@ -20,19 +20,19 @@ import tomli_w
 from calib import atomic_write_text
 
 __all__ = [
-    "TrialError",
-    "CameraSource",
-    "TrialSpec",
-    "Seed",
-    "read_trial",
-    "write_trial",
-    "read_seeds",
-    "write_seeds",
-    "seeds_by_camera",
-    "read_csv_rows",
-    "frames_path",
-    "finite_or_blank",
     "TRIAL_FORMAT_VERSION",
+    "CameraSource",
+    "Seed",
+    "TrialError",
+    "TrialSpec",
+    "finite_or_blank",
+    "frames_path",
+    "read_csv_rows",
+    "read_seeds",
+    "read_trial",
+    "seeds_by_camera",
+    "write_seeds",
+    "write_trial",
 ]
 
 TRIAL_FORMAT_VERSION = 1

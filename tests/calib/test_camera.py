@@ -3,7 +3,14 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from calib import Camera, distort_points, look_at_camera, pixel_rays, project, undistort_points
+from calib import (
+    Camera,
+    distort_points,
+    look_at_camera,
+    pixel_rays,
+    project,
+    undistort_points,
+)
 
 
 def test_project_matches_opencv(cameras, scene_points):

@@ -4,7 +4,14 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from kinematics import Segment, SegmentTable, body_com, central_difference, load_segment_table, segment_com
+from kinematics import (
+    Segment,
+    SegmentTable,
+    body_com,
+    central_difference,
+    load_segment_table,
+    segment_com,
+)
 
 # docs/landmarks.md, in order
 LANDMARKS = [

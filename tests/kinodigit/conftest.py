@@ -2,7 +2,13 @@ import shutil
 
 import pytest
 
-from kinodigit import make_synthetic_trial, simulated_clicks, load_truth, read_trial, write_seeds
+from kinodigit import (
+    load_truth,
+    make_synthetic_trial,
+    read_trial,
+    simulated_clicks,
+    write_seeds,
+)
 from vision import SynthSettings
 
 # A small trial: big enough for the tracker (markers ~6 px radius), small enough to render in seconds.

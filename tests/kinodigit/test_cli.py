@@ -165,7 +165,7 @@ def test_demo_prints_measured_table(tmp_path, capsys):
     # the figures are measured: the printed 2-D RMS is the one recomputed from out/tracks2d.csv and the truth
     import re
 
-    from kinodigit import load_truth, read_trial, read_tracks2d
+    from kinodigit import load_truth, read_tracks2d, read_trial
 
     rms = float(re.search(r"2-D position \(px\)\s+([0-9.]+)", out).group(1))
     truth = load_truth(tmp_path / "demo")

@@ -3,7 +3,14 @@ import pytest
 from numpy.testing import assert_array_equal
 
 from calib import Status
-from kinodigit import CameraSource, TrialError, TrialSpec, read_tracks2d, write_kinematics, write_tracks2d
+from kinodigit import (
+    CameraSource,
+    TrialError,
+    TrialSpec,
+    read_tracks2d,
+    write_kinematics,
+    write_tracks2d,
+)
 
 SPEC = TrialSpec("t", 50.0, ("b", "a"), (CameraSource("Y", "f/Y"), CameraSource("X", "f/X")))
 

@@ -7,7 +7,15 @@ from numpy.testing import assert_allclose
 
 from calib import Status, read_calibration
 from kinematics import body_com, load_segment_table
-from kinodigit import RunSettings, evaluate_run, load_truth, read_trial, reconstruct, run_trial, write_outputs
+from kinodigit import (
+    RunSettings,
+    evaluate_run,
+    load_truth,
+    read_trial,
+    reconstruct,
+    run_trial,
+    write_outputs,
+)
 
 
 def test_reconstruct_from_true_projections(small_trial_template):
@@ -22,10 +30,10 @@ def test_reconstruct_from_true_projections(small_trial_template):
                       settings=RunSettings(max_gap=0))
     seen2 = truth.visible.sum(axis=0) >= 2
     # exact projections through exact cameras: triangulation is exact to rounding (acceptance: 1e-6 m)
-    assert_allclose(rec["raw_m"][seen2], truth.positions_m[seen2], atol=1e-6)
-    assert np.isnan(rec["raw_m"][~seen2]).all()
-    assert (rec["status3d"][seen2] == Status.TRACKED).all() and (rec["status3d"][~seen2] == Status.MISSING).all()
-    assert np.nanmax(rec["ray_gap_m"]) < 1e-6 and np.nanmax(rec["reproj_px"]) < 1e-6
+    assert_allclose(rec.raw_m[seen2], truth.positions_m[seen2], atol=1e-6)
+    assert np.isnan(rec.raw_m[~seen2]).all()
+    assert (rec.status3d[seen2] == Status.TRACKED).all() and (rec.status3d[~seen2] == Status.MISSING).all()
+    assert np.nanmax(rec.ray_gap_m) < 1e-6 and np.nanmax(rec.reproj_px) < 1e-6
 
 
 def test_reconstruct_gap_filling_and_com(small_trial_template):
@@ -40,12 +48,12 @@ def test_reconstruct_gap_filling_and_com(small_trial_template):
     status[0, 10:13, 4] = Status.LOST
     rec = reconstruct(tracks, status, cameras, fps=spec.fps, landmarks=spec.landmarks,
                       settings=RunSettings(max_gap=5, cutoff_hz=15.0))
-    assert (rec["status3d"][10:13, 4] == Status.INTERPOLATED).all()
+    assert (rec.status3d[10:13, 4] == Status.INTERPOLATED).all()
     # cubic through 2+2 neighbours of a smooth 0.03 s gap: sub-millimetre
-    assert_allclose(rec["raw_m"][10:13, 4], truth.positions_m[10:13, 4], atol=1e-3)
+    assert_allclose(rec.raw_m[10:13, 4], truth.positions_m[10:13, 4], atol=1e-3)
     table = load_segment_table(sex="male")
     com_true = body_com(truth.positions_m, spec.landmarks, table)
-    err_mm = 1000 * np.linalg.norm(rec["com_m"] - com_true, axis=-1)
+    err_mm = 1000 * np.linalg.norm(rec.com_m - com_true, axis=-1)
     # a 15 Hz low-pass of a smooth turn moves the CoM by millimetres at most (measured ~0.3 mm)
     assert err_mm.max() < 3.0
 

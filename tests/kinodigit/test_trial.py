@@ -1,6 +1,15 @@
 import pytest
 
-from kinodigit import CameraSource, Seed, TrialError, TrialSpec, read_seeds, read_trial, write_seeds, write_trial
+from kinodigit import (
+    CameraSource,
+    Seed,
+    TrialError,
+    TrialSpec,
+    read_seeds,
+    read_trial,
+    write_seeds,
+    write_trial,
+)
 
 SPEC = TrialSpec(
     name="hammer, trial 2",
