@@ -22,7 +22,7 @@ from calib import (
     atomic_write_text,
     read_calibration,
 )
-from vision import FrameError, open_frames, track_camera
+from vision import FrameError, open_frames
 
 from .reconstruct import (
     Reconstruction,
@@ -31,6 +31,7 @@ from .reconstruct import (
     write_reconstruction,
 )
 from .settings import RunSettings
+from .tracking import TrialTracks, track_summary, track_trial
 from .tracks_io import write_tracks2d
 from .trial import (
     TrialError,
@@ -59,6 +60,7 @@ class TrialInputs:
     seeds: tuple
     frame_sources: tuple
     n_frames: int
+    skipped: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -74,6 +76,8 @@ class RunResult:
     recon: Reconstruction
     settings: RunSettings
     timings_s: dict
+    tracks: TrialTracks | None = None
+    skipped: tuple[str, ...] = ()
 
 
 def load_trial_inputs(folder) -> TrialInputs:
@@ -107,21 +111,36 @@ def load_trial_inputs(folder) -> TrialInputs:
             "synchronised cameras must have one frame per instant"
         )
     n_frames = counts[0]
-    seeds = read_seeds(folder, spec)
-    for s in seeds:
+    seeds, skipped = [], []
+    for s in read_seeds(folder, spec):
         w, h = cameras[s.camera].image_size
-        where = f"{folder / 'seeds.csv'}: line {s.line}: camera {spec.camera_names[s.camera]!r}"
+        where = (f"{folder / 'seeds.csv'}: line {s.line}: camera {spec.camera_names[s.camera]!r}, frame {s.frame}, "
+                 f"landmark {spec.landmarks[s.landmark]!r}")
         if s.frame >= n_frames:
-            raise TrialError(f"{where}: frame {s.frame} does not exist (the camera has frames 0..{n_frames - 1})")
-        if not (-0.5 <= s.x_px <= w - 0.5 and -0.5 <= s.y_px <= h - 0.5):
-            raise TrialError(
-                f"{where}: landmark {spec.landmarks[s.landmark]!r}: ({s.x_px}, {s.y_px}) px is outside "
-                f"the {w}x{h} image (expected -0.5 <= x <= {w - 0.5}, -0.5 <= y <= {h - 0.5})"
-            )
-    return TrialInputs(folder, spec, cameras, seeds, tuple(sources), n_frames)
+            skipped.append(f"{where}: seed skipped: the frame does not exist (the camera has frames 0..{n_frames - 1})")
+        elif not (-0.5 <= s.x_px <= w - 0.5 and -0.5 <= s.y_px <= h - 0.5):
+            skipped.append(f"{where}: seed skipped: ({s.x_px}, {s.y_px}) px is outside the {w}x{h} image "
+                           f"(expected -0.5 <= x <= {w - 0.5}, -0.5 <= y <= {h - 0.5})")
+        else:
+            seeds.append(s)
+    for msg in skipped:
+        logger.warning("%s", msg)
+    return TrialInputs(folder, spec, cameras, tuple(seeds), tuple(sources), n_frames, tuple(skipped))
 
 
-def run_trial(folder, *, settings: RunSettings | None = None, progress=None) -> RunResult:
+def track_inputs(inputs: TrialInputs, *, settings: RunSettings | None = None, workers: int | None = None,
+                 resume: bool = True, progress=None) -> TrialTracks:
+    """Track every camera of a loaded trial (:func:`kinodigit.tracking.track_trial`)."""
+    settings = settings or RunSettings()
+    spec = inputs.spec
+    per_cam = seeds_by_camera(inputs.seeds, len(inputs.cameras))
+    return track_trial([frames_path(inputs.folder, src) for src in spec.cameras], inputs.cameras, per_cam,
+                       n_landmarks=len(spec.landmarks), out_dir=inputs.folder / "out", settings=settings.tracker,
+                       rounds=settings.multiview_rounds, workers=workers, resume=resume, progress=progress)
+
+
+def run_trial(folder, *, settings: RunSettings | None = None, progress=None, workers: int | None = None,
+              resume: bool = True) -> RunResult:
     """Track, triangulate, smooth and compute the centre of mass of a trial.
 
     Parameters
@@ -131,46 +150,41 @@ def run_trial(folder, *, settings: RunSettings | None = None, progress=None) -> 
     settings : RunSettings, optional
     progress : callable, optional
         ``progress(stage: str, done: int, total: int)``, called as work is done.
+    workers : int, optional
+        Processes tracking cameras at once (default: one per camera, up to the CPUs).
+    resume : bool
+        Reuse the per-camera tracking results an interrupted run saved under
+        ``out/.tracking/`` (only where their inputs are unchanged).
 
     Returns
     -------
     RunResult
-        Nothing is written; see :func:`write_outputs`.
+        Nothing is written in ``out/`` but the tracking checkpoints and the
+        frame cache; see :func:`write_outputs`.
     """
     settings = settings or RunSettings()
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     inputs = load_trial_inputs(folder)
     spec, cameras = inputs.spec, inputs.cameras
-    T, K, C = inputs.n_frames, len(spec.landmarks), len(cameras)
     timings["read inputs"] = time.perf_counter() - t0
-
-    per_cam = seeds_by_camera(inputs.seeds, C)
-    tracks = np.full((C, T, K, 2), np.nan)
-    score = np.full((C, T, K), np.nan)
-    sigma = np.full((C, T, K), np.nan)
-    status2d = np.full((C, T, K), int(Status.MISSING), dtype=np.int8)
-    for c, frames in enumerate(inputs.frame_sources):
-        t0 = time.perf_counter()
-        cb = None
-        if progress is not None:
-            cb = (lambda name: (lambda done, total: progress(f"track {name}", done, total)))(cameras[c].name)
-        result = track_camera(frames, per_cam[c], n_landmarks=K, settings=settings.tracker, progress=cb)
-        tracks[c], score[c], sigma[c], status2d[c] = result.xy_px, result.score, result.sigma_px, result.status
-        timings[f"track {cameras[c].name}"] = time.perf_counter() - t0
-
-    recon = reconstruct(tracks, status2d, cameras, fps=spec.fps, landmarks=spec.landmarks, settings=settings)
+    tracks = track_inputs(inputs, settings=settings, workers=workers, resume=resume, progress=progress)
+    timings.update(tracks.timings_s)
+    recon = reconstruct(tracks.xy_px, tracks.status, cameras, fps=spec.fps, landmarks=spec.landmarks,
+                        settings=settings, sigma_px=tracks.sigma_px)
     timings.update(recon.timings_s)
     return RunResult(
         spec=spec,
         cameras=cameras,
-        tracks_px=tracks,
-        score=score,
-        sigma_px=sigma,
-        status2d=status2d,
+        tracks_px=tracks.xy_px,
+        score=tracks.score,
+        sigma_px=tracks.sigma_px,
+        status2d=tracks.status,
         recon=recon,
         settings=settings,
         timings_s=timings,
+        tracks=tracks,
+        skipped=inputs.skipped + tracks.skipped,
     )
 
 
@@ -197,6 +211,9 @@ def write_outputs(folder, result: RunResult) -> list[Path]:
             st.label: int((result.status2d == st).sum()) for st in Status
         },
         **reconstruction_summary(result.recon),
+        "tracking": (track_summary(result.tracks, result.spec.camera_names, result.spec.landmarks)
+                     if result.tracks is not None else None),
+        "skipped": list(result.skipped),
         "timings_s": timings,
     }
     paths.append(atomic_write_text(out / "summary.json", json.dumps(summary, indent=2, default=str) + "\n"))

@@ -4,6 +4,7 @@ Builds on ``calib`` only. Image points are ``(x, y)`` pixels with the origin
 at the centre of the top-left pixel (``docs/conventions.md``).
 """
 
+from .cache import CachedFrames
 from .frames import (
     IMAGE_SUFFIXES,
     ArrayFrames,
@@ -14,9 +15,10 @@ from .frames import (
     open_frames,
     to_grey_float32,
 )
-from .subpixel import Match, extract_template, match_template, subpixel_peak
+from .subpixel import Match, ScoreMap, correlation_map, extract_template, find_peaks, match_template, subpixel_peak
 from .synth import LANDMARKS, SynthSettings, SynthTrial, render_synthetic_trial
-from .track import TrackerSettings, TrackResult, track_camera
+from .track import KEY_STATUSES, TrackResult, retrack_camera, track_camera
+from .track_settings import TrackerSettings
 from .video import VideoFrames
 
 __all__ = [
@@ -33,9 +35,15 @@ __all__ = [
     "extract_template",
     "match_template",
     "subpixel_peak",
+    "correlation_map",
+    "find_peaks",
+    "ScoreMap",
     "TrackerSettings",
     "TrackResult",
     "track_camera",
+    "retrack_camera",
+    "KEY_STATUSES",
+    "CachedFrames",
     "LANDMARKS",
     "SynthSettings",
     "SynthTrial",

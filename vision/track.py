@@ -3,13 +3,25 @@
 :func:`track_camera` follows every seeded landmark of one camera through its
 frames with :func:`vision.subpixel.correlation_map` (``TM_CCOEFF_NORMED``
 plus a sub-pixel quadratic peak fit). All landmarks are tracked together
-frame by frame, so each frame is decoded once per pass:
+frame by frame, in two passes:
 
-* a forward pass from the earliest seed frame to the last frame, and
-* a backward pass from the latest *first* seed of any landmark down to
-  frame 0 (each landmark is tracked backwards from its own first seed).
+* a forward pass from the earliest key frame to the last frame, and
+* a backward pass from the latest key frame down to frame 0;
 
-At a seed frame the sample is the click itself (``Status.SEEDED``). Tracking
+each landmark is (re-)anchored at every one of its *key frames* in both
+passes: manual clicks (``SEEDED``, ``CORRECTED``) and the positions a
+re-acquisition across cameras found (``TRACKED`` key frames, see
+``kinodigit.multiview``). Between two key frames a landmark is thus tracked
+from both ends and the passes are *reconciled*: where both are confident
+they must agree within ``fb_tolerance_px`` (or three of their combined
+sigmas), and their mean is kept; where they disagree one of them drifted and
+the sample is flagged ``PREDICTED`` at the position of the pass that started
+nearer; where only one is confident it is kept. Before the first key frame
+only the backward pass, after the last only the forward pass, has a sample.
+Frames are read through :class:`vision.CachedFrames` by the callers that
+track a camera more than once, so each frame is decoded once.
+
+At a key frame the sample is the click itself (``Status.SEEDED``). Tracking
 starts from the centre of the point-symmetric feature under the click (a
 marker; ``snap_seeds_px``) when there is one, and the patch there becomes
 the landmark's reference template (a later seed re-anchors the forward pass).
@@ -90,6 +102,21 @@ unit-std) patch at the latest seed and ``A`` an adaptive template, reset to
 the matched sub-pixel position). The reference keeps the adaptive part from
 drifting; the adaptive part follows slow changes in appearance (a limb
 turning). Doubtful and lost samples do not update it.
+
+Refinement and uncertainty: after reconciliation every confident sample on
+a point-symmetric feature (a marker) is moved to the feature's centre of
+symmetry (``refine_symmetric``; :func:`vision.subpixel.symmetric_centre`):
+the template match inherits the offset of wherever the template was cut
+(the click), the centre of symmetry does not. Its ``sigma_px`` is
+``hypot(sigma_scale * s, sigma_floor_px)`` with ``s`` the peak-shape
+uncertainty of the match that placed it (:mod:`vision.subpixel`).
+
+Bad input does not stop the camera: a seed outside the image, at a frame
+that does not exist, or too close to the border for a template, and a frame
+that cannot be read (a missing file in a numbered sequence, a size change),
+are skipped with a warning naming the frame and landmark, and listed in
+:attr:`TrackResult.skipped`; a seed on a flat patch is tracked (and warned
+about).
 """
 
 from __future__ import annotations
@@ -100,210 +127,34 @@ import math
 import operator
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from calib.provenance import Status
+from vision.frames import FrameError, FrameSource
+from vision.subpixel import blob_scale, extract_template, match_template
+from vision.track_settings import TrackerSettings
+from vision.track_state import (
+    CONFIDENT,
+    CONFIRMING,
+    GAVE_UP,
+    LOST,
+    OFF,
+    TRACKING,
+    LandmarkTrack,
+    decide,
+)
 
-from vision.frames import FrameSource
-from vision.track_state import CONFIDENT, CONFIRMING, GAVE_UP, LOST, OFF, TRACKING, LandmarkTrack, decide
-
-__all__ = ["TrackerSettings", "TrackResult", "track_camera"]
+__all__ = ["TrackerSettings", "TrackResult", "track_camera", "retrack_camera", "KEY_STATUSES"]
 
 logger = logging.getLogger(__name__)
 
-_MOTION_MODELS = ("position", "velocity", "acceleration")
 _HISTORY_FRAMES = 12  # frames kept to follow re-acquisition candidates back in time
-
-
-@dataclass(frozen=True)
-class TrackerSettings:
-    """Parameters of :func:`track_camera` (the module docstring says how they act).
-
-    The defaults suit landmarks about 10 px in radius (the synthetic trials'
-    markers at 1024x768) filmed at 100 frames/s; scale the pixel sizes with
-    the landmarks' size in the image.
-
-    Attributes
-    ----------
-    template_half_px : int
-        Half size of the matching template, px (``2 n + 1`` pixels square):
-        the tracked detail itself (a marker, a joint) with a small margin. It
-        finds the candidates and gives the position and the score (see also
-        ``template_scale``).
-    context_half_px : int
-        Half size of the context template, px: 0 for none, else
-        ``> template_half_px``, about twice the tracked detail's size so that
-        it holds its surroundings (the limb, the neighbouring landmarks). It
-        only chooses between candidates the matching template scores alike.
-    template_scale : float
-        When > 0, each landmark's template sizes are set at its seed from the
-        size of the feature under the click: the matching template's half size
-        is ``template_scale`` times the feature's blob scale
-        (:func:`vision.subpixel.blob_scale`), between 3 px and
-        ``2 * template_half_px``, and the context template keeps its ratio to
-        it. 0 uses ``template_half_px`` and ``context_half_px`` as they are.
-    candidate_margin : float
-        Peaks scoring within this margin of the best one (inside the gate)
-        are candidates, compared by matching plus context score, in [0, 1].
-    search_radius_px : int
-        Half size of the square search window for a landmark at rest, px.
-    search_speed_factor : float
-        Extra search half size per px/frame of the landmark's speed, >= 0.
-    initial_search_radius_px : int
-        Search half size while no velocity is known (the first frame after a
-        seed), px; ``>= search_radius_px``.
-    max_jump_px : float
-        Gate at rest: the largest plausible distance between the match and
-        the prediction, px (a farther match is a loss). While no velocity is
-        known only the search window limits the step.
-    jump_speed_factor : float
-        Gate growth per px/frame of speed, >= 0.
-    min_score : float
-        NCC score below which a match is doubtful (``PREDICTED``), in [-1, 1].
-    lost_score : float
-        NCC score below which the landmark is ``LOST``; ``< min_score``.
-    doubtful_drop : float
-        A score this far below the landmark's typical score is doubtful, in [0, 1].
-    lost_drop : float
-        A score this far below the typical score is an occlusion (``LOST``);
-        ``> doubtful_drop``.
-    ambiguity_margin : float
-        A second candidate scoring (matching plus context) within this margin
-        of the best makes the match doubtful, in [0, 1]; 0 disables the test.
-    min_separation_px : float
-        Two landmarks closer than this in one frame are one too many, px;
-        also how far from other landmarks' confident positions a
-        re-acquisition candidate must be; 0 disables the test.
-    reference_weight : float
-        Weight in [0, 1] of the seed template in each template (1: never adapt).
-    update_rate : float
-        Rate in [0, 1] of the adaptive templates' exponential update.
-    motion_model : str
-        Highest prediction model: ``"position"`` (search around the last
-        sample), ``"velocity"`` or ``"acceleration"`` (:mod:`vision.motion`).
-    max_predicted_frames : int
-        Most doubtful (``PREDICTED``) frames in a row before the landmark is
-        declared lost.
-    reacquire_frames : int
-        Frames after a loss during which the landmark is searched for again
-        (0: a lost landmark stays lost until its next seed).
-    reacquire_radius_px : int
-        Largest gate while re-acquiring (and largest search half size), px;
-        ``>= initial_search_radius_px``.
-    reacquire_score : float
-        NCC score needed to re-acquire a lost landmark (and to follow a
-        candidate back in time); ``>= min_score``.
-    min_contrast_ratio : float
-        Image windows whose intensity standard deviation is below this
-        fraction of the seed patch's score 0 (NCC is contrast-invariant and
-        would otherwise match noise on a flat occluder), in [0, 1].
-    seed_sigma_px : float
-        ``sigma_px`` given to seeded (clicked) samples, px.
-    snap_seeds_px : float
-        Largest correction of a click to the centre of a point-symmetric
-        feature under it (a marker; :func:`vision.subpixel.symmetric_centre`),
-        px; 0 tracks from the clicks as they are. The seed sample keeps the
-        click; the templates and the track start from the centre.
-    snap_min_symmetry : float
-        Smallest symmetry score (NCC of the patch with its half turn) that
-        allows the correction, in [-1, 1].
-
-    Examples
-    --------
-    >>> TrackerSettings(search_radius_px=12).template_half_px
-    12
-    >>> TrackerSettings(min_score=0.3)
-    Traceback (most recent call last):
-    ...
-    ValueError: lost_score: expected a value below min_score=0.3, got 0.35
-    """
-
-    template_half_px: int = 12
-    context_half_px: int = 24
-    template_scale: float = 3.4
-    candidate_margin: float = 0.15
-    search_radius_px: int = 8
-    search_speed_factor: float = 0.5
-    initial_search_radius_px: int = 40
-    max_jump_px: float = 6.0
-    jump_speed_factor: float = 0.3
-    min_score: float = 0.85
-    lost_score: float = 0.35
-    doubtful_drop: float = 0.1
-    lost_drop: float = 0.25
-    ambiguity_margin: float = 0.05
-    min_separation_px: float = 6.0
-    reference_weight: float = 0.5
-    update_rate: float = 0.2
-    motion_model: str = "acceleration"
-    max_predicted_frames: int = 3
-    reacquire_frames: int = 15
-    reacquire_radius_px: int = 60
-    reacquire_score: float = 0.9
-    min_contrast_ratio: float = 0.2
-    seed_sigma_px: float = 0.5
-    snap_seeds_px: float = 1.5
-    snap_min_symmetry: float = 0.8
-
-    def __post_init__(self):
-        def integer(name: str, low: int) -> None:
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < low:
-                raise ValueError(f"{name}: expected an integer >= {low}, got {v!r}")
-
-        def real(name: str, low: float, high: float, *, open_low: bool = False) -> None:
-            v = getattr(self, name)
-            ok = isinstance(v, int | float | np.floating | np.integer) and not isinstance(v, bool)
-            ok = ok and math.isfinite(v) and (v > low if open_low else v >= low) and v <= high
-            if not ok:
-                bracket = "(" if open_low else "["
-                raise ValueError(f"{name}: expected a number in {bracket}{low:g}, {high:g}], got {v!r}")
-
-        def at_least(name: str, other: str) -> None:
-            if getattr(self, name) < getattr(self, other):
-                raise ValueError(f"{name}: expected >= {other}={getattr(self, other):g}, got {getattr(self, name):g}")
-
-        integer("template_half_px", 1)
-        integer("context_half_px", 0)
-        if 0 < self.context_half_px <= self.template_half_px:
-            raise ValueError(f"context_half_px: expected 0 or a value above template_half_px={self.template_half_px}, "
-                             f"got {self.context_half_px}")
-        real("template_scale", 0.0, math.inf)
-        real("candidate_margin", 0.0, 1.0)
-        integer("search_radius_px", 1)
-        real("search_speed_factor", 0.0, math.inf)
-        integer("initial_search_radius_px", 1)
-        at_least("initial_search_radius_px", "search_radius_px")
-        real("max_jump_px", 0.0, math.inf, open_low=True)
-        real("jump_speed_factor", 0.0, math.inf)
-        real("min_score", -1.0, 1.0)
-        real("lost_score", -1.0, 1.0)
-        if not self.lost_score < self.min_score:
-            raise ValueError(f"lost_score: expected a value below min_score={self.min_score:g}, got {self.lost_score:g}")
-        real("doubtful_drop", 0.0, 1.0)
-        real("lost_drop", 0.0, 2.0)
-        if not self.lost_drop > self.doubtful_drop:
-            raise ValueError(f"lost_drop: expected a value above doubtful_drop={self.doubtful_drop:g}, "
-                             f"got {self.lost_drop:g}")
-        real("ambiguity_margin", 0.0, 1.0)
-        real("min_separation_px", 0.0, math.inf)
-        real("reference_weight", 0.0, 1.0)
-        real("update_rate", 0.0, 1.0)
-        if self.motion_model not in _MOTION_MODELS:
-            raise ValueError(f"motion_model: expected one of {', '.join(map(repr, _MOTION_MODELS))}, "
-                             f"got {self.motion_model!r}")
-        integer("max_predicted_frames", 0)
-        integer("reacquire_frames", 0)
-        integer("reacquire_radius_px", 1)
-        at_least("reacquire_radius_px", "initial_search_radius_px")
-        real("reacquire_score", -1.0, 1.0)
-        at_least("reacquire_score", "min_score")
-        real("min_contrast_ratio", 0.0, 1.0)
-        real("seed_sigma_px", 0.0, math.inf, open_low=True)
-        real("snap_seeds_px", 0.0, math.inf)
-        real("snap_min_symmetry", -1.0, 1.0)
+#: Statuses a key frame may carry: a click, a correction, or a tracker-made anchor.
+KEY_STATUSES = (int(Status.SEEDED), int(Status.CORRECTED), int(Status.TRACKED))
+#: Nearest a seed may be to the image border, px (a 3 px template must fit inside).
+_BORDER_PX = 3.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -315,23 +166,32 @@ class TrackResult:
     xy_px : (T, K, 2) float ndarray
         Distorted image points ``(x, y)`` px; NaN where missing or lost.
     score : (T, K) float ndarray
-        NCC score of the match (1 at seeds; also recorded for lost samples
-        where a window was searched); NaN where nothing was matched.
+        NCC score of the match (1 at key frames); NaN where nothing was matched.
     sigma_px : (T, K) float ndarray
-        Per-axis RMS position uncertainty, px (``vision.subpixel``; seeds get
-        ``TrackerSettings.seed_sigma_px``); NaN where missing or lost.
+        Per-axis RMS position uncertainty, px (see :mod:`vision.track`);
+        NaN where missing or lost.
     status : (T, K) int8 ndarray
-        ``calib.Status`` codes: SEEDED, TRACKED, PREDICTED, LOST or MISSING.
+        ``calib.Status`` codes: SEEDED, CORRECTED, TRACKED, PREDICTED, LOST or MISSING.
+    fb_gap_px : (T, K) float ndarray
+        Distance between the forward and the backward pass where both were
+        confident, px; NaN elsewhere. Above the tolerance the sample is
+        ``PREDICTED`` (flagged).
+    skipped : tuple of str
+        What was skipped and why (bad seeds, unreadable frames).
     """
 
     xy_px: np.ndarray
     score: np.ndarray
     sigma_px: np.ndarray
     status: np.ndarray
+    fb_gap_px: np.ndarray | None = None
+    skipped: tuple[str, ...] = ()
 
     def __post_init__(self):
         t, k = np.shape(self.status)
-        for name, shape in (("xy_px", (t, k, 2)), ("score", (t, k)), ("sigma_px", (t, k))):
+        if self.fb_gap_px is None:
+            object.__setattr__(self, "fb_gap_px", np.full((t, k), np.nan))
+        for name, shape in (("xy_px", (t, k, 2)), ("score", (t, k)), ("sigma_px", (t, k)), ("fb_gap_px", (t, k))):
             if np.shape(getattr(self, name)) != shape:
                 raise ValueError(f"{name}: expected shape {shape}, got {np.shape(getattr(self, name))}")
 
@@ -346,11 +206,33 @@ class TrackResult:
         return int(self.status.shape[1])
 
 
-def _parse_seeds(seeds, n_landmarks: int, n_frames: int, size: tuple[int, int]):
+@dataclass
+class _Arrays:
+    xy: np.ndarray
+    score: np.ndarray
+    sigma: np.ndarray
+    status: np.ndarray
+    skipped: list = field(default_factory=list)
+
+    @staticmethod
+    def empty(n_frames: int, n_landmarks: int) -> _Arrays:
+        return _Arrays(np.full((n_frames, n_landmarks, 2), np.nan), np.full((n_frames, n_landmarks), np.nan),
+                       np.full((n_frames, n_landmarks), np.nan),
+                       np.full((n_frames, n_landmarks), int(Status.MISSING), dtype=np.int8))
+
+    def store(self, t, k, st, pos, sc, sg) -> None:
+        self.status[t, k] = int(st)
+        self.xy[t, k] = pos
+        self.score[t, k] = sc
+        self.sigma[t, k] = sg
+
+
+def _parse_seeds(seeds, n_landmarks: int, n_frames: int, size: tuple[int, int], skipped: list):
+    """Key frames ``{k: {t: (x, y, status)}}``; bad clicks are skipped (listed in ``skipped``)."""
     if not isinstance(seeds, Mapping):
         raise TypeError(f"seeds: expected a mapping landmark index -> (frame, x_px, y_px) clicks, got {type(seeds).__name__}")
     w, h = size
-    parsed: dict[int, dict[int, tuple[float, float]]] = {}
+    parsed: dict[int, dict[int, tuple[float, float, int]]] = {}
     for key, clicks in seeds.items():
         try:
             k = operator.index(key)
@@ -361,92 +243,197 @@ def _parse_seeds(seeds, n_landmarks: int, n_frames: int, size: tuple[int, int]):
                              f"for n_landmarks={n_landmarks})")
         if k in parsed:
             raise ValueError(f"seeds: landmark {k} given twice")
-        try:
-            arr = np.asarray(clicks, dtype=float)
-        except (TypeError, ValueError):
-            arr = None
-        if arr is not None and arr.size == 0:
-            continue  # no clicks: the landmark stays missing
-        if arr is None or arr.ndim != 2 or arr.shape[1] != 3:
-            raise ValueError(f"seeds[{k}]: expected a sequence of (frame, x_px, y_px) clicks, got {clicks!r}")
-        parsed[k] = {}
-        for frame, x, y in arr:
+        rows = list(clicks) if not isinstance(clicks, np.ndarray) else list(clicks)
+        out: dict[int, tuple[float, float, int]] = {}
+        for row in rows:
+            try:
+                vals = [float(v) for v in row]
+            except (TypeError, ValueError):
+                vals = []
+            if len(vals) not in (3, 4):
+                raise ValueError(f"seeds[{k}]: expected (frame, x_px, y_px) or (frame, x_px, y_px, status) "
+                                 f"clicks, got {row!r}")
+            frame, x, y = vals[:3]
+            code = int(vals[3]) if len(vals) == 4 else int(Status.SEEDED)
+            if code not in KEY_STATUSES:
+                raise ValueError(f"seeds[{k}]: status {code} is not a key-frame status "
+                                 f"(expected one of {KEY_STATUSES}: seeded, corrected, tracked)")
             if not (math.isfinite(frame) and frame == round(frame) and 0 <= frame < n_frames):
-                raise ValueError(f"seeds[{k}]: frame {frame:g} is not a frame index 0..{n_frames - 1}")
+                skipped.append(f"landmark {k}: seed at frame {frame:g} skipped: not a frame index 0..{n_frames - 1}")
+                continue
             t = int(frame)
             if not (math.isfinite(x) and math.isfinite(y) and -0.5 <= x <= w - 0.5 and -0.5 <= y <= h - 0.5):
-                raise ValueError(f"seeds[{k}] at frame {t}: ({x:g}, {y:g}) px is outside the {w}x{h} px image "
-                                 f"(expected -0.5 <= x <= {w - 0.5:g}, -0.5 <= y <= {h - 0.5:g})")
-            if t in parsed[k]:
+                skipped.append(f"landmark {k}, frame {t}: seed ({x:g}, {y:g}) px skipped: outside the {w}x{h} px "
+                               f"image (expected -0.5 <= x <= {w - 0.5:g}, -0.5 <= y <= {h - 0.5:g})")
+                continue
+            if min(x + 0.5, y + 0.5, w - 0.5 - x, h - 0.5 - y) < _BORDER_PX:
+                skipped.append(f"landmark {k}, frame {t}: seed ({x:g}, {y:g}) px skipped: within {_BORDER_PX:g} px "
+                               "of the image border, where no template fits")
+                continue
+            if t in out:
                 raise ValueError(f"seeds[{k}]: two clicks at frame {t}")
-            parsed[k][t] = (float(x), float(y))
+            out[t] = (x, y, code)
+        if out:
+            parsed[k] = out
     return parsed
 
 
-def _iterate(frames, start: int, step: int, shape: tuple[int, int]):
-    """(t, float32 frame) pairs from ``start`` to the end in the direction of ``step``."""
-    if isinstance(frames, FrameSource) or hasattr(frames, "iter_frames"):
-        pairs = frames.iter_frames(start, None, step)
-    else:
-        stop = len(frames) if step > 0 else -1
-        pairs = ((t, frames[t]) for t in range(start, stop, step))
-    for t, frame in pairs:
-        img = np.asarray(frame)
+def _frames_in(frames, start: int, stop: int, step: int, shape: tuple[int, int], skipped: list):
+    """(t, float32 frame) pairs of ``range(start, stop, step)``; unreadable frames are skipped."""
+    for t in range(start, stop, step):
+        try:
+            img = np.asarray(frames[t])
+        except FrameError as exc:
+            skipped.append(f"frame {t} skipped: {exc}")
+            logger.warning("frame %d skipped: %s", t, exc)
+            continue
         if img.shape != shape:
-            raise ValueError(f"frames[{t}]: expected a 2-D grey image of shape {shape} (as frame 0), got {img.shape}")
+            skipped.append(f"frame {t} skipped: it is {img.shape[1] if img.ndim > 1 else '?'}x{img.shape[0]} px, "
+                           f"expected {shape[1]}x{shape[0]} px (the size of frame 0)")
+            logger.warning("%s", skipped[-1])
+            continue
         if not np.issubdtype(img.dtype, np.floating):
             raise TypeError(f"frames[{t}]: expected a float image in [0, 1], got dtype {img.dtype}")
         yield t, img.astype(np.float32, copy=False)
 
 
-def track_camera(frames, seeds, *, n_landmarks: int, settings: TrackerSettings | None = None,
-                 progress: Callable[[int, int], object] | None = None) -> TrackResult:
-    """Track the seeded landmarks of one camera through all its frames.
+def _run_pass(frames, keys, *, start: int, step: int, shape, settings: TrackerSettings, other: _Arrays | None,
+              tick=None, stop=None, skipped: list) -> _Arrays:
+    """One pass over frames ``start, start + step, ...`` with every landmark of ``keys``.
 
-    See the module docstring for the passes, the statuses and the template
-    policy.
-
-    Parameters
-    ----------
-    frames : FrameSource or sequence of (H, W) float ndarray
-        The camera's frames (``len`` and indexing, or a ``FrameSource`` whose
-        ``iter_frames`` is used so each frame is decoded once per pass).
-    seeds : mapping int -> sequence of (frame, x_px, y_px)
-        Manual clicks per landmark index: frame index and distorted image
-        point ``(x, y)`` px. Any frames, at least one click per tracked
-        landmark; landmarks without clicks stay ``MISSING``.
-    n_landmarks : int
-        Number of landmarks ``K`` of the result (>= 1).
-    settings : TrackerSettings, optional
-        Tracker parameters; default ``TrackerSettings()``.
-    progress : callable (done, total) -> None, optional
-        Called after each processed frame with the frames done so far and
-        the total over both passes.
-
-    Returns
-    -------
-    TrackResult
-        ``(T, K, 2)`` positions px, ``(T, K)`` scores, uncertainties px and
-        status codes.
-
-    Raises
-    ------
-    ValueError
-        For an unknown landmark, a seed frame outside ``0..T-1``, a seed
-        outside the image, or frames of different shapes.
-
-    Examples
-    --------
-    A Gaussian blob moving 1.5 px per frame to the right:
-
-    >>> yy, xx = np.mgrid[0:40, 0:60]
-    >>> frames = [np.exp(-((xx - 20 - 1.5 * t) ** 2 + (yy - 20) ** 2) / 8.0) for t in range(4)]
-    >>> res = track_camera(frames, {0: [(0, 20.0, 20.0)]}, n_landmarks=2)
-    >>> res.status.tolist()
-    [[1, 0], [3, 0], [3, 0], [3, 0]]
-    >>> res.xy_px[:, 0, 0].round(2).tolist()
-    [20.0, 21.5, 23.0, 24.5]
+    ``other``: samples already known (the other pass, or the rest of an
+    earlier result) whose confident positions are places taken. ``stop(k, t,
+    arrays)`` may end landmark ``k``'s pass after frame ``t``.
     """
+    s = settings
+    n_frames = len(frames)
+    out = _Arrays.empty(n_frames, other.status.shape[1] if other is not None else max(keys) + 1)
+    tracks = {k: LandmarkTrack(k, s) for k in sorted(keys)}
+    history: collections.deque = collections.deque(maxlen=_HISTORY_FRAMES)
+    finished: set[int] = set()
+    end = n_frames if step > 0 else -1
+    for t, frame in _frames_in(frames, start, end, step, shape, skipped):
+        seeded = {k: keys[k][t] for k in tracks if t in keys[k] and k not in finished}
+        for k, (x, y, code) in seeded.items():
+            tracks[k].seed(frame, t, (x, y))
+            out.store(t, k, code, (x, y), 1.0, s.seed_sigma_px)
+        taken = {int(k): tuple(out.xy[t, k]) for k in np.flatnonzero(np.isin(out.status[t], CONFIDENT + (2,)))}
+        if other is not None:
+            for k in np.flatnonzero(np.isin(other.status[t], CONFIDENT + (2,))):
+                k = int(k)
+                if k not in tracks or tracks[k].mode == OFF or k in finished:
+                    taken.setdefault(k, tuple(other.xy[t, k]))
+        tracking = [k for k, lm in tracks.items()
+                    if k not in seeded and k not in finished and lm.mode in (TRACKING, CONFIRMING)]
+        lost = [k for k, lm in tracks.items() if k not in seeded and k not in finished and lm.mode in (LOST, GAVE_UP)]
+        decide(tracking, tracks, frame, t, history, taken, out.xy, out.status, out.store, s.min_separation_px)
+        taken.update({k: tuple(out.xy[t, k]) for k in tracking if out.status[t, k] == Status.TRACKED})
+        decide(lost, tracks, frame, t, history, taken, out.xy, out.status, out.store, s.min_separation_px)
+        history.append((t, frame))
+        if stop is not None:
+            finished.update(k for k in tracks if k not in finished and tracks[k].mode != OFF and stop(k, t, out))
+            if len(finished) == len(tracks):
+                break
+        if tick is not None:
+            tick()
+    return out
+
+
+def _nearest_key_distance(keys_k: dict, t: int, direction: int) -> int:
+    """Frames from ``t`` back to the key frame a pass in ``direction`` started from (inf if none)."""
+    before = [tk for tk in keys_k if (t - tk) * direction >= 0]
+    return min((abs(t - tk) for tk in before), default=math.inf)
+
+
+def _reconcile(fwd: _Arrays, bwd: _Arrays | None, keys, s: TrackerSettings):
+    """Merge the two passes (:mod:`vision.track`); returns (arrays, fb_gap_px)."""
+    T, K = fwd.status.shape
+    gap = np.full((T, K), np.nan)
+    if bwd is None:
+        return fwd, gap
+    out = _Arrays(fwd.xy.copy(), fwd.score.copy(), fwd.sigma.copy(), fwd.status.copy())
+    conf_codes = (int(Status.TRACKED),)
+    for k in range(K):
+        keys_k = keys.get(k, {})
+        for t in range(T):
+            if t in keys_k:
+                continue
+            sf, sb = int(fwd.status[t, k]), int(bwd.status[t, k])
+            if sb == Status.MISSING:
+                continue
+            if sf == Status.MISSING:
+                out.store(t, k, sb, bwd.xy[t, k], bwd.score[t, k], bwd.sigma[t, k])
+                continue
+            nearer_fwd = _nearest_key_distance(keys_k, t, 1) <= _nearest_key_distance(keys_k, t, -1)
+            near, far = (fwd, bwd) if nearer_fwd else (bwd, fwd)
+            if sf in conf_codes and sb in conf_codes:
+                d = float(np.hypot(*(fwd.xy[t, k] - bwd.xy[t, k])))
+                gap[t, k] = d
+                tol = max(s.fb_tolerance_px, 3.0 * math.hypot(fwd.sigma[t, k], bwd.sigma[t, k]))
+                if d <= tol:
+                    out.store(t, k, Status.TRACKED, 0.5 * (fwd.xy[t, k] + bwd.xy[t, k]),
+                              max(fwd.score[t, k], bwd.score[t, k]), 0.5 * (fwd.sigma[t, k] + bwd.sigma[t, k]))
+                else:
+                    out.store(t, k, Status.PREDICTED, near.xy[t, k], near.score[t, k], max(d, near.sigma[t, k]))
+            elif sf in conf_codes or sb in conf_codes:
+                one = fwd if sf in conf_codes else bwd
+                out.store(t, k, Status.TRACKED, one.xy[t, k], one.score[t, k], one.sigma[t, k])
+            elif Status.PREDICTED in (sf, sb):
+                one = near if int(near.status[t, k]) == Status.PREDICTED else far
+                out.store(t, k, Status.PREDICTED, one.xy[t, k], one.score[t, k], one.sigma[t, k])
+            else:
+                out.store(t, k, Status.LOST, (math.nan, math.nan), near.score[t, k], math.nan)
+    return out, gap
+
+
+def _refine(frames, arr: _Arrays, keys, s: TrackerSettings, shape, skipped: list, *, frames_to_do=None,
+            tick=None) -> None:
+    """Centre of symmetry of confident samples, and the reported sigma (:mod:`vision.track`); in place."""
+    T, K = arr.status.shape
+    tracked = arr.status == Status.TRACKED
+    if frames_to_do is not None:
+        mask = np.zeros(T, bool)
+        mask[list(frames_to_do)] = True
+        tracked &= mask[:, None]
+    halves = {}
+    busy = tracked.any(axis=1)
+    for t in range(T) if s.refine_symmetric else ():
+        if tick is not None:
+            tick()
+        if not busy[t]:
+            continue
+        for _, frame in _frames_in(frames, t, t + 1, 1, shape, []):
+            for k in np.flatnonzero(tracked[t]):
+                k = int(k)
+                if k not in halves:  # the feature's size, at its first tracked sample
+                    halves[k] = max(3, round(1.5 * blob_scale(frame, arr.xy[t, k])))
+                centre, sg = _symmetric(frame, tuple(arr.xy[t, k]), halves[k], s)
+                if centre is not None:
+                    arr.xy[t, k] = centre
+                    arr.sigma[t, k] = sg
+    arr.sigma[tracked] = np.hypot(s.sigma_scale * arr.sigma[tracked], s.sigma_floor_px)
+
+
+def _symmetric(frame, xy, half: int, s: TrackerSettings):
+    """(centre, sigma of the centre) of a point-symmetric feature at ``xy``, or (None, nan)."""
+    h, w = frame.shape
+    c = xy
+    m = None
+    for _ in range(2):
+        if not (half - 0.5 <= c[0] <= w - 0.5 - half and half - 0.5 <= c[1] <= h - 0.5 - half):
+            return None, math.nan
+        patch = extract_template(frame, c, half_px=half)
+        m = match_template(frame, np.ascontiguousarray(patch[::-1, ::-1]), centre_xy_px=c,
+                           search_radius_px=math.ceil(2 * s.snap_seeds_px) + 1)
+        if not m.found or not m.score >= s.snap_min_symmetry:
+            return None, math.nan
+        c = (0.5 * (c[0] + m.xy_px[0]), 0.5 * (c[1] + m.xy_px[1]))
+    if math.dist(c, xy) > s.snap_seeds_px:
+        return None, math.nan
+    return c, 0.5 * m.sigma_px
+
+
+def _check_common(frames, settings, n_landmarks, progress):
     s = TrackerSettings() if settings is None else settings
     if not isinstance(s, TrackerSettings):
         raise TypeError(f"settings: expected a TrackerSettings, got {type(settings).__name__}")
@@ -467,55 +454,190 @@ def track_camera(frames, seeds, *, n_landmarks: int, settings: TrackerSettings |
         if first.ndim != 2:
             raise ValueError(f"frames[0]: expected a 2-D grey image (H, W), got shape {first.shape}")
         size = (first.shape[1], first.shape[0])
+    return s, n_frames, size
+
+
+def _result(arr: _Arrays, gap, skipped) -> TrackResult:
+    return TrackResult(arr.xy, arr.score, arr.sigma, arr.status, gap, tuple(dict.fromkeys(skipped)))
+
+
+def track_camera(frames, seeds, *, n_landmarks: int, settings: TrackerSettings | None = None,
+                 progress: Callable[[int, int], object] | None = None) -> TrackResult:
+    """Track the seeded landmarks of one camera through all its frames.
+
+    See the module docstring for the passes, the reconciliation, the
+    statuses and the template policy.
+
+    Parameters
+    ----------
+    frames : FrameSource or sequence of (H, W) float ndarray
+        The camera's frames (``len`` and indexing). Each is read up to three
+        times (forward, backward, refinement): wrap a decoding source in
+        :class:`vision.CachedFrames` to decode each frame once.
+    seeds : mapping int -> sequence of (frame, x_px, y_px[, status])
+        Key frames per landmark index: frame index and distorted image
+        point ``(x, y)`` px, and optionally the status the key carries
+        (:data:`KEY_STATUSES`; default ``SEEDED``, a click). Any frames;
+        landmarks without keys stay ``MISSING``.
+    n_landmarks : int
+        Number of landmarks ``K`` of the result (>= 1).
+    settings : TrackerSettings, optional
+        Tracker parameters; default ``TrackerSettings()``.
+    progress : callable (done, total) -> None, optional
+        Called after each processed frame with the frames done so far and
+        the total over all passes.
+
+    Returns
+    -------
+    TrackResult
+        ``(T, K, 2)`` positions px, ``(T, K)`` scores, uncertainties px,
+        status codes and forward-backward gaps px, and what was skipped.
+
+    Raises
+    ------
+    ValueError, TypeError
+        For an unknown landmark index, malformed seeds, or frames that are
+        not 2-D float images. Seeds outside the image or the frame range
+        and unreadable frames are skipped instead (``TrackResult.skipped``).
+
+    Examples
+    --------
+    A Gaussian blob moving 1.5 px per frame to the right:
+
+    >>> yy, xx = np.mgrid[0:40, 0:60]
+    >>> frames = [np.exp(-((xx - 20 - 1.5 * t) ** 2 + (yy - 20) ** 2) / 8.0) for t in range(4)]
+    >>> res = track_camera(frames, {0: [(0, 20.0, 20.0)]}, n_landmarks=2)
+    >>> res.status.tolist()
+    [[1, 0], [3, 0], [3, 0], [3, 0]]
+    >>> res.xy_px[:, 0, 0].round(2).tolist()
+    [20.0, 21.5, 23.0, 24.5]
+    """
+    s, n_frames, size = _check_common(frames, settings, n_landmarks, progress)
     shape = (size[1], size[0])
-    clicks = _parse_seeds(seeds, int(n_landmarks), n_frames, size)
+    skipped: list[str] = []
+    keys = _parse_seeds(seeds, int(n_landmarks), n_frames, size, skipped)
+    for msg in skipped:
+        logger.warning("%s", msg)
+    if not keys:
+        logger.info("track_camera: no usable seeds, every landmark stays missing")
+        return _result(_Arrays.empty(n_frames, int(n_landmarks)), np.full((n_frames, int(n_landmarks)), np.nan),
+                       skipped)
+    first = min(min(v) for v in keys.values())
+    last = max(max(v) for v in keys.values())
+    total = (n_frames - first) + (last + 1 if last > 0 else 0) + (n_frames if s.refine_symmetric else 0)
+    done = [0]
 
-    xy = np.full((n_frames, n_landmarks, 2), np.nan)
-    score = np.full((n_frames, n_landmarks), np.nan)
-    sigma = np.full((n_frames, n_landmarks), np.nan)
-    status = np.full((n_frames, n_landmarks), int(Status.MISSING), dtype=np.int8)
-    result = TrackResult(xy, score, sigma, status)
-    if not clicks:
-        logger.info("track_camera: no seeds, every landmark stays missing")
-        return result
+    def tick():
+        done[0] += 1
+        if progress is not None:
+            progress(min(done[0], total), total)
 
-    first_seed = {k: min(c) for k, c in clicks.items()}
-    fwd_start = min(first_seed.values())
-    bwd_start = max(first_seed.values())
-    total = (n_frames - fwd_start) + (bwd_start + 1 if bwd_start > 0 else 0)
-    done = 0
+    tic = time.perf_counter()
+    base = _Arrays.empty(n_frames, int(n_landmarks))
+    fwd = _run_pass(frames, keys, start=first, step=1, shape=shape, settings=s, other=base, tick=tick,
+                    skipped=skipped)
+    bwd = None
+    if last > 0:
+        bwd = _run_pass(frames, keys, start=last, step=-1, shape=shape, settings=s, other=fwd, tick=tick,
+                        skipped=skipped)
+    arr, gap = _reconcile(fwd, bwd, keys, s)
+    _refine(frames, arr, keys, s, shape, skipped, tick=tick)
+    elapsed = time.perf_counter() - tic
+    logger.info("track_camera: %d frames, %d landmarks in %.1f s", n_frames, len(keys), elapsed)
+    return _result(arr, gap, skipped)
 
-    def store(t, k, st, pos, sc, sg):
-        status[t, k] = int(st)
-        xy[t, k] = pos
-        score[t, k] = sc
-        sigma[t, k] = sg
 
-    passes = [("forward", fwd_start, 1)] + ([("backward", bwd_start, -1)] if bwd_start > 0 else [])
-    for name, start, step in passes:
-        tracks = {k: LandmarkTrack(k, s) for k in sorted(clicks)}
-        history: collections.deque = collections.deque(maxlen=_HISTORY_FRAMES)
-        tic, count = time.perf_counter(), 0
-        for t, frame in _iterate(frames, start, step, shape):
-            seeded = {k: clicks[k][t] for k in tracks
-                      if (step > 0 and t in clicks[k]) or (step < 0 and t == first_seed[k])}
-            for k, xy0 in seeded.items():
-                tracks[k].seed(frame, t, xy0)
-                store(t, k, Status.SEEDED, xy0, 1.0, s.seed_sigma_px)
-            # places already taken: this frame's seeds and the other pass's confident samples
-            taken = {int(k): tuple(xy[t, k]) for k in np.flatnonzero(np.isin(status[t], CONFIDENT))
-                     if int(k) not in tracks or tracks[int(k)].mode == OFF or int(k) in seeded}
-            tracking = [k for k, lm in tracks.items() if k not in seeded and lm.mode in (TRACKING, CONFIRMING)]
-            lost = [k for k, lm in tracks.items() if k not in seeded and lm.mode in (LOST, GAVE_UP)]
-            decide(tracking, tracks, frame, t, history, taken, xy, status, store, s.min_separation_px)
-            taken.update({k: tuple(xy[t, k]) for k in tracking if status[t, k] == Status.TRACKED})
-            decide(lost, tracks, frame, t, history, taken, xy, status, store, s.min_separation_px)
-            history.append((t, frame))
-            count += 1
-            done += 1
-            if progress is not None:
-                progress(done, total)
-        elapsed = time.perf_counter() - tic
-        logger.info("track_camera: %s pass over %d frames, %d landmarks, %.1f frames/s",
-                    name, count, len(tracks), count / elapsed if elapsed > 0 else math.inf)
-    return result
+def retrack_camera(frames, result: TrackResult, seeds, *, landmark: int, frame: int, xy_px,
+                   status: int = int(Status.CORRECTED), settings: TrackerSettings | None = None) -> TrackResult:
+    """Re-track one landmark from a corrected point, leaving every other sample as it was.
+
+    The correction becomes a key frame (``status``, default ``CORRECTED``).
+    From it the landmark is tracked forwards and backwards until the next
+    key frame of that landmark in each direction, or until the new track
+    agrees with the old one (both confident, within ``fb_tolerance_px``)
+    in two consecutive frames; samples beyond are kept. Other landmarks'
+    confident samples are places taken, as during tracking.
+
+    Parameters
+    ----------
+    frames : FrameSource or sequence of (H, W) float ndarray
+        The camera's frames, as given to :func:`track_camera`.
+    result : TrackResult
+        The camera's current tracks.
+    seeds : mapping int -> sequence of (frame, x_px, y_px[, status])
+        The key frames the result was tracked from (the correction is added
+        to them; a key of ``landmark`` at ``frame`` is replaced).
+    landmark, frame : int
+        Which sample was corrected.
+    xy_px : (2,) float, px
+        The corrected point.
+    status : int
+        ``Status.CORRECTED`` (a person's correction) or another key status.
+    settings : TrackerSettings, optional
+
+    Returns
+    -------
+    TrackResult
+        A new result; ``result`` is not modified.
+
+    Examples
+    --------
+    >>> yy, xx = np.mgrid[0:40, 0:60]
+    >>> frames = [np.exp(-((xx - 20 - 1.5 * t) ** 2 + (yy - 20) ** 2) / 8.0) for t in range(6)]
+    >>> res = track_camera(frames, {0: [(0, 20.0, 20.0)]}, n_landmarks=1)
+    >>> drift = np.zeros((6, 1, 2)); drift[3:, 0, 0] = 5.0  # the track jumped 5 px at frame 3
+    >>> bad = TrackResult(res.xy_px + drift, res.score, res.sigma_px, res.status)
+    >>> new = retrack_camera(frames, bad, {0: [(0, 20.0, 20.0)]}, landmark=0, frame=3, xy_px=(24.5, 20.0))
+    >>> new.status[:, 0].tolist(), new.xy_px[:, 0, 0].round(2).tolist()
+    ([1, 3, 3, 2, 3, 3], [20.0, 21.5, 23.0, 24.5, 26.0, 27.5])
+    """
+    s, n_frames, size = _check_common(frames, settings, result.n_landmarks, None)
+    if not isinstance(result, TrackResult):
+        raise TypeError(f"result: expected a TrackResult, got {type(result).__name__}")
+    if result.n_frames != n_frames:
+        raise ValueError(f"result: expected {n_frames} frames (as frames), got {result.n_frames}")
+    k, f = operator.index(landmark), operator.index(frame)
+    if not 0 <= k < result.n_landmarks:
+        raise ValueError(f"landmark: expected an index 0..{result.n_landmarks - 1}, got {k}")
+    x, y = (float(v) for v in xy_px)
+    shape = (size[1], size[0])
+    skipped = list(result.skipped)
+    keys = _parse_seeds({j: c for j, c in seeds.items()}, result.n_landmarks, n_frames, size, skipped)
+    fixed = _parse_seeds({k: [(f, x, y, int(status))]}, result.n_landmarks, n_frames, size, [])
+    if not fixed:
+        raise ValueError(f"xy_px: the correction ({x:g}, {y:g}) px at frame {f} is outside frames 0..{n_frames - 1} "
+                         f"or the {size[0]}x{size[1]} px image (or within {_BORDER_PX:g} px of its border)")
+    keys_k = {**keys.get(k, {}), **fixed[k]}
+    old = _Arrays(result.xy_px.copy(), result.score.copy(), result.sigma_px.copy(), result.status.copy())
+    new = _Arrays(old.xy.copy(), old.score.copy(), old.sigma.copy(), old.status.copy())
+    new.store(f, k, int(status), (x, y), 1.0, s.seed_sigma_px)
+    others = _Arrays(old.xy.copy(), old.score.copy(), old.sigma.copy(), old.status.copy())
+    others.status[:, k] = int(Status.MISSING)
+    changed = [f]
+    for step in (1, -1):
+        agree = [0]
+
+        def stop(j, t, arr, step=step, agree=agree):
+            if t == f:
+                return False
+            if t in keys_k:
+                return True
+            ok = (arr.status[t, j] == Status.TRACKED and old.status[t, j] in CONFIDENT
+                  and math.dist(arr.xy[t, j], old.xy[t, j]) <= s.fb_tolerance_px)
+            agree[0] = agree[0] + 1 if ok else 0
+            return agree[0] >= 2
+
+        part = _run_pass(frames, {k: keys_k}, start=f, step=step, shape=shape, settings=s, other=others,
+                         stop=stop, skipped=skipped)
+        t = f + step
+        while 0 <= t < n_frames and t not in keys_k and part.status[t, k] != Status.MISSING:
+            new.store(t, k, part.status[t, k], part.xy[t, k], part.score[t, k], part.sigma[t, k])
+            changed.append(t)
+            t += step
+    redo = _Arrays(new.xy, new.score, new.sigma, new.status.copy())
+    redo.status[[t for t in range(n_frames) if t not in changed], :] = int(Status.MISSING)
+    redo.status[:, [j for j in range(result.n_landmarks) if j != k]] = int(Status.MISSING)
+    _refine(frames, redo, {k: keys_k}, s, shape, skipped, frames_to_do=changed)
+    gap = result.fb_gap_px.copy()
+    gap[changed, k] = np.nan
+    return _result(new, gap, skipped)

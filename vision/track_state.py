@@ -33,7 +33,7 @@ from vision.subpixel import (
 )
 
 if TYPE_CHECKING:  # pragma: no cover
-    from vision.track import TrackerSettings
+    from vision.track_settings import TrackerSettings
 
 logger = logging.getLogger("vision.track")
 

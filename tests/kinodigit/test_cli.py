@@ -1,5 +1,7 @@
 """The ``kinodigit`` command on good and bad trial folders (exit codes, messages, nothing half-written)."""
 
+import json
+import re
 import shutil
 
 import cv2
@@ -55,7 +57,7 @@ def _break_seed_landmark(trial):
 def _break_seed_outside(trial):
     with open(trial / "seeds.csv", "a") as fh:
         fh.write("B,3,chin,600.0,10.0\n")
-    return r"seeds.csv: line .*: camera 'B': landmark 'chin': \(600.0, 10.0\) px is outside the 512x384 image"
+    return r"seeds.csv: line .*: camera 'B', frame 3, landmark 'chin': seed skipped: \(600.0, 10.0\) px is outside the 512x384 image"
 
 
 def _break_empty_folder(trial):
@@ -83,7 +85,7 @@ def _break_frame_count(trial):
 
 def _break_damaged_frame(trial):
     (trial / "frames" / "A" / "frame_00005.png").write_bytes(b"\x89PNG\r\n\x1a\n" + b"\0" * 20)
-    return "frame_00005.png"
+    return r"camera 'A': frame 5 skipped: .*frame_00005.png"
 
 
 def _break_calibration(trial):
@@ -95,14 +97,24 @@ def _break_frame_size(trial):
     path = trial / "frames" / "A" / "frame_00002.png"
     img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
     cv2.imwrite(str(path), img[:-2])
-    return "frame_00002.png"
+    return r"camera 'A': frame 2 skipped: .*frame_00002.png"
 
 
 BREAKS = [
-    _break_missing_key, _break_seed_camera, _break_seed_landmark, _break_seed_outside, _break_empty_folder,
-    _break_non_image, _break_unreadable_video, _break_frame_count, _break_damaged_frame, _break_calibration,
-    _break_frame_size,
+    _break_missing_key, _break_seed_camera, _break_seed_landmark, _break_empty_folder,
+    _break_non_image, _break_unreadable_video, _break_frame_count, _break_calibration,
 ]
+SKIPS = [_break_seed_outside, _break_damaged_frame, _break_frame_size]
+
+
+@pytest.mark.parametrize("breaker", SKIPS, ids=[b.__name__[7:] for b in SKIPS])
+def test_bad_seed_or_frame_is_skipped_named_and_the_run_goes_on(small_trial, capsys, breaker):
+    pattern = breaker(small_trial)
+    code, out, err = run_cli(["-q", "run", str(small_trial)], capsys)
+    assert code == 0, err
+    summary = json.loads((small_trial / "out" / "summary.json").read_text())
+    assert any(re.search(pattern, msg) for msg in summary["skipped"]), summary["skipped"]
+    assert (small_trial / "out" / "points3d.csv").exists()
 
 
 @pytest.mark.parametrize("breaker", BREAKS, ids=[b.__name__[7:] for b in BREAKS])
@@ -121,10 +133,10 @@ def test_bad_input_one_line_exit_2_nothing_written(small_trial, capsys, breaker)
 
 def test_failed_run_keeps_previous_outputs(small_trial, capsys):
     assert run_cli(["-q", "run", str(small_trial)], capsys)[0] == 0
-    before = {p.name: p.read_bytes() for p in (small_trial / "out").iterdir()}
+    before = {p.name: p.read_bytes() for p in (small_trial / "out").iterdir() if p.is_file()}
     _break_seed_landmark(small_trial)
     assert run_cli(["-q", "run", str(small_trial)], capsys)[0] == 2
-    after = {p.name: p.read_bytes() for p in (small_trial / "out").iterdir()}
+    after = {p.name: p.read_bytes() for p in (small_trial / "out").iterdir() if p.is_file()}
     assert after == before  # untouched, no temporary files left
 
 
@@ -159,7 +171,7 @@ def test_demo_prints_measured_table(tmp_path, capsys):
                               "--duration-s", "0.15", "--review-rounds", "1"], capsys)
     assert code == 0, err
     for row in ("2-D position (px)", "3-D smoothed (mm)", "CoM (mm)", "velocity (m/s)", "acceleration (m/s^2)",
-                "lost 2-D samples (fraction)", "track A", "track B", "render synthetic trial", "clicks:"):
+                "lost 2-D samples (fraction)", "track round 0", "render synthetic trial", "clicks:"):
         assert row in out
     assert (tmp_path / "demo" / "out" / "kinematics.csv").is_file()
     # the figures are measured: the printed 2-D RMS is the one recomputed from out/tracks2d.csv and the truth

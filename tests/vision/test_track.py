@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import math
 
+import re
+
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
@@ -21,7 +23,7 @@ from vision.subpixel import (
     find_peaks,
     symmetric_centre,
 )
-from vision.track import TrackerSettings, TrackResult, track_camera
+from vision import TrackerSettings, TrackResult, retrack_camera, track_camera
 
 SIZE = (160, 120)  # (width, height) px
 
@@ -273,7 +275,7 @@ def test_seeds_at_frame_zero_only_need_no_backward_pass():
     truth = _curve(8)
     src = _CountingFrames(_render(truth, seed=10))
     track_camera(src, {0: [(0, *truth[0])]}, n_landmarks=1)
-    assert src.reads == list(range(8))
+    assert src.reads == list(range(8)) + list(range(1, 8))  # forward pass, then refinement of tracked frames
 
 
 class _CountingFrames(ArrayFrames):
@@ -294,9 +296,10 @@ def test_each_frame_is_decoded_once_per_pass_and_progress_is_reported():
     calls = []
     seeds = {0: [(5, *truth[5, 0]), (20, *truth[20, 0])], 1: [(12, *truth[12, 1])]}
     res = track_camera(src, seeds, n_landmarks=2, progress=lambda done, total: calls.append((done, total)))
-    # forward pass 5..29, backward pass 12..0
-    assert src.reads == list(range(5, 30)) + list(range(12, -1, -1))
-    assert calls == [(i, 38) for i in range(1, 39)]
+    # forward pass 5..29, backward pass from the latest key frame 20 to 0, refinement of tracked frames
+    refined = [t for t in range(30) if (res.status[t] == Status.TRACKED).any()]
+    assert src.reads == list(range(5, 30)) + list(range(20, -1, -1)) + refined
+    assert calls == [(i, 76) for i in range(1, 77)]
     assert_array_equal(res.status[:, 0] == Status.SEEDED, np.isin(np.arange(30), [5, 20]))
 
 
@@ -315,12 +318,8 @@ def test_plain_sequences_are_accepted():
         ({3: [(0, 10, 10)]}, ValueError, r"seeds: unknown landmark 3 \(expected an index 0\.\.1 for n_landmarks=2\)"),
         ({-1: [(0, 10, 10)]}, ValueError, r"seeds: unknown landmark -1"),
         ({"a": [(0, 10, 10)]}, ValueError, r"seeds: expected integer landmark indices, got 'a'"),
-        ({0: [(5, 10, 10)]}, ValueError, r"seeds\[0\]: frame 5 is not a frame index 0\.\.4"),
-        ({0: [(1.5, 10, 10)]}, ValueError, r"seeds\[0\]: frame 1\.5 is not a frame index"),
-        ({1: [(2, 40, 10)]}, ValueError, r"seeds\[1\] at frame 2: \(40, 10\) px is outside the 40x30 px image"),
-        ({0: [(0, 10, -0.6)]}, ValueError, r"seeds\[0\] at frame 0: \(10, -0\.6\) px is outside"),
-        ({0: [(0, np.nan, 10)]}, ValueError, r"seeds\[0\] at frame 0: \(nan, 10\) px is outside"),
-        ({0: [(0, 10)]}, ValueError, r"seeds\[0\]: expected a sequence of \(frame, x_px, y_px\) clicks"),
+        ({0: [(0, 10)]}, ValueError, r"seeds\[0\]: expected \(frame, x_px, y_px\) or \(frame, x_px, y_px, status\)"),
+        ({0: [(0, 10, 10, 4)]}, ValueError, r"seeds\[0\]: status 4 is not a key-frame status"),
         ({0: [(1, 10, 10), (1, 11, 10)]}, ValueError, r"seeds\[0\]: two clicks at frame 1"),
         ([(0, 10, 10)], TypeError, r"seeds: expected a mapping landmark index"),
     ],
@@ -332,6 +331,38 @@ def test_bad_seeds(seeds, error, match):
 
 
 @pytest.mark.parametrize(
+    "seed, match",
+    [
+        ((5, 10, 10), r"landmark 0: seed at frame 5 skipped: not a frame index 0\.\.4"),
+        ((1.5, 10, 10), r"landmark 0: seed at frame 1\.5 skipped: not a frame index"),
+        ((2, 170, 10), r"landmark 0, frame 2: seed \(170, 10\) px skipped: outside the 160x120 px image"),
+        ((0, 10, -0.6), r"landmark 0, frame 0: seed \(10, -0\.6\) px skipped: outside"),
+        ((0, np.nan, 10), r"landmark 0, frame 0: seed \(nan, 10\) px skipped: outside"),
+        ((0, 1.0, 10), r"landmark 0, frame 0: seed \(1, 10\) px skipped: within 3 px of the image border"),
+    ],
+)
+def test_unusable_seeds_are_skipped_and_the_rest_is_tracked(seed, match):
+    truth = _curve(5)
+    frames = _render(truth, seed=3)
+    res = track_camera(frames, {0: [seed], 1: [(0, *truth[0])]}, n_landmarks=2)
+    assert len(res.skipped) == 1 and re.search(match, res.skipped[0]), res.skipped
+    assert_array_equal(res.status[:, 0], Status.MISSING)  # the bad seed's landmark has nothing to track from
+    assert (res.status[1:, 1] == Status.TRACKED).all()  # the other landmark is tracked as usual
+
+
+def test_unreadable_and_resized_frames_are_skipped():
+    truth = _curve(8)
+    frames = list(_render(truth, seed=4))
+    frames[3] = np.zeros((frames[0].shape[0] + 1, frames[0].shape[1]), np.float32)
+    res = track_camera(frames, {0: [(0, *truth[0])]}, n_landmarks=1)
+    assert res.skipped == (f"frame 3 skipped: it is {SIZE[0]}x{SIZE[1] + 1} px, expected {SIZE[0]}x{SIZE[1]} px "
+                           "(the size of frame 0)",)
+    assert res.status[3, 0] == Status.MISSING
+    assert (res.status[4:, 0] == Status.TRACKED).all()  # tracking goes on across the skipped frame
+    assert _rms_px(res.xy_px[4:, 0], truth[4:]) < 0.2
+
+
+@pytest.mark.parametrize(
     "frames, kwargs, error, match",
     [
         (np.zeros((3, 30, 40), np.float32), dict(n_landmarks=0), ValueError, r"n_landmarks: expected an integer >= 1, got 0"),
@@ -339,11 +370,10 @@ def test_bad_seeds(seeds, error, match):
         (np.zeros((3, 30, 40), np.float32), dict(n_landmarks=1, progress=3), TypeError, r"progress: expected a callable"),
         ([], dict(n_landmarks=1), ValueError, r"frames: expected at least one frame"),
         (5, dict(n_landmarks=1), TypeError, r"frames: expected a FrameSource or a sequence"),
-        ([np.zeros((30, 40)), np.zeros((31, 40))], dict(n_landmarks=1), ValueError, r"frames\[1\]: expected a 2-D grey image of shape \(30, 40\)"),
         ([np.zeros((30, 40), np.uint8)], dict(n_landmarks=1), TypeError, r"frames\[0\]: expected a float image"),
         ([np.zeros((30, 40, 3))], dict(n_landmarks=1), ValueError, r"frames\[0\]: expected a 2-D grey image \(H, W\)"),
     ],
-    ids=["n_landmarks", "settings", "progress", "no-frames", "not-a-sequence", "size-change", "uint8", "colour"],
+    ids=["n_landmarks", "settings", "progress", "no-frames", "not-a-sequence", "uint8", "colour"],
 )
 def test_bad_frames_and_options(frames, kwargs, error, match):
     with pytest.raises(error, match=match):

@@ -57,9 +57,16 @@ from .render import (
     render_calibration_image,
     render_frame,
 )
-from .scene import SynthSettings, build_cameras, control_point_names, control_points_m, frame_times_s
+from .scene import (
+    SynthSettings,
+    build_cameras,
+    circle_rim_points_m,
+    control_point_names,
+    control_points_m,
+    frame_times_s,
+)
 from .segments import SEGMENTS, Segment, segment_endpoints
-from .trial import FRAME_NAME_FORMAT, SynthTrial, render_synthetic_trial
+from .trial import FRAME_NAME_FORMAT, SynthTrial, render_synthetic_trial, simulated_calibration_clicks
 
 __all__ = [
     # body
@@ -81,6 +88,7 @@ __all__ = [
     "build_cameras",
     "control_points_m",
     "control_point_names",
+    "circle_rim_points_m",
     "frame_times_s",
     # render
     "MARKER_BRIGHT",
@@ -102,5 +110,6 @@ __all__ = [
     # trial
     "SynthTrial",
     "render_synthetic_trial",
+    "simulated_calibration_clicks",
     "FRAME_NAME_FORMAT",
 ]

@@ -40,13 +40,14 @@ import numpy as np
 
 from calib import Camera, look_at_camera
 
-from .body import DEFAULT_DURATION_S
+from .body import CIRCLE_RADIUS_M, DEFAULT_DURATION_S
 
 __all__ = [
     "SynthSettings",
     "build_cameras",
     "control_points_m",
     "control_point_names",
+    "circle_rim_points_m",
     "frame_times_s",
 ]
 
@@ -129,6 +130,13 @@ class SynthSettings:
     camera_names : tuple of str, default ()
         Camera names (letters, digits, ``_ - .``); empty for ``"A", "B",
         ...`` (see :attr:`names`).
+    click_sigma_px : float, px, default 0.5
+        Standard deviation per axis of the simulated operator's calibration
+        clicks (``control_clicks.csv``, ``circle_clicks.csv``), in ``[0, 20]``.
+    rim_clicks : int, default 16
+        Clicks on the throwing circle's rim per camera (evenly spaced around
+        it from a random start; those outside the image are dropped), in
+        ``[5, 360]``.
     """
 
     n_cameras: int = 2
@@ -155,6 +163,8 @@ class SynthSettings:
     bit_depth: int = 8
     seed: int = 0
     camera_names: tuple[str, ...] = ()
+    click_sigma_px: float = 0.5
+    rim_clicks: int = 16
 
     def __post_init__(self):
         n = _integer(self.n_cameras, "n_cameras")
@@ -264,6 +274,14 @@ class SynthSettings:
         elif n > 26:
             raise ValueError(f"camera_names: give names for more than 26 cameras (n_cameras = {n})")
         object.__setattr__(self, "camera_names", names)
+        click = _number(self.click_sigma_px, "click_sigma_px")
+        if not 0.0 <= click <= 20.0:
+            raise ValueError(f"click_sigma_px: expected a sigma in [0, 20] px, got {click}")
+        object.__setattr__(self, "click_sigma_px", click)
+        rim = _integer(self.rim_clicks, "rim_clicks")
+        if not 5 <= rim <= 360:
+            raise ValueError(f"rim_clicks: expected 5 to 360 clicks, got {rim}")
+        object.__setattr__(self, "rim_clicks", rim)
         self._check_distortion()
 
     # -- derived values --------------------------------------------------------
@@ -417,3 +435,31 @@ def control_points_m() -> np.ndarray:
 def control_point_names() -> tuple[str, ...]:
     """Names of the control points: ``"P00"`` .. ``"P17"``, in the order of :func:`control_points_m`."""
     return tuple(f"P{k:02d}" for k in range(len(_POLE_AZIMUTHS_DEG) * len(_POLE_HEIGHTS_M)))
+
+
+def circle_rim_points_m(n: int, *, phase_rad: float = 0.0) -> np.ndarray:
+    """``n`` points evenly spaced on the inner edge of the throwing circle's rim (z = 0).
+
+    Parameters
+    ----------
+    n : int
+        Number of points, at least 1.
+    phase_rad : float, rad
+        Azimuth of the first point, counter-clockwise from ``+x``.
+
+    Returns
+    -------
+    (n, 3) float, m
+        On the circle of radius ``CIRCLE_RADIUS_M`` (1.0675 m) about the origin.
+
+    Examples
+    --------
+    >>> np.round(circle_rim_points_m(4), 4).tolist()[1]
+    [0.0, 1.0675, 0.0]
+    """
+    n = _integer(n, "n")
+    if n < 1:
+        raise ValueError(f"n: expected at least 1 point, got {n}")
+    phase = _number(phase_rad, "phase_rad")
+    t = phase + 2.0 * math.pi * np.arange(n) / n
+    return np.stack([CIRCLE_RADIUS_M * np.cos(t), CIRCLE_RADIUS_M * np.sin(t), np.zeros(n)], axis=-1)

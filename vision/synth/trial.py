@@ -9,7 +9,16 @@ writes, under ``out_dir``::
     truth/points3d.csv                      frame,time_s,landmark,x_m,...,az_m_s2
     truth/points2d.csv                      camera,frame,landmark,x_px,y_px,visible,exposure
     truth/control_points.csv                point,x_m,y_m,z_m
-    truth/control_clicks.csv                camera,point,x_px,y_px
+    truth/control_clicks.csv                camera,point,x_px,y_px   (true projections)
+    control_points.csv                      point,x_m,y_m,z_m        (the trial's calibration input)
+    control_clicks.csv                      camera,point,x_px,y_px   (simulated clicks: truth + noise)
+    circle_clicks.csv                       camera,x_px,y_px         (simulated clicks on the rim)
+
+The simulated clicks add Gaussian noise of ``settings.click_sigma_px`` per
+axis (seeded from ``settings.seed``) to the true projections of the control
+points inside the image, and of ``settings.rim_clicks`` points evenly spaced
+on the inner edge of the circle's rim (random start; points outside the image
+are dropped).
 
 ``truth.npz`` holds ``time_s (T,)``, ``positions_m (T,K,3)``,
 ``velocities_m_s (T,K,3)``, ``accelerations_m_s2 (T,K,3)``, ``points2d_px
@@ -36,14 +45,29 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from calib import Camera, atomic_write_bytes, atomic_write_text, project
+from calib import (
+    Camera,
+    atomic_write_bytes,
+    atomic_write_text,
+    project,
+    write_circle_clicks,
+    write_control_clicks,
+    write_control_points,
+)
 
 from .background import render_background
 from .body import LANDMARKS, body_motion
 from .render import VISIBLE_EXPOSURE, marker_radii_px, render_calibration_image, render_frame
-from .scene import SynthSettings, build_cameras, control_point_names, control_points_m, frame_times_s
+from .scene import (
+    SynthSettings,
+    build_cameras,
+    circle_rim_points_m,
+    control_point_names,
+    control_points_m,
+    frame_times_s,
+)
 
-__all__ = ["SynthTrial", "render_synthetic_trial", "FRAME_NAME_FORMAT"]
+__all__ = ["SynthTrial", "render_synthetic_trial", "simulated_calibration_clicks", "FRAME_NAME_FORMAT"]
 
 _log = logging.getLogger(__name__)
 
@@ -153,6 +177,44 @@ def _truth_csvs(trial_names, t, pos, vel, acc, pts2d, visible, exposure, cp_name
         "control_points.csv": control,
         "control_clicks.csv": clicks,
     }
+
+
+def _inside(px: np.ndarray, camera: Camera, margin_px: float = 2.0) -> np.ndarray:
+    w, h = camera.image_size
+    return np.all(np.isfinite(px), axis=-1) & np.all(
+        (px >= -0.5 + margin_px) & (px <= np.array([w - 0.5, h - 0.5]) - margin_px), axis=-1
+    )
+
+
+def simulated_calibration_clicks(cameras, settings: SynthSettings, control_px: np.ndarray):
+    """The operator's calibration clicks: control points and circle rim, truth plus noise.
+
+    Parameters
+    ----------
+    cameras : sequence of calib.Camera
+    settings : SynthSettings
+        ``click_sigma_px``, ``rim_clicks`` and ``seed`` are used.
+    control_px : (C, P, 2) float, px
+        True projections of the control points.
+
+    Returns
+    -------
+    control : dict
+        ``{camera: (point names, (N, 2) px)}``, points inside the image only.
+    rim : dict
+        ``{camera: (M, 2) px}``.
+    """
+    rng = np.random.default_rng([settings.seed, 4])
+    names = control_point_names()
+    control, rim = {}, {}
+    for c, cam in enumerate(cameras):
+        ok = _inside(control_px[c], cam)
+        noisy = control_px[c] + rng.normal(0.0, settings.click_sigma_px, control_px[c].shape)
+        control[cam.name] = (tuple(n for n, k in zip(names, ok) if k), noisy[ok])
+        ring = project(circle_rim_points_m(settings.rim_clicks, phase_rad=rng.uniform(0, 2 * np.pi)), cam)
+        ring = ring[_inside(ring, cam)]
+        rim[cam.name] = ring + rng.normal(0.0, settings.click_sigma_px, ring.shape)
+    return control, rim
 
 
 def render_synthetic_trial(out_dir, settings: SynthSettings | None = None, *, progress=None) -> SynthTrial:
@@ -268,6 +330,10 @@ def render_synthetic_trial(out_dir, settings: SynthSettings | None = None, *, pr
     for fname, text in csvs.items():
         atomic_write_text(out / "truth" / fname, text)
     truth_files = ("truth/truth.npz",) + tuple(f"truth/{n}" for n in csvs)
+    control, rim = simulated_calibration_clicks(cameras, s, cp_px)
+    write_control_points(out / "control_points.csv", cp_names, cp)
+    write_control_clicks(out / "control_clicks.csv", control)
+    write_circle_clicks(out / "circle_clicks.csv", rim)
     _log.info("synthetic trial written: %s", out)
     return SynthTrial(
         out_dir=out,

@@ -1,0 +1,375 @@
+"""What one camera's tracker cannot know: the other cameras.
+
+Markers look alike, so after an occlusion a single camera cannot tell which
+landmark reappeared. The other cameras can: a landmark seen (confidently)
+by them lies on their viewing rays, so its image in the camera that lost it
+is predicted to a few pixels. Two functions use this, on the tracks of all
+cameras of a trial (``(C, T, K, 2)`` px, distorted, NaN missing):
+
+* :func:`crosscheck` flags every confident sample that no other camera
+  agrees with: the midpoint of its ray and the other camera's ray
+  reprojects farther than ``max(min_px, n_sigma * sigma_px)`` from either
+  sample (an identity swap or a drift); with two cameras both samples of a
+  disagreeing pair are flagged, with more the odd one out;
+* :func:`find_anchors` predicts, for every sample a camera lacks, where the
+  other cameras put the landmark (the rays' intersection when two or more see
+  it; else the point of the one ray nearest to the landmark's 3-D track
+  interpolated in time) and looks there for the landmark's template. A
+  single clear match, not on another landmark, becomes a *key frame*
+  (status ``TRACKED``) from which :func:`vision.track_camera` tracks the
+  landmark forwards and backwards.
+
+Both take the cameras in the order of axis 0; neither changes its inputs.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from calib import Camera, Status, pixel_rays, project
+from vision import correlation_map, extract_template, find_peaks, match_template
+
+__all__ = ["MultiviewSettings", "crosscheck", "find_anchors", "CONFIDENT_2D"]
+
+#: Statuses of samples the tracker (or a person) vouches for.
+CONFIDENT_2D = (int(Status.SEEDED), int(Status.CORRECTED), int(Status.TRACKED))
+
+
+@dataclass(frozen=True)
+class MultiviewSettings:
+    """Options of :func:`crosscheck` and :func:`find_anchors`.
+
+    Attributes
+    ----------
+    min_px : float
+        Smallest disagreement threshold, px.
+    n_sigma : float
+        Threshold in units of the samples' ``sigma_px``.
+    search_px : float
+        Radius around the predicted point in which the template must match, px.
+    min_score : float
+        NCC score an anchor's match needs.
+    margin : float
+        A second peak within the search radius scoring within this margin of
+        the best makes the prediction ambiguous: no anchor.
+    min_separation_px : float
+        An anchor must be at least this far from other landmarks' confident samples, px.
+    max_interp_frames : int
+        Largest time gap from the landmark's 3-D track (frames where two
+        cameras see it) at which one camera's ray is still searched, frames.
+    anchor_spacing : int
+        Anchors of one landmark in one camera at least this many frames apart.
+    single_ray : bool
+        Also place anchors from a single other camera's ray (a 1-D
+        constraint: on a synthetic two-camera trial it re-acquired more but
+        let through wrong identities, so it is off by default).
+    reach_m, reach_m_per_frame : float
+        Where only one other camera sees the landmark, its ray is searched
+        over the depths of the 3-D track's nearest samples plus ``reach_m +
+        reach_m_per_frame * frames`` either way (m; 0.1 m per frame is
+        10 m/s at 100 frames/s).
+    """
+
+    min_px: float = 2.0
+    n_sigma: float = 4.0
+    search_px: float = 6.0
+    min_score: float = 0.8
+    margin: float = 0.1
+    min_separation_px: float = 6.0
+    max_interp_frames: int = 30
+    anchor_spacing: int = 5
+    reach_m: float = 0.1
+    reach_m_per_frame: float = 0.1
+    single_ray: bool = False
+
+    def __post_init__(self):
+        for name in ("min_px", "n_sigma", "search_px", "min_separation_px"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{name}: expected a positive number, got {v!r}")
+        for name in ("max_interp_frames", "anchor_spacing"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"{name}: expected an integer >= 1, got {v!r}")
+
+
+def _check(xy_px, status, cameras):
+    xy = np.asarray(xy_px, dtype=float)
+    st = np.asarray(status)
+    if xy.ndim != 4 or xy.shape[-1] != 2:
+        raise ValueError(f"xy_px: expected shape (C, T, K, 2), got {xy.shape}")
+    if st.shape != xy.shape[:3]:
+        raise ValueError(f"status: expected shape {xy.shape[:3]}, got {st.shape}")
+    if len(cameras) != xy.shape[0] or not all(isinstance(c, Camera) for c in cameras):
+        raise ValueError(f"cameras: expected {xy.shape[0]} calib.Camera objects (one per view), got {len(cameras)}")
+    return xy, st
+
+
+def _intersect(origins, dirs, weights):
+    """Least-squares intersection of rays (..., V, 3) with weights (..., V) (0: unused)."""
+    eye = np.eye(3)
+    proj = eye - dirs[..., :, None] * dirs[..., None, :]  # (..., V, 3, 3)
+    w = weights[..., None, None]
+    A = np.sum(w * proj, axis=-3)
+    b = np.sum(w * (proj @ origins[..., None]), axis=-3)[..., 0]
+    out = np.full(A.shape[:-1], np.nan)
+    ok = np.linalg.det(A) > 1e-12
+    out[ok] = np.linalg.solve(A[ok], b[ok][..., None])[..., 0]
+    return out
+
+
+def crosscheck(xy_px, status, sigma_px, cameras, *, settings: MultiviewSettings | None = None) -> np.ndarray:
+    """Confident samples that no other camera agrees with.
+
+    Parameters
+    ----------
+    xy_px : (C, T, K, 2) float, px
+    status : (C, T, K) int
+        ``calib.Status`` codes; only ``SEEDED``, ``CORRECTED`` and ``TRACKED`` samples take part.
+    sigma_px : (C, T, K) float, px
+    cameras : sequence of calib.Camera, length C
+    settings : MultiviewSettings, optional
+
+    Returns
+    -------
+    (C, T, K) bool
+        ``True`` where a confident sample is contradicted by every other
+        camera that sees the landmark (at least one does). Samples no other
+        camera sees are never flagged.
+
+    Examples
+    --------
+    >>> from calib import look_at_camera
+    >>> cams = [look_at_camera(n, position_m=p, target_m=(0, 0, 1), image_size=(640, 480), focal_px=800)
+    ...         for n, p in (("A", (10, 0, 1)), ("B", (0, 10, 1)))]
+    >>> X = np.array([[[0.0, 0.0, 1.0], [0.3, 0.2, 1.5]]])  # (T=1, K=2, 3)
+    >>> xy = np.stack([project(X, c) for c in cams])
+    >>> st = np.full((2, 1, 2), 3)
+    >>> crosscheck(xy, st, np.full((2, 1, 2), 0.2), cams).any()
+    np.False_
+    >>> xy[0, 0, 1] += 15.0  # camera A's sample of landmark 1 swapped onto something else
+    >>> crosscheck(xy, st, np.full((2, 1, 2), 0.2), cams)[:, 0, 1].tolist()
+    [True, True]
+    """
+    s = settings or MultiviewSettings()
+    xy, st = _check(xy_px, status, cameras)
+    sig = np.broadcast_to(np.asarray(sigma_px, dtype=float), st.shape)
+    C = xy.shape[0]
+    conf = np.isin(st, CONFIDENT_2D) & np.isfinite(xy).all(axis=-1)
+    rays = np.stack([pixel_rays(np.where(conf[c, ..., None], xy[c], np.nan), cam) for c, cam in enumerate(cameras)])
+    centres = np.stack([cam.center_m for cam in cameras])
+    agree = np.zeros(st.shape, dtype=bool)
+    seen_by_other = np.zeros(st.shape, dtype=bool)
+    for a in range(C):
+        for b in range(a + 1, C):
+            both = conf[a] & conf[b]
+            if not both.any():
+                continue
+            o = np.broadcast_to(np.stack([centres[a], centres[b]]), both.shape + (2, 3))
+            d = np.stack([rays[a], rays[b]], axis=-2)
+            X = _intersect(o, np.nan_to_num(d), both[..., None].astype(float) * np.ones(2))
+            ea = np.linalg.norm(project(X, cameras[a]) - xy[a], axis=-1)
+            eb = np.linalg.norm(project(X, cameras[b]) - xy[b], axis=-1)
+            tol_a = np.maximum(s.min_px, s.n_sigma * np.nan_to_num(sig[a], nan=0.0))
+            tol_b = np.maximum(s.min_px, s.n_sigma * np.nan_to_num(sig[b], nan=0.0))
+            ok = both & (ea <= tol_a) & (eb <= tol_b)
+            agree[a] |= ok
+            agree[b] |= ok
+            seen_by_other[a] |= both
+            seen_by_other[b] |= both
+    return conf & seen_by_other & ~agree
+
+
+def _interp_track(X):
+    """(T, 3) 3-D track with NaN gaps -> per frame (nearest-before index, nearest-after index)."""
+    T = X.shape[0]
+    ok = np.isfinite(X).all(axis=-1)
+    idx = np.arange(T)
+    before = np.where(ok, idx, -1)
+    before = np.maximum.accumulate(before)
+    after = np.where(ok, idx, T)
+    after = np.minimum.accumulate(after[::-1])[::-1]
+    return before, after
+
+
+def _predict(c, xy, conf, cameras, X_tri, s: MultiviewSettings):
+    """Where the other cameras put each landmark in camera c.
+
+    Returns ``(point (T, K, 2), segment dict (t, k) -> (M, 2) polyline)``:
+    a point where two or more other cameras see the landmark (their rays'
+    intersection, projected); a segment where one does (the part of its ray
+    within reach of the landmark's 3-D track, projected); NaN / absent
+    where none does or the track is too far away in time.
+    """
+    C, T, K, _ = xy.shape
+    others = [b for b in range(C) if b != c]
+    centres = np.stack([cameras[b].center_m for b in others])
+    rays = np.stack([pixel_rays(np.where(conf[b, ..., None], xy[b], np.nan), cameras[b]) for b in others])
+    n_other = conf[others].sum(axis=0)  # (T, K)
+    X = np.full((T, K, 3), np.nan)
+    multi = n_other >= 2
+    if multi.any():
+        o = np.broadcast_to(centres, (T, K, len(others), 3))
+        d = np.moveaxis(rays, 0, -2)
+        w = np.moveaxis(conf[others], 0, -1).astype(float)
+        Xm = _intersect(o, np.nan_to_num(d), w)
+        X[multi] = Xm[multi]
+    segments = {}
+    single = (n_other == 1) if s.single_ray else np.zeros_like(multi)
+    steps = np.linspace(-1.0, 1.0, 41)
+    for k in range(K):
+        before, after = _interp_track(X_tri[:, k])
+        for t in np.flatnonzero(single[:, k]):
+            b_i = int(np.flatnonzero(conf[others, t, k])[0])
+            near = [u for u in (before[t], after[t]) if 0 <= u < T and abs(u - t) <= s.max_interp_frames]
+            if not near:
+                continue
+            gap = min(abs(u - t) for u in near)
+            o, d = centres[b_i], rays[b_i, t, k]
+            depths = [float(np.dot(X_tri[u, k] - o, d)) for u in near]
+            reach = s.reach_m + s.reach_m_per_frame * gap
+            lo, hi = min(depths) - reach, max(depths) + reach
+            pts = o + d * (0.5 * (lo + hi) + 0.5 * (hi - lo) * steps)[:, None]
+            segments[(int(t), k)] = project(pts, cameras[c])
+    return project(X, cameras[c]), segments
+
+
+def _on_segment(frame, template, seg, s: MultiviewSettings):
+    """The single clear match of ``template`` within ``search_px`` of the polyline ``seg``, or None."""
+    h, w = frame.shape
+    lo = np.floor(seg.min(axis=0)) - s.search_px
+    hi = np.ceil(seg.max(axis=0)) + s.search_px
+    lo = np.maximum(lo, 0)
+    hi = np.minimum(hi, [w - 1, h - 1])
+    if np.any(hi <= lo):
+        return None
+    centre = 0.5 * (lo + hi)
+    radius = int(math.ceil(max(hi - lo) / 2)) + 1
+    smap = correlation_map(frame, template, centre_xy_px=tuple(centre), search_radius_px=radius)
+    if smap.failure:
+        return None
+    peaks = [(np.array(smap.xy_px(i, j)), sc) for i, j, sc in find_peaks(smap.scores, min_separation_px=2,
+                                                                            max_peaks=32)]
+    a, b = seg[:-1], seg[1:]
+
+    def dist(p):
+        ab = b - a
+        u = np.clip(np.sum((p - a) * ab, axis=1) / np.maximum(np.sum(ab * ab, axis=1), 1e-12), 0, 1)
+        return float(np.min(np.linalg.norm(p - (a + u[:, None] * ab), axis=1)))
+
+    on = [(p, sc) for p, sc in peaks if dist(p) <= s.search_px]
+    good = [(p, sc) for p, sc in on if sc >= s.min_score]
+    if len(good) != 1:
+        return None
+    rivals = [sc for p, sc in on if sc >= good[0][1] - s.margin and p is not good[0][0]]
+    if rivals:
+        return None
+    m = match_template(frame, template, centre_xy_px=tuple(good[0][0]), search_radius_px=2)
+    return np.array(m.xy_px) if m.found else None
+
+
+def find_anchors(frames, xy_px, status, cameras, keys, *, templates, settings: MultiviewSettings | None = None):
+    """Key frames for samples a camera lacks, placed by the other cameras (see the module docstring).
+
+    Parameters
+    ----------
+    frames : sequence of FrameSource, length C
+        Each camera's frames (a :class:`vision.CachedFrames` avoids decoding again).
+    xy_px : (C, T, K, 2) float, px
+    status : (C, T, K) int
+    cameras : sequence of calib.Camera, length C
+    keys : sequence of mapping int -> set of int, length C
+        Per camera, the key frames each landmark already has (no anchor is
+        placed within ``anchor_spacing`` frames of one).
+    templates : mapping (camera, landmark) -> (h, w) float32 ndarray
+        The landmark's appearance in that camera (e.g. the patch at its seed).
+    settings : MultiviewSettings, optional
+
+    Returns
+    -------
+    list of dict int -> list of (frame, x_px, y_px, status)
+        Per camera, the anchors per landmark (status ``TRACKED``), ready to
+        join the seeds of :func:`vision.track_camera`.
+    """
+    s = settings or MultiviewSettings()
+    xy, st = _check(xy_px, status, cameras)
+    C, T, K, _ = xy.shape
+    conf = np.isin(st, CONFIDENT_2D) & np.isfinite(xy).all(axis=-1)
+    # 3-D where two or more cameras are confident (for single-ray placement)
+    X_tri = np.full((T, K, 3), np.nan)
+    n_conf = conf.sum(axis=0)
+    if (n_conf >= 2).any():
+        rays = np.stack([pixel_rays(np.where(conf[c, ..., None], xy[c], np.nan), cam) for c, cam in enumerate(cameras)])
+        o = np.broadcast_to(np.stack([cam.center_m for cam in cameras]), (T, K, C, 3))
+        Xa = _intersect(o, np.nan_to_num(np.moveaxis(rays, 0, -2)), np.moveaxis(conf, 0, -1).astype(float))
+        X_tri[n_conf >= 2] = Xa[n_conf >= 2]
+    out = []
+    for c in range(C):
+        pred, segments = _predict(c, xy, conf, cameras, X_tri, s)
+        need = ~conf[c] & np.isfinite(pred).all(axis=-1)
+        for t, k in segments:
+            need[t, k] = not conf[c, t, k]
+        anchors: dict[int, list] = {}
+        last = {k: sorted(keys[c].get(k, ())) for k in range(K)}
+        for t in np.flatnonzero(need.any(axis=1)):
+            frame = None
+            for k in np.flatnonzero(need[t]):
+                k = int(k)
+                tpl = templates.get((c, k))
+                if tpl is None:
+                    continue
+                near = [u for u in last[k] if abs(u - t) < s.anchor_spacing]
+                if near:
+                    continue
+                p = pred[t, k]
+                w, h = cameras[c].image_size
+                half = tpl.shape[0] // 2
+                seg = segments.get((int(t), k))
+                if seg is None and not (half <= p[0] <= w - 1 - half and half <= p[1] <= h - 1 - half):
+                    continue
+                if frame is None:
+                    frame = np.asarray(frames[c][int(t)], dtype=np.float32)
+                m = _unique_match(frame, tpl, p, s) if seg is None else _on_segment(frame, tpl, seg, s)
+                if m is None:
+                    continue
+                others = np.flatnonzero(conf[c, t] & (np.arange(K) != k))
+                if others.size and np.min(np.linalg.norm(xy[c, t, others] - m, axis=-1)) < s.min_separation_px:
+                    continue
+                anchors.setdefault(k, []).append((int(t), float(m[0]), float(m[1]), int(Status.TRACKED)))
+                last[k] = sorted([*last[k], int(t)])
+        out.append(anchors)
+    return out
+
+
+def _unique_match(frame, template, centre, s: MultiviewSettings):
+    """The template's match near ``centre`` if it is single and clear, else None."""
+    radius = math.ceil(s.search_px) + 2
+    smap = correlation_map(frame, template, centre_xy_px=tuple(centre), search_radius_px=radius)
+    if smap.failure:
+        return None
+    peaks = [(smap.xy_px(i, j), sc) for i, j, sc in find_peaks(smap.scores, min_separation_px=2)]
+    near = [(xy, sc) for xy, sc in peaks if math.dist(xy, centre) <= s.search_px]
+    if not near or near[0][1] < s.min_score:
+        return None
+    rivals = [sc for xy, sc in peaks[1:] if sc >= near[0][1] - s.margin and math.dist(xy, near[0][0]) > 2]
+    if rivals or near[0] is not peaks[0]:
+        return None
+    m = match_template(frame, template, centre_xy_px=near[0][0], search_radius_px=2)
+    if not m.found or math.dist(m.xy_px, centre) > s.search_px:
+        return None
+    return np.array(m.xy_px)
+
+
+def seed_templates(frames, keys_xy, *, half_px: int = 10) -> dict:
+    """The patch at each landmark's first key frame per camera: ``{(camera, landmark): (2h+1, 2h+1)}``."""
+    out = {}
+    for c, per in enumerate(keys_xy):
+        for k, clicks in per.items():
+            if not clicks:
+                continue
+            t, x, y = min(clicks)[:3]
+            out[(c, k)] = extract_template(np.asarray(frames[c][int(t)], dtype=np.float32), (x, y), half_px=half_px)
+    return out

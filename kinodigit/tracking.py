@@ -1,0 +1,295 @@
+"""Tracking a whole trial: every camera (in parallel), cross-checked and re-anchored across cameras.
+
+:func:`track_trial` runs :func:`vision.track_camera` on every camera, one
+process per camera up to ``workers``, each frame decoded once per camera
+(:class:`vision.CachedFrames`, cache files under ``out/.cache/``). Then,
+with two or more calibrated cameras, it alternates (``rounds`` times at
+most) between
+
+1. :func:`kinodigit.multiview.find_anchors`: where a camera lost a
+   landmark that other cameras see, a single clear match at the point they
+   predict becomes a key frame of that camera (status ``TRACKED``);
+2. re-tracking the cameras that got new key frames,
+
+and finally flags (``PREDICTED``) every confident sample that the other
+cameras contradict (:func:`kinodigit.multiview.crosscheck`).
+
+Every camera's result of every round is saved as it is made
+(``out/.tracking/<camera>-r<round>.npz``, atomically, with a key made of
+the camera's key frames, the tracker settings and the frame files' sizes
+and times): an interrupted run started again loads what is done and goes on
+from there.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import hashlib
+import io
+import json
+import logging
+import os
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from calib import Status, atomic_write_bytes
+from vision import CachedFrames, TrackerSettings, TrackResult, open_frames, track_camera
+
+from .multiview import MultiviewSettings, crosscheck, find_anchors, seed_templates
+
+__all__ = ["TrialTracks", "track_trial", "track_summary"]
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class TrialTracks:
+    """The 2-D tracks of every camera of a trial (C cameras, T frames, K landmarks).
+
+    Attributes
+    ----------
+    xy_px : (C, T, K, 2) float, px
+    score, sigma_px, fb_gap_px : (C, T, K) float
+    status : (C, T, K) int8
+    flagged : (C, T, K) bool
+        Samples flagged by the cross-check (their status is ``PREDICTED``).
+    anchors : tuple of dict
+        Per camera, the key frames the cross-camera re-acquisition added.
+    skipped : tuple of str
+        What was skipped and why, each naming its camera.
+    rounds : int
+        Re-anchoring rounds run.
+    timings_s : dict
+    """
+
+    xy_px: np.ndarray
+    score: np.ndarray
+    sigma_px: np.ndarray
+    status: np.ndarray
+    fb_gap_px: np.ndarray
+    flagged: np.ndarray
+    anchors: tuple
+    skipped: tuple
+    rounds: int
+    timings_s: dict
+
+
+def _fingerprint(path: Path) -> list:
+    p = Path(path)
+    files = sorted(p.iterdir()) if p.is_dir() else [p]
+    return [[f.name, f.stat().st_size, f.stat().st_mtime_ns] for f in files if f.is_file()]
+
+
+def _job_key(frames_path, seeds_c, n_landmarks, settings) -> str:
+    blob = json.dumps({"frames": _fingerprint(frames_path), "seeds": {str(k): sorted(v) for k, v in seeds_c.items()},
+                       "n_landmarks": n_landmarks, "settings": asdict(settings)}, sort_keys=True, default=str)
+    return hashlib.sha256(blob.encode()).hexdigest()
+
+
+def _save(path: Path, key: str, res: TrackResult) -> None:
+    buf = io.BytesIO()
+    np.savez(buf, key=np.array(key), xy_px=res.xy_px, score=res.score, sigma_px=res.sigma_px, status=res.status,
+             fb_gap_px=res.fb_gap_px, skipped=np.array(res.skipped, dtype=str))
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def _load(path: Path, key: str) -> TrackResult | None:
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            if str(z["key"]) != key:
+                return None
+            return TrackResult(z["xy_px"], z["score"], z["sigma_px"], z["status"].astype(np.int8), z["fb_gap_px"],
+                               tuple(str(s) for s in z["skipped"]))
+    except (OSError, ValueError, KeyError):
+        return None
+
+
+def _camera_job(frames_path, camera: str, cache_path, seeds_c, n_landmarks: int, settings: TrackerSettings):
+    """Track one camera (runs in a worker process): (TrackResult, seconds, frames decoded)."""
+    t0 = time.perf_counter()
+    frames = CachedFrames(open_frames(frames_path, camera=camera), cache_path=cache_path)
+    try:
+        res = track_camera(frames, seeds_c, n_landmarks=n_landmarks, settings=settings)
+        decoded = frames.decoded
+    finally:
+        frames.close()
+    return res, time.perf_counter() - t0, decoded
+
+
+def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, settings: TrackerSettings | None = None,
+                multiview: MultiviewSettings | None = None, rounds: int = 3, workers: int | None = None,
+                resume: bool = True, keep_cache: bool = False, progress=None) -> TrialTracks:
+    """Track every camera of a trial, re-anchor lost landmarks across cameras, cross-check.
+
+    Parameters
+    ----------
+    frames_paths : sequence of path, length C
+        Each camera's frames (folder or video).
+    cameras : sequence of calib.Camera, length C
+        In the same order.
+    seeds : sequence of mapping, length C
+        Per camera ``landmark -> [(frame, x_px, y_px[, status]), ...]``.
+    n_landmarks : int
+    out_dir : path
+        The trial's ``out/`` folder (``.cache/`` and ``.tracking/`` go there).
+    settings : vision.TrackerSettings, optional
+    multiview : MultiviewSettings, optional
+    rounds : int
+        Most re-anchoring rounds (0: cameras tracked independently, no cross-check).
+    workers : int, optional
+        Processes tracking cameras at once (default: ``min(C, CPUs)``; 1 runs in this process).
+    resume : bool
+        Load the results saved by an earlier, interrupted run with the same inputs.
+    keep_cache : bool
+        Keep the decoded frames (``out/.cache/``, 2 bytes per pixel per
+        frame) for later re-tracking; by default they are deleted at the end.
+    progress : callable (stage, done, total), optional
+
+    Returns
+    -------
+    TrialTracks
+    """
+    s = settings or TrackerSettings()
+    mv = multiview or MultiviewSettings()
+    C = len(cameras)
+    if len(frames_paths) != C or len(seeds) != C:
+        raise ValueError(f"frames_paths, seeds: expected one per camera ({C}), got {len(frames_paths)} and {len(seeds)}")
+    if isinstance(rounds, bool) or not isinstance(rounds, int) or rounds < 0:
+        raise ValueError(f"rounds: expected an integer >= 0, got {rounds!r}")
+    workers = min(C, os.cpu_count() or 1) if workers is None else int(workers)
+    if workers < 1:
+        raise ValueError(f"workers: expected an integer >= 1, got {workers}")
+    out_dir = Path(out_dir)
+    (out_dir / ".tracking").mkdir(parents=True, exist_ok=True)
+    names = [cam.name for cam in cameras]
+    caches = [out_dir / ".cache" / f"{i:02d}-{n}.raw" for i, n in enumerate(names)]
+    keys = [{k: list(v) for k, v in seeds[c].items()} for c in range(C)]
+    timings: dict[str, float] = {}
+    results: list[TrackResult | None] = [None] * C
+
+    def finish(c: int, key: str, path: Path, res: TrackResult, sec: float) -> None:
+        _save(path, key, res)  # saved as soon as made: an interrupted run resumes from here
+        results[c] = res
+        logger.info("camera %s tracked in %.1f s", names[c], sec)
+
+    def run_round(round_no: int, todo: list[int]) -> None:
+        t0 = time.perf_counter()
+        stage = f"track round {round_no}"
+        jobs = {}
+        for c in todo:
+            key = _job_key(frames_paths[c], keys[c], n_landmarks, s)
+            path = out_dir / ".tracking" / f"{c:02d}-{names[c]}-r{round_no}.npz"
+            done = _load(path, key) if resume else None
+            if done is not None:
+                logger.info("camera %s, round %d: loaded %s", names[c], round_no, path)
+                results[c] = done
+            else:
+                jobs[c] = (key, path)
+        n_done = len(todo) - len(jobs)
+        if progress is not None:
+            progress(stage, n_done, len(todo))
+        if workers > 1 and len(jobs) > 1:
+            with concurrent.futures.ProcessPoolExecutor(max_workers=min(workers, len(jobs))) as pool:
+                futures = {pool.submit(_camera_job, frames_paths[c], names[c], caches[c], keys[c], n_landmarks, s): c
+                           for c in jobs}
+                for fut in concurrent.futures.as_completed(futures):
+                    c = futures[fut]
+                    res, sec, _ = fut.result()
+                    finish(c, *jobs[c], res, sec)
+                    n_done += 1
+                    if progress is not None:
+                        progress(stage, n_done, len(todo))
+        else:
+            for c in jobs:
+                res, sec, _ = _camera_job(frames_paths[c], names[c], caches[c], keys[c], n_landmarks, s)
+                finish(c, *jobs[c], res, sec)
+                n_done += 1
+                if progress is not None:
+                    progress(stage, n_done, len(todo))
+        timings[stage] = time.perf_counter() - t0
+
+    run_round(0, list(range(C)))
+    anchors: list[dict[int, list]] = [{} for _ in range(C)]
+    done_rounds = 0
+    if C >= 2 and rounds > 0:
+        t0 = time.perf_counter()
+        frames = [CachedFrames(open_frames(p, camera=n), cache_path=cp) for p, n, cp in zip(frames_paths, names, caches)]
+        try:
+            templates = seed_templates(frames, keys)
+            timings["anchor templates"] = time.perf_counter() - t0
+            for r in range(1, rounds + 1):
+                t0 = time.perf_counter()
+                xy, st = _stack(results, "xy_px"), _stack(results, "status")
+                key_frames = [{k: {int(row[0]) for row in v} for k, v in keys[c].items()} for c in range(C)]
+                new = find_anchors(frames, xy, st, cameras, key_frames, templates=templates, settings=mv)
+                timings[f"find anchors {r}"] = time.perf_counter() - t0
+                todo = [c for c in range(C) if new[c]]
+                n_new = sum(len(v) for a in new for v in a.values())
+                logger.info("round %d: %d anchors in %d cameras", r, n_new, len(todo))
+                if not todo:
+                    break
+                for c in todo:
+                    for k, rows in new[c].items():
+                        keys[c].setdefault(k, []).extend(rows)
+                        keys[c][k].sort()
+                        anchors[c].setdefault(k, []).extend(rows)
+                for f in frames:  # hand the decoded frames to the workers
+                    f.close()
+                run_round(r, todo)
+                frames = [CachedFrames(open_frames(p, camera=n), cache_path=cp)
+                          for p, n, cp in zip(frames_paths, names, caches)]
+                done_rounds = r
+        finally:
+            for f in frames:
+                f.close()
+    if not keep_cache:
+        for cp in caches:
+            cp.unlink(missing_ok=True)
+            cp.with_name(cp.name + ".json").unlink(missing_ok=True)
+    xy, st = _stack(results, "xy_px"), _stack(results, "status").copy()
+    sigma = _stack(results, "sigma_px")
+    flagged = np.zeros(st.shape, dtype=bool)
+    if C >= 2 and rounds > 0:
+        flagged = crosscheck(xy, st, sigma, cameras, settings=mv)
+        flagged &= st == int(Status.TRACKED)  # clicks are never overruled
+        st[flagged] = int(Status.PREDICTED)
+    skipped = tuple(f"camera {names[c]!r}: {msg}" for c in range(C) for msg in results[c].skipped)
+    return TrialTracks(xy, _stack(results, "score"), sigma, st, _stack(results, "fb_gap_px"), flagged,
+                       tuple(anchors), skipped, done_rounds, timings)
+
+
+def _stack(results, name):
+    return np.stack([getattr(r, name) for r in results])
+
+
+def track_summary(tracks: TrialTracks, camera_names, landmarks, *, n_first: int = 10) -> dict:
+    """Per camera and landmark the fractions tracked, flagged and lost, and the frames to look at first.
+
+    The fractions are of the frames where the landmark has any sample
+    (not ``MISSING``). "Look at first": the frames with the most flagged or
+    lost samples across cameras and landmarks, most first.
+    """
+    st = tracks.status
+    C, T, K = st.shape
+    per = {}
+    for c, cname in enumerate(camera_names):
+        per[cname] = {}
+        for k, lname in enumerate(landmarks):
+            s = st[c, :, k]
+            n = int((s != Status.MISSING).sum())
+            if n == 0:
+                continue
+            per[cname][lname] = {
+                "frames": n,
+                "tracked": round(float(np.isin(s, (Status.SEEDED, Status.CORRECTED, Status.TRACKED)).sum() / n), 4),
+                "flagged": round(float((s == Status.PREDICTED).sum() / n), 4),
+                "lost": round(float((s == Status.LOST).sum() / n), 4),
+            }
+    bad = np.isin(st, (Status.PREDICTED, Status.LOST)).sum(axis=(0, 2))
+    order = [int(t) for t in np.argsort(-bad, kind="stable") if bad[t] > 0][:n_first]
+    return {"per_camera": per, "look_first": [{"frame": t, "flagged_or_lost": int(bad[t])} for t in order],
+            "anchors": int(sum(len(v) for a in tracks.anchors for v in a.values())), "rounds": tracks.rounds,
+            "skipped": list(tracks.skipped)}
