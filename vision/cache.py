@@ -108,8 +108,9 @@ class CachedFrames(FrameSource):
             rec = json.loads(self._record.read_text())
         except (OSError, ValueError):
             return None
-        if not cache_path.exists() or rec.get("fingerprint") != self._fingerprint():
-            return None
+        fp = self._fingerprint()
+        if not fp["files"] or not cache_path.exists() or rec.get("fingerprint") != fp:
+            return None  # only sources read from files are recognised again
         have = np.zeros(len(self.source), dtype=bool)
         have[[i for i in rec.get("frames", []) if 0 <= i < len(have)]] = True
         return have

@@ -103,8 +103,8 @@ the matched sub-pixel position). The reference keeps the adaptive part from
 drifting; the adaptive part follows slow changes in appearance (a limb
 turning). Doubtful and lost samples do not update it.
 
-Refinement and uncertainty: after reconciliation every confident sample on
-a point-symmetric feature (a marker) is moved to the feature's centre of
+Refinement and uncertainty: after reconciliation every tracked or seeded
+(clicked) sample on a point-symmetric feature (a marker) is moved to the feature's centre of
 symmetry (``refine_symmetric``; :func:`vision.subpixel.symmetric_centre`):
 the template match inherits the offset of wherever the template was cut
 (the click), the centre of symmetry does not. Its ``sigma_px`` is
@@ -391,26 +391,28 @@ def _refine(frames, arr: _Arrays, keys, s: TrackerSettings, shape, skipped: list
     """Centre of symmetry of confident samples, and the reported sigma (:mod:`vision.track`); in place."""
     T, K = arr.status.shape
     tracked = arr.status == Status.TRACKED
+    clicked = arr.status == Status.SEEDED  # a click on a marker is moved to its centre too (status kept)
     if frames_to_do is not None:
         mask = np.zeros(T, bool)
         mask[list(frames_to_do)] = True
         tracked &= mask[:, None]
+        clicked &= mask[:, None]
     halves = {}
-    busy = tracked.any(axis=1)
+    busy = (tracked | clicked).any(axis=1)
     for t in range(T) if s.refine_symmetric else ():
         if tick is not None:
             tick()
         if not busy[t]:
             continue
         for _, frame in _frames_in(frames, t, t + 1, 1, shape, []):
-            for k in np.flatnonzero(tracked[t]):
+            for k in np.flatnonzero(tracked[t] | clicked[t]):
                 k = int(k)
                 if k not in halves:  # the feature's size, at its first tracked sample
                     halves[k] = max(3, round(1.5 * blob_scale(frame, arr.xy[t, k])))
                 centre, sg = _symmetric(frame, tuple(arr.xy[t, k]), halves[k], s)
                 if centre is not None:
                     arr.xy[t, k] = centre
-                    arr.sigma[t, k] = sg
+                    arr.sigma[t, k] = sg if tracked[t, k] else math.hypot(s.sigma_scale * sg, s.sigma_floor_px)
     arr.sigma[tracked] = np.hypot(s.sigma_scale * arr.sigma[tracked], s.sigma_floor_px)
 
 

@@ -164,8 +164,8 @@ class TrackerSettings:
     snap_min_symmetry: float = 0.8
     fb_tolerance_px: float = 1.0
     refine_symmetric: bool = True
-    sigma_scale: float = 1.0
-    sigma_floor_px: float = 0.1
+    sigma_scale: float = 0.45
+    sigma_floor_px: float = 0.01
 
     def __post_init__(self):
         def integer(name: str, low: int) -> None:

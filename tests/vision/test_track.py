@@ -133,9 +133,11 @@ def test_tracks_a_moving_disk_to_sub_pixel_accuracy():
     # measured 0.084 px per axis, max 0.23 px (noise 0.02, texture std 0.05); target < 0.2 px
     assert _rms_px(res.xy_px[:, 0], truth) < 0.2
     assert np.all(res.score[1:, 0] > 0.8)
-    # sigma_px is the uncalibrated curvature model: same order as the real error
-    assert 0.01 < np.median(res.sigma_px[1:, 0]) < 0.3
-    assert res.sigma_px[0, 0] == TrackerSettings().seed_sigma_px and res.score[0, 0] == 1.0
+    # sigma_px: the calibrated peak-shape model, same order as the real error
+    assert 0.005 < np.median(res.sigma_px[1:, 0]) < 0.3
+    assert res.score[0, 0] == 1.0
+    # the click on the marker is moved to its centre of symmetry, with that centre's uncertainty
+    assert np.hypot(*(res.xy_px[0, 0] - truth[0])) < 0.1 and res.sigma_px[0, 0] < TrackerSettings().seed_sigma_px
 
 
 def test_inputs_are_not_mutated():
@@ -195,7 +197,8 @@ def test_several_landmarks_seeds_reanchor_and_unseeded_stay_missing():
     seeds = {0: [(0, *truth[0, 0]), (20, *click)], 1: [(25, *truth[25, 1])], 2: []}
     res = track_camera(frames, seeds, n_landmarks=3)
     assert res.status[20, 0] == Status.SEEDED
-    assert_allclose(res.xy_px[20, 0], click, rtol=0, atol=0)  # the seed is stored as clicked
+    # the seed is moved to the marker's centre (a disk: point-symmetric), not stored as clicked
+    assert np.hypot(*(res.xy_px[20, 0] - truth[20, 0])) < 0.1
     assert res.status[25, 1] == Status.SEEDED
     tracked = np.ones(40, bool)
     tracked[[0, 20]] = False
@@ -275,7 +278,7 @@ def test_seeds_at_frame_zero_only_need_no_backward_pass():
     truth = _curve(8)
     src = _CountingFrames(_render(truth, seed=10))
     track_camera(src, {0: [(0, *truth[0])]}, n_landmarks=1)
-    assert src.reads == list(range(8)) + list(range(1, 8))  # forward pass, then refinement of tracked frames
+    assert src.reads == list(range(8)) * 2  # forward pass, then refinement of seeded and tracked frames
 
 
 class _CountingFrames(ArrayFrames):
@@ -297,7 +300,7 @@ def test_each_frame_is_decoded_once_per_pass_and_progress_is_reported():
     seeds = {0: [(5, *truth[5, 0]), (20, *truth[20, 0])], 1: [(12, *truth[12, 1])]}
     res = track_camera(src, seeds, n_landmarks=2, progress=lambda done, total: calls.append((done, total)))
     # forward pass 5..29, backward pass from the latest key frame 20 to 0, refinement of tracked frames
-    refined = [t for t in range(30) if (res.status[t] == Status.TRACKED).any()]
+    refined = [t for t in range(30) if np.isin(res.status[t], (Status.TRACKED, Status.SEEDED)).any()]
     assert src.reads == list(range(5, 30)) + list(range(20, -1, -1)) + refined
     assert calls == [(i, 76) for i in range(1, 77)]
     assert_array_equal(res.status[:, 0] == Status.SEEDED, np.isin(np.arange(30), [5, 20]))
@@ -525,10 +528,12 @@ def test_a_click_off_the_marker_centre_is_corrected():
     frames = _render(truth, seed=17, noise=0.01)
     click = truth[0] + (0.9, -0.7)
     res = track_camera(frames, {0: [(0, *click)]}, n_landmarks=1)
-    assert_allclose(res.xy_px[0, 0], click, rtol=0, atol=0)  # the seed sample is the click
-    assert _rms_px(res.xy_px[1:, 0], truth[1:]) < 0.15  # the track is the marker's centre
-    res = track_camera(frames, {0: [(0, *click)]}, n_landmarks=1, settings=TrackerSettings(snap_seeds_px=0.0))
-    assert _rms_px(res.xy_px[1:, 0], truth[1:]) > 0.5  # as clicked, the track keeps the offset
+    assert np.hypot(*(res.xy_px[0, 0] - truth[0])) < 0.1  # the seed sample is the marker's centre
+    assert _rms_px(res.xy_px[1:, 0], truth[1:]) < 0.15  # so is the track
+    off = TrackerSettings(snap_seeds_px=0.0, refine_symmetric=False)
+    res = track_camera(frames, {0: [(0, *click)]}, n_landmarks=1, settings=off)
+    assert_allclose(res.xy_px[0, 0], click, rtol=0, atol=0)  # without snapping the seed is the click
+    assert _rms_px(res.xy_px[1:, 0], truth[1:]) > 0.5  # and the track keeps its offset
 
 
 def test_template_sizes_follow_the_size_of_the_seeded_feature():

@@ -39,6 +39,7 @@ from .body import (
     body_velocities,
     foot_support,
 )
+from .checkerboard import board_corners_m, checkerboard_poses, render_checkerboard, render_checkerboards
 from .markers import (
     MARKER_BRIGHT,
     MARKER_INNER_FRACTION,
@@ -107,6 +108,11 @@ __all__ = [
     "frame_gain",
     "render_frame",
     "render_calibration_image",
+    # checkerboard (lens calibration fixture)
+    "board_corners_m",
+    "render_checkerboard",
+    "render_checkerboards",
+    "checkerboard_poses",
     # trial
     "SynthTrial",
     "render_synthetic_trial",

@@ -1,0 +1,95 @@
+"""``kinodigit track TRIAL``: track every camera, write ``out/tracks2d.csv`` and a tracking summary.
+
+A thin shell over :func:`kinodigit.pipeline.track_inputs` and
+:func:`kinodigit.tracking.track_summary`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from calib import Status, atomic_write_text
+
+__all__ = ["COMMAND", "add_parser", "run", "format_track_summary"]
+
+COMMAND = "track"
+
+
+def _count(low: int):
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer >= {low}, got {text!r}") from None
+        if v < low:
+            raise argparse.ArgumentTypeError(f"expected an integer >= {low}, got {v}")
+        return v
+    return parse
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        COMMAND, help="track the seeded landmarks of every camera; write out/tracks2d.csv and a summary",
+        description="Track the landmarks seeded in seeds.csv through every camera's frames (one process per "
+                    "camera), re-acquire lost landmarks from the other cameras, flag what they contradict, and "
+                    "write out/tracks2d.csv and out/track_summary.json. An interrupted run resumes.",
+    )
+    p.add_argument("trial", type=Path, help="trial folder (see docs/trial-format.md)")
+    p.add_argument("--workers", type=_count(1), default=None, help="processes tracking cameras at once (default: one "
+                                                             "per camera, up to the CPUs)")
+    p.add_argument("--rounds", type=_count(0), default=3, help="cross-camera re-acquisition rounds (0: none; default 3)")
+    p.add_argument("--no-resume", action="store_true", help="track again even where saved results are valid")
+    return p
+
+
+def format_track_summary(summary: dict) -> str:
+    """A short text report of :func:`kinodigit.tracking.track_summary`."""
+    lines = [f"{'camera':<12}{'tracked':>9}{'flagged':>9}{'lost':>9}  (fractions of frames with a sample)"]
+    for cam, per in summary["per_camera"].items():
+        n = sum(v["frames"] for v in per.values()) or 1
+        tr = sum(v["tracked"] * v["frames"] for v in per.values()) / n
+        fl = sum(v["flagged"] * v["frames"] for v in per.values()) / n
+        lo = sum(v["lost"] * v["frames"] for v in per.values()) / n
+        lines.append(f"{cam:<12}{tr:>9.3f}{fl:>9.3f}{lo:>9.3f}")
+    worst = sorted(((v["tracked"], c, lm) for c, per in summary["per_camera"].items() for lm, v in per.items()))[:5]
+    if worst:
+        lines.append("least tracked: " + ", ".join(f"{c}/{lm} {tr:.2f}" for tr, c, lm in worst))
+    if summary["look_first"]:
+        lines.append("look first at frames: " + ", ".join(str(d["frame"]) for d in summary["look_first"]))
+    lines.append(f"cross-camera anchors: {summary['anchors']} in {summary['rounds']} round(s)")
+    for msg in summary["skipped"]:
+        lines.append(f"skipped: {msg}")
+    return "\n".join(lines)
+
+
+def run(args, progress) -> int:
+    from .pipeline import load_trial_inputs, track_inputs
+    from .settings import RunSettings
+    from .tracking import track_summary
+    from .tracks_io import write_tracks2d
+
+    inputs = load_trial_inputs(args.trial)
+    spec = inputs.spec
+    settings = RunSettings(multiview_rounds=args.rounds)
+    tracks = track_inputs(inputs, settings=settings, workers=args.workers, resume=not args.no_resume,
+                          progress=progress)
+    out = Path(args.trial) / "out"
+    out.mkdir(exist_ok=True)
+    paths = [write_tracks2d(out / "tracks2d.csv", spec, tracks.xy_px, tracks.score, tracks.sigma_px, tracks.status)]
+    summary = track_summary(tracks, spec.camera_names, spec.landmarks)
+    summary["skipped"] = list(inputs.skipped) + summary["skipped"]
+    summary = {"format_version": 1, "trial": spec.name, "n_frames": int(tracks.status.shape[1]),
+               "status_counts": {st.label: int((tracks.status == st).sum()) for st in Status},
+               "median_sigma_px": float(np.nanmedian(np.where(tracks.status == Status.TRACKED, tracks.sigma_px, np.nan)))
+               if (tracks.status == Status.TRACKED).any() else None,
+               **summary, "timings_s": tracks.timings_s}
+    paths.append(atomic_write_text(out / "track_summary.json", json.dumps(summary, indent=2) + "\n"))
+    progress.close()
+    print(format_track_summary(summary))
+    for p in paths:
+        print(f"wrote {p}")
+    return 0

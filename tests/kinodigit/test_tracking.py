@@ -1,0 +1,42 @@
+"""Tests of kinodigit.tracking (whole-trial tracking, resume) and kinodigit.cmd_track."""
+
+import json
+
+import numpy as np
+
+from calib import Status
+from kinodigit.cli import main
+from kinodigit.pipeline import load_trial_inputs, track_inputs
+from kinodigit.settings import RunSettings
+
+
+def test_track_command_writes_tracks_and_summary_and_resumes(small_trial, capsys):
+    assert main(["-q", "track", str(small_trial), "--workers", "2"]) == 0
+    out = capsys.readouterr().out
+    assert out.splitlines()[0].startswith("camera") and "wrote" in out
+    summary = json.loads((small_trial / "out" / "track_summary.json").read_text())
+    assert summary["format_version"] == 1 and set(summary["per_camera"]) == {"A", "B"}
+    checkpoints = sorted((small_trial / "out" / ".tracking").glob("*-r0.npz"))
+    assert [p.name for p in checkpoints] == ["00-A-r0.npz", "01-B-r0.npz"]
+    assert not list((small_trial / "out" / ".cache").glob("*.raw"))  # the frame cache is removed after the run
+    # a second run with the same inputs loads every camera instead of tracking it again
+    inputs = load_trial_inputs(small_trial)
+    stamps = {p.name: p.stat().st_mtime_ns for p in checkpoints}
+    again = track_inputs(inputs, settings=RunSettings(), workers=1)
+    assert {p.name: p.stat().st_mtime_ns for p in checkpoints} == stamps  # loaded, not re-made
+    with np.load(checkpoints[0]) as first:
+        assert np.array_equal(again.status[0] != Status.MISSING, first["status"] != Status.MISSING)
+
+
+def test_changed_seeds_invalidate_the_saved_result(small_trial):
+    inputs = load_trial_inputs(small_trial)
+    a = track_inputs(inputs, settings=RunSettings(multiview_rounds=0), workers=1)
+    with open(small_trial / "seeds.csv") as fh:
+        lines = fh.read().splitlines()
+    # drop one camera-A seed: camera A must be tracked again, and that landmark goes missing there
+    head, rows = lines[0], lines[1:]
+    dropped = next(r for r in rows if r.startswith("A,"))
+    (small_trial / "seeds.csv").write_text("\n".join([head] + [r for r in rows if r != dropped]) + "\n")
+    b = track_inputs(load_trial_inputs(small_trial), settings=RunSettings(multiview_rounds=0), workers=1)
+    k = inputs.spec.landmarks.index(dropped.split(",")[2])
+    assert (a.status[0, :, k] != Status.MISSING).any() and (b.status[0, :, k] == Status.MISSING).all()
