@@ -3,6 +3,38 @@
 ``calib`` imports neither ``vision`` nor ``kinematics``; both build on it.
 """
 
+from .bundle import BundleResult, bundle_adjust, triangulate_linear
+from .calibrate_points import (
+    CalibrationError,
+    LeaveOneOut,
+    PointCalibration,
+    calibrate_dlt,
+    calibrate_pnp,
+    check_control_points,
+    leave_one_out,
+    pair_control_points,
+    refine_camera,
+)
+from .circle import (
+    CIRCLE_DIAMETERS_M,
+    CirclePose,
+    circle_pose,
+    circle_pose_candidates,
+    ground_length_m,
+    ground_tilt_deg,
+)
+from .control_files import (
+    CIRCLE_CLICKS_FILE,
+    CONTROL_CLICKS_FILE,
+    CONTROL_POINTS_FILE,
+    read_circle_clicks,
+    read_control_clicks,
+    read_control_points,
+    write_circle_clicks,
+    write_control_clicks,
+    write_control_points,
+)
+from .ellipse import Ellipse, ellipse_conic, ellipse_points, fit_ellipse
 from .calibfile import CalibrationFileError, calibration_to_toml, read_calibration, write_calibration
 from .camera import Camera, distort_points, look_at_camera, pixel_rays, project, undistort_points
 from .dlt import (
@@ -14,6 +46,36 @@ from .dlt import (
     dlt_to_convention,
 )
 from .fileio import atomic_write_bytes, atomic_write_text
+from .interchange import (
+    read_anipose_calibration,
+    read_dlt_coefficients,
+    read_opencv_yaml,
+    write_anipose_calibration,
+    write_dlt_coefficients,
+    write_opencv_yaml,
+)
+from .lens import (
+    LensCalibration,
+    Undistorter,
+    calibrate_lens,
+    calibrate_lens_from_images,
+    checkerboard_object_points,
+    detect_charuco,
+    detect_checkerboard,
+    intrinsics_from_lens,
+    make_undistorter,
+)
+from .paper_errors import (
+    AXIS_WARNING_DEG,
+    SCALE_WARNING,
+    axis_deviation_deg,
+    calibration_warnings,
+    half_field_angle_deg,
+    margin_length_distortion,
+    max_tilt_deg,
+    tilt_length_error,
+    tilt_scale_error,
+)
 from .provenance import Status, combine_status, status_from_names, status_names
 
 __all__ = [
@@ -35,6 +97,61 @@ __all__ = [
     "calibration_to_toml",
     "atomic_write_text",
     "atomic_write_bytes",
+    "CalibrationError",
+    "PointCalibration",
+    "LeaveOneOut",
+    "check_control_points",
+    "pair_control_points",
+    "calibrate_dlt",
+    "refine_camera",
+    "calibrate_pnp",
+    "leave_one_out",
+    "CONTROL_POINTS_FILE",
+    "CONTROL_CLICKS_FILE",
+    "CIRCLE_CLICKS_FILE",
+    "read_control_points",
+    "read_control_clicks",
+    "read_circle_clicks",
+    "write_control_points",
+    "write_control_clicks",
+    "write_circle_clicks",
+    "BundleResult",
+    "bundle_adjust",
+    "triangulate_linear",
+    "Ellipse",
+    "fit_ellipse",
+    "ellipse_conic",
+    "ellipse_points",
+    "CIRCLE_DIAMETERS_M",
+    "CirclePose",
+    "circle_pose",
+    "circle_pose_candidates",
+    "ground_length_m",
+    "ground_tilt_deg",
+    "read_dlt_coefficients",
+    "write_dlt_coefficients",
+    "read_anipose_calibration",
+    "write_anipose_calibration",
+    "read_opencv_yaml",
+    "write_opencv_yaml",
+    "LensCalibration",
+    "Undistorter",
+    "detect_checkerboard",
+    "detect_charuco",
+    "checkerboard_object_points",
+    "calibrate_lens",
+    "calibrate_lens_from_images",
+    "intrinsics_from_lens",
+    "make_undistorter",
+    "half_field_angle_deg",
+    "margin_length_distortion",
+    "tilt_scale_error",
+    "tilt_length_error",
+    "max_tilt_deg",
+    "axis_deviation_deg",
+    "calibration_warnings",
+    "AXIS_WARNING_DEG",
+    "SCALE_WARNING",
     "Status",
     "combine_status",
     "status_names",

@@ -1,28 +1,106 @@
-"""kinematics: triangulation, smoothing, differentiation and centres of mass.
+"""kinematics: gap filling, smoothing, differentiation, triangulation, body model, quantities, export.
 
 Builds on ``calib`` only. Arrays follow ``docs/conventions.md``: time on
 axis 0, cameras first for multi-view data, metres and seconds, NaN missing.
+Methods and derivations: ``docs/kinematics.md``.
 """
 
+from .c3d_io import read_c3d, write_c3d
 from .derivatives import central_difference
-from .gaps import fill_gaps, lagrange_weights
 from .filters import butterworth, butterworth_sos, dual_pass_correction
-from .segments import Segment, SegmentTable, body_com, load_segment_table, segment_com
+from .gaps import fill_gaps, fill_gaps_covariance, lagrange_weights
+from .gram import gram_smooth, gram_weights
+from .lagrange import lagrange_derivative_weights, lagrange_interpolate, p3_weights, q3_derivatives, q3_weights
+from .quantities import (
+    PathComponents,
+    Release,
+    distance,
+    joint_angle,
+    path_components,
+    release_parameters,
+    segment_angles,
+)
+from .residual import ResidualAnalysis, residual_analysis
+from .segment_lengths import RIGID_SEGMENTS, SegmentLengthCheck, check_segment_lengths
+from .segments import (
+    SEGMENT_MODELS,
+    Segment,
+    SegmentTable,
+    body_com,
+    com_weights,
+    load_segment_table,
+    segment_com,
+)
+from .smoothed import Smoothed
+from .smoothing import SMOOTHERS, butterworth_smooth, smooth
+from .splines import reinsch_spline, smoothing_spline
+from .trc_io import TRC_AXES, read_trc, write_trc
 from .triangulate import Triangulation, ray_midpoint, triangulate
+from .triangulate_optimal import fundamental_matrix, triangulate_optimal
+from .triangulate_robust import RobustTriangulation, triangulate_robust
+from .uncertainty import first_order, smoothing_operators, state_covariance, worst_case
 
 __all__ = [
+    # gaps
     "fill_gaps",
+    "fill_gaps_covariance",
     "lagrange_weights",
+    # smoothing
+    "Smoothed",
+    "SMOOTHERS",
+    "smooth",
     "butterworth",
     "butterworth_sos",
+    "butterworth_smooth",
     "dual_pass_correction",
+    "gram_smooth",
+    "gram_weights",
+    "smoothing_spline",
+    "reinsch_spline",
+    "ResidualAnalysis",
+    "residual_analysis",
+    # derivatives
     "central_difference",
-    "Segment",
-    "SegmentTable",
-    "load_segment_table",
-    "segment_com",
-    "body_com",
+    "lagrange_derivative_weights",
+    "lagrange_interpolate",
+    "p3_weights",
+    "q3_weights",
+    "q3_derivatives",
+    # triangulation
     "Triangulation",
     "triangulate",
     "ray_midpoint",
+    "fundamental_matrix",
+    "triangulate_optimal",
+    "RobustTriangulation",
+    "triangulate_robust",
+    # body model
+    "Segment",
+    "SegmentTable",
+    "SEGMENT_MODELS",
+    "load_segment_table",
+    "segment_com",
+    "body_com",
+    "com_weights",
+    "RIGID_SEGMENTS",
+    "SegmentLengthCheck",
+    "check_segment_lengths",
+    # uncertainty and quantities
+    "smoothing_operators",
+    "state_covariance",
+    "first_order",
+    "worst_case",
+    "distance",
+    "joint_angle",
+    "segment_angles",
+    "PathComponents",
+    "path_components",
+    "Release",
+    "release_parameters",
+    # export
+    "write_c3d",
+    "read_c3d",
+    "write_trc",
+    "read_trc",
+    "TRC_AXES",
 ]

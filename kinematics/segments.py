@@ -13,6 +13,12 @@ endpoints are this project's landmarks (``docs/landmarks.md``):
 * ``r_shank``, ``l_shank``: knee -> ankle (KJC-AJC)
 * ``r_foot``, ``l_foot``: heel -> toe (HEEL-TTIP)
 
+``model="dempster"`` loads Dempster's (1955) parameters as tabulated by
+Winter (``kinematics/data/dempster_winter.csv``, 13 segments with one
+trunk-head-neck segment from mid-hip to mid-shoulder; its comment lines give
+the landmark used for each of Dempster's endpoints). Methods and both tables:
+``docs/kinematics.md``.
+
 Source: de Leva P (1996), Adjustments to Zatsiorsky-Seluyanov's segment
 inertia parameters, J Biomech 29(9):1223-1230 (adjusted parameters); transcribed from the
 BMClab/BMC course repository (CC BY 4.0).
@@ -40,7 +46,9 @@ from typing import Mapping
 
 import numpy as np
 
-__all__ = ["Segment", "SegmentTable", "load_segment_table", "segment_com", "body_com"]
+__all__ = ["Segment", "SegmentTable", "SEGMENT_MODELS", "load_segment_table", "segment_com", "body_com", "com_weights"]
+
+SEGMENT_MODELS = {"deleva": "deleva1996.csv", "dempster": "dempster_winter.csv"}
 
 _COLUMNS = (
     "segment",
@@ -225,23 +233,34 @@ class SegmentTable:
         return SegmentTable(segs, self.sex, self.source)
 
 
-def _read_table_text(path) -> tuple[str, str]:
+def _read_table_text(path, model: str = "deleva") -> tuple[str, str]:
     if path is None:
-        ref = resources.files(__package__).joinpath("data", "deleva1996.csv")
-        return ref.read_text(encoding="utf-8"), "kinematics/data/deleva1996.csv"
+        if model not in SEGMENT_MODELS:
+            raise ValueError(f"model: expected one of {sorted(SEGMENT_MODELS)}, got {model!r}")
+        name = SEGMENT_MODELS[model]
+        ref = resources.files(__package__).joinpath("data", name)
+        return ref.read_text(encoding="utf-8"), f"kinematics/data/{name}"
     if not isinstance(path, (str, os.PathLike)):
         raise TypeError(f"path: expected a str or os.PathLike, got {type(path).__name__}")
     with open(path, encoding="utf-8") as fh:
         return fh.read(), os.fspath(path)
 
 
-def load_segment_table(*, sex: str, path=None) -> SegmentTable:
-    """Read a body-segment table: de Leva (1996) by default.
+def load_segment_table(*, sex: str, path=None, model: str = "deleva") -> SegmentTable:
+    """Read a body-segment table: de Leva (1996) by default, or Dempster (via Winter).
 
     Parameters
     ----------
     sex : {"male", "female"}
-        Which columns to use. No default: the values differ by sex.
+        Which columns to use. No default: the values differ by sex (not for
+        Dempster's table, whose two columns are equal).
+    model : {"deleva", "dempster"}
+        The packaged table: de Leva's (1996) adjustment of Zatsiorsky-
+        Seluyanov's parameters (14 segments, ``deleva1996.csv``) or
+        Dempster's (1955) as tabulated by Winter (13 segments, one
+        trunk-head-neck segment from mid-hip to mid-shoulder,
+        ``dempster_winter.csv``; its comment lines say which landmark stands
+        for each of Dempster's endpoints). Ignored when ``path`` is given.
     path : str or os.PathLike, optional
         A CSV in the same format as ``kinematics/data/deleva1996.csv``
         (``#`` comment lines, then the header ``segment, origin, other,
@@ -264,7 +283,7 @@ def load_segment_table(*, sex: str, path=None) -> SegmentTable:
     """
     if sex not in _SEXES:
         raise ValueError(f"sex: expected 'male' or 'female', got {sex!r}")
-    text, where = _read_table_text(path)
+    text, where = _read_table_text(path, model)
     comments = [ln[1:].strip() for ln in text.splitlines() if ln.startswith("#")]
     body = io.StringIO("".join(ln + "\n" for ln in text.splitlines() if ln.strip() and not ln.startswith("#")))
     reader = csv.reader(body)
@@ -403,3 +422,29 @@ def body_com(points_m, landmarks, table: SegmentTable) -> np.ndarray:
     com = segment_com(points_m, landmarks, table)
     m = table.mass_fractions
     return np.tensordot(com, m / m.sum(), axes=([-2], [0]))
+
+
+def com_weights(landmarks, table: SegmentTable) -> np.ndarray:
+    """Weights ``w`` (K,) with ``body_com(X) = sum_k w_k X_k``: the body CoM as a linear map.
+
+    They sum to 1; landmarks the table does not use get 0. With independent
+    landmark errors of covariance ``Sigma_k`` the CoM covariance is
+    ``sum_k w_k^2 Sigma_k``.
+
+    Examples
+    --------
+    >>> table = SegmentTable((Segment("a", "p", "q", 0.25, 0.5), Segment("b", "q", "r", 0.75, 0.0)))
+    >>> com_weights(["p", "q", "r"], table).tolist()
+    [0.125, 0.875, 0.0]
+    """
+    names = list(landmarks) if not isinstance(landmarks, str) else landmarks
+    idx = _endpoint_indices(names, table, len(names))
+    m = table.mass_fractions / table.mass_fractions.sum()
+    w = np.zeros(len(names))
+    for s, (io_, ix) in enumerate(idx):
+        c = table.com_fractions[s]
+        for i in io_:
+            w[i] += m[s] * (1.0 - c) / len(io_)
+        for i in ix:
+            w[i] += m[s] * c / len(ix)
+    return w

@@ -30,6 +30,7 @@ from .reconstruct import (
 from .settings import RunSettings
 from .synthtrial import make_synthetic_trial, synth_settings_from_options
 from .tracks_io import read_tracks2d, write_tracks2d
+from .track_eval import TrackingAccuracy, accuracy_table, tracking_accuracy
 from .trial import (
     CameraSource,
     Seed,
@@ -53,6 +54,7 @@ __all__ = [
     "Seed",
     "TrialError",
     "TrialSpec",
+    "TrackingAccuracy",
     "Truth",
     "error_stats",
     "evaluate_run",
@@ -71,6 +73,8 @@ __all__ = [
     "seeds_by_camera",
     "simulated_clicks",
     "synth_settings_from_options",
+    "tracking_accuracy",
+    "accuracy_table",
     "write_kinematics",
     "write_outputs",
     "write_points3d",

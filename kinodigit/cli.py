@@ -88,12 +88,23 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--cutoff-hz", type=float, default=10.0, help="Butterworth low-pass cut-off (default 10 Hz)")
     g.add_argument("--max-gap", type=int, default=10, help="longest gap filled by cubic interpolation, frames (default 10)")
     g.add_argument("--sex", choices=("male", "female"), default="male", help="segment table (de Leva 1996)")
+    g.add_argument("--smoother", choices=("quintic", "butterworth", "auto", "gram", "spline"), default="quintic",
+                   help="quintic: GCV quintic spline (default); butterworth at --cutoff-hz; auto: Butterworth cut-off "
+                        "by residual analysis; gram: Savitzky-Golay; spline: GCV cubic spline")
+    g.add_argument("--smooth-space", choices=("3d", "2d"), default="3d", help="smooth 3-D trajectories or 2-D tracks")
+    g.add_argument("--segment-model", choices=("deleva", "dempster"), default="deleva", help="body-segment table")
+    g.add_argument("--triangulation", choices=("robust", "linear"), default="robust",
+                   help="robust: ML refinement and sigma-scaled outlier-view rejection (default); linear: DLT only")
+    g.add_argument("--release-landmark", default=None, help="landmark whose release parameters go into summary.json")
 
 
 #: Subcommands kept in modules of their own (``kinodigit.<name>``), one line each. Each module has
 #: ``COMMAND`` (the subcommand's name), ``add_parser(subparsers)`` (adds its sub-parser) and
 #: ``run(args, progress) -> int`` (the exit code; raises one of ``INPUT_ERRORS`` on bad input).
 _COMMAND_MODULES: tuple[str, ...] = (
+    "cmd_track",
+    "calibrate",
+    "export",
 )
 
 
@@ -141,7 +152,9 @@ def build_parser() -> argparse.ArgumentParser:
 def _run_settings(args):
     from .settings import RunSettings
 
-    return RunSettings(cutoff_hz=args.cutoff_hz, max_gap=args.max_gap, sex=args.sex)
+    return RunSettings(cutoff_hz=args.cutoff_hz, max_gap=args.max_gap, sex=args.sex, smoother=args.smoother,
+                       smooth_space=args.smooth_space, segment_model=args.segment_model,
+                       triangulation=args.triangulation, release_landmark=args.release_landmark)
 
 
 def main(argv=None) -> int:

@@ -114,6 +114,10 @@ def evaluate_run(result, truth: Truth, *, trim_frames: int = 0) -> dict:
         "2-D position (px)": error_stats(np.where(visible, err2d, np.nan)),
         "3-D unsmoothed (mm)": error_stats(1000 * _norm(result.recon.raw_m, truth.positions_m)),
         "3-D smoothed (mm)": error_stats(1000 * _norm(result.recon.points_m, truth.positions_m)),
+        "3-D propagated sigma (mm)": error_stats(
+            1000 * np.sqrt(np.trace(result.recon.raw_cov_m2, axis1=-2, axis2=-1))
+            if getattr(result.recon, "raw_cov_m2", None) is not None else []
+        ),
         "CoM (mm)": error_stats(1000 * _norm(result.recon.com_m, com_true)),
         "velocity (m/s)": error_stats(_norm(result.recon.velocity_m_s, truth.velocities_m_s)[sl]),
         "CoM velocity (m/s)": error_stats(_norm(result.recon.com_velocity_m_s, com_v_true)[sl]),

@@ -16,6 +16,7 @@ from .trial import TrialSpec, finite_or_blank
 
 __all__ = [
     "POINTS3D_COLUMNS",
+    "read_points3d",
     "write_kinematics",
     "write_points3d",
 ]
@@ -33,17 +34,25 @@ def _cell(v) -> str:
 
 
 def write_points3d(path, spec: TrialSpec, *, time_s, raw_m, ray_gap_m, reproj_px, n_cameras, status,
-                   smooth_m, velocity_m_s, acceleration_m_s2) -> Path:
+                   smooth_m, velocity_m_s, acceleration_m_s2, extra: dict | None = None) -> Path:
     """Write ``points3d.csv``: one row per frame and landmark.
 
     ``x_m, y_m, z_m`` are the triangulated (unsmoothed) positions; the extra
     columns ``xs_m..zs_m`` are the smoothed positions and ``vx..az`` their
-    velocities (m/s) and accelerations (m/s²).
+    velocities (m/s) and accelerations (m/s²). ``extra`` adds named ``(T, K)``
+    columns after those (uncertainty, views used; see ``docs/trial-format.md``).
     """
     raw = np.asarray(raw_m, dtype=float)
     T, K, _ = raw.shape
     labels = status_names(status)
-    lines = [",".join(POINTS3D_COLUMNS + _POINTS3D_EXTRA)]
+    extra = dict(extra or {})
+    extra_arrays = []
+    for name, arr in extra.items():
+        a = np.asarray(arr, dtype=float)
+        if a.shape != (T, K):
+            raise ValueError(f"extra[{name!r}]: expected shape ({T}, {K}), got {a.shape}")
+        extra_arrays.append(a)
+    lines = [",".join(POINTS3D_COLUMNS + _POINTS3D_EXTRA + tuple(extra))]
     for t in range(T):
         for k in range(K):
             cells = [
@@ -53,6 +62,7 @@ def write_points3d(path, spec: TrialSpec, *, time_s, raw_m, ray_gap_m, reproj_px
                 *(_cell(v) for v in smooth_m[t, k]),
                 *(_cell(v) for v in velocity_m_s[t, k]),
                 *(_cell(v) for v in acceleration_m_s2[t, k]),
+                *(_cell(a[t, k]) for a in extra_arrays),
             ]
             lines.append(",".join(cells))
     return atomic_write_text(path, "\n".join(lines) + "\n")
@@ -70,3 +80,59 @@ def write_kinematics(path, *, time_s, columns: dict) -> Path:
     for t in range(T):
         lines.append(",".join([str(t), repr(float(time_s[t]))] + [_cell(a[t]) for a in arrays]))
     return atomic_write_text(path, "\n".join(lines) + "\n")
+
+
+def read_points3d(path, landmarks) -> dict:
+    """Read ``points3d.csv`` back into arrays.
+
+    Parameters
+    ----------
+    path : str or Path
+    landmarks : sequence of str
+        The trial's landmark order (the ``K`` axis).
+
+    Returns
+    -------
+    dict
+        ``time_s (T,)``, ``raw_m (T, K, 3)`` (``x_m..z_m``), ``smooth_m
+        (T, K, 3)`` (``xs_m..zs_m``), ``status (T, K)`` labels. Empty
+        cells are NaN.
+
+    Raises
+    ------
+    TrialError
+        The file is missing, lacks a required column, or names a landmark
+        or frame the trial does not have.
+    """
+    import csv
+
+    from .trial import TrialError
+
+    path = Path(path)
+    if not path.is_file():
+        raise TrialError(f"{path}: not found (run `kinodigit run` on the trial first)")
+    rows = list(csv.DictReader(path.read_text(encoding="utf-8").splitlines()))
+    need = set(POINTS3D_COLUMNS) | {"xs_m", "ys_m", "zs_m"}
+    if not rows or not need <= set(rows[0]):
+        missing = sorted(need - set(rows[0])) if rows else sorted(need)
+        raise TrialError(f"{path}: expected the columns {missing} of docs/trial-format.md")
+    index = {n: i for i, n in enumerate(landmarks)}
+    T = max(int(r["frame"]) for r in rows) + 1
+    K = len(index)
+    raw = np.full((T, K, 3), np.nan)
+    sm = np.full((T, K, 3), np.nan)
+    time_s = np.full(T, np.nan)
+    status = np.full((T, K), "missing", dtype=object)
+
+    def num(v):
+        return float(v) if v.strip() else np.nan
+
+    for line, r in enumerate(rows, start=2):
+        if r["landmark"] not in index:
+            raise TrialError(f"{path}: line {line}: landmark {r['landmark']!r} is not in trial.toml")
+        t, k = int(r["frame"]), index[r["landmark"]]
+        time_s[t] = float(r["time_s"])
+        raw[t, k] = [num(r["x_m"]), num(r["y_m"]), num(r["z_m"])]
+        sm[t, k] = [num(r["xs_m"]), num(r["ys_m"]), num(r["zs_m"])]
+        status[t, k] = r["status"]
+    return {"time_s": time_s, "raw_m": raw, "smooth_m": sm, "status": status}

@@ -2,7 +2,9 @@
 
 :func:`reconstruct` is pure (arrays in, a :class:`Reconstruction` out);
 :func:`write_reconstruction` writes ``out/points3d.csv`` and
-``out/kinematics.csv`` from it.
+``out/kinematics.csv`` from it. Every 3-D point carries its first-order
+covariance from the tracker's ``sigma_px``, carried through gap filling,
+smoothing, differentiation and the centre of mass (``docs/kinematics.md``).
 """
 
 from __future__ import annotations
@@ -18,11 +20,17 @@ import numpy as np
 from calib import Status, combine_status
 from kinematics import (
     body_com,
-    butterworth,
-    central_difference,
+    check_segment_lengths,
+    com_weights,
     fill_gaps,
+    fill_gaps_covariance,
     load_segment_table,
-    triangulate,
+    path_components,
+    release_parameters,
+    smooth,
+    smoothing_operators,
+    state_covariance,
+    triangulate_robust,
 )
 
 from .outputs import write_kinematics, write_points3d
@@ -36,13 +44,13 @@ logger = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class Reconstruction:
-    """The 3-D results of a run (T frames, K landmarks)."""
+    """The 3-D results of a run (C cameras, T frames, K landmarks)."""
 
     time_s: np.ndarray  # (T,)
     raw_m: np.ndarray  # (T, K, 3) triangulated, or interpolated where status3d says so
     reproj_px: np.ndarray  # (T, K)
     ray_gap_m: np.ndarray  # (T, K)
-    n_cameras: np.ndarray  # (T, K)
+    n_cameras: np.ndarray  # (T, K) views that saw the point
     status3d: np.ndarray  # (T, K) int8
     points_m: np.ndarray  # (T, K, 3) smoothed
     velocity_m_s: np.ndarray  # (T, K, 3)
@@ -52,9 +60,62 @@ class Reconstruction:
     com_acceleration_m_s2: np.ndarray  # (T, 3)
     notes: tuple[str, ...]
     timings_s: dict
+    raw_cov_m2: np.ndarray | None = None  # (T, K, 3, 3) of raw_m (filled samples too)
+    state_cov: np.ndarray | None = None  # (T, K, 9, 9) of (points_m, velocity, acceleration)
+    com_state_cov: np.ndarray | None = None  # (T, 9, 9)
+    n_used: np.ndarray | None = None  # (T, K) views kept after outlier rejection
+    rejected: np.ndarray | None = None  # (C, T, K) views rejected as outliers
+    chi2: np.ndarray | None = None  # (T, K)
+    consistent: np.ndarray | None = None  # (T, K) chi-square test passed
+    interpolated: np.ndarray | None = None  # (T, K) filled by gap filling
+    smoother: str = ""
+    smoother_params: dict | None = None
+    segment_check: object = None  # kinematics.SegmentLengthCheck
+    release: object = None  # kinematics.Release, or None
 
 
-def reconstruct(tracks_px, status2d, cameras, *, fps: float, landmarks, settings: RunSettings | None = None) -> Reconstruction:
+def _sigma_px(sigma_px, shape, default: float) -> np.ndarray:
+    if sigma_px is None:
+        return np.full(shape, float(default))
+    sig = np.asarray(sigma_px, dtype=float)
+    if sig.shape != shape:
+        raise ValueError(f"sigma_px: expected shape {shape} (C, T, K), got {sig.shape}")
+    return np.where(np.isfinite(sig) & (sig > 0), sig, float(default))
+
+
+def _smoother_options(settings: RunSettings) -> dict:
+    if settings.smoother == "butterworth":
+        return {"cutoff_hz": settings.cutoff_hz, "order": settings.filter_order}
+    if settings.smoother == "auto":
+        return {"order": settings.filter_order}
+    if settings.smoother == "gram":
+        return {"window": settings.gram_window, "polyorder": settings.gram_polyorder}
+    return {"gamma": settings.gcv_gamma}
+
+
+def _smooth_2d(tracks, sigma, fps, settings, notes):
+    """Smooth each camera's tracks; shrink each sample's sigma by its smoothing gain."""
+    out = np.full_like(tracks, np.nan)
+    sig = sigma.copy()
+    opts = _smoother_options(settings)
+    for c in range(tracks.shape[0]):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", RuntimeWarning)
+            s = smooth(tracks[c], fps=fps, method=settings.smoother, **opts)
+        notes.extend(f"camera {c}: {w.message}" for w in caught)
+        out[c] = s.position
+        if settings.smoother in ("butterworth", "gram"):
+            param = settings.cutoff_hz if settings.smoother == "butterworth" else None
+            M = smoothing_operators(tracks.shape[1], fps=fps, method=settings.smoother, param=param,
+                                    window=settings.gram_window, polyorder=settings.gram_polyorder)[0]
+            gain = np.sqrt(np.nansum(M**2, axis=1))
+            sig[c] = sig[c] * np.where(np.isfinite(gain) & (gain > 0), gain, 1.0)[:, None]
+    return out, sig
+
+
+def reconstruct(
+    tracks_px, status2d, cameras, *, fps: float, landmarks, settings: RunSettings | None = None, sigma_px=None
+) -> Reconstruction:
     """The stages after tracking: triangulate, fill gaps, smooth, differentiate, centre of mass.
 
     Parameters
@@ -69,6 +130,9 @@ def reconstruct(tracks_px, status2d, cameras, *, fps: float, landmarks, settings
     landmarks : sequence of str
         Names of the ``K`` landmarks (the segment table refers to them).
     settings : RunSettings, optional
+    sigma_px : (C, T, K) float, px, optional
+        The tracker's per-sample sigma; NaN or missing values (and
+        ``None``) take ``settings.default_sigma_px``.
 
     Returns
     -------
@@ -82,38 +146,75 @@ def reconstruct(tracks_px, status2d, cameras, *, fps: float, landmarks, settings
     status2d = np.asarray(status2d)
     if status2d.shape != (C, T, K):
         raise ValueError(f"status2d: expected shape {(C, T, K)}, got {status2d.shape}")
+    if len(landmarks) != K:
+        raise ValueError(f"landmarks: expected {K} names (axis 2 of tracks_px), got {len(landmarks)}")
+    sigma = _sigma_px(sigma_px, (C, T, K), settings.default_sigma_px)
     timings: dict[str, float] = {}
+    notes: list[str] = []
+    opts = _smoother_options(settings)
+
+    if settings.smooth_space == "2d":
+        t0 = time.perf_counter()
+        tracks, sigma = _smooth_2d(tracks, sigma, fps, settings, notes)
+        timings["smooth 2-D"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    tri = triangulate(tracks.reshape(C, T * K, 2), cameras)
+    robust = settings.triangulation == "robust"
+    tri = triangulate_robust(tracks.reshape(C, T * K, 2), cameras, sigma_px=sigma.reshape(C, T * K),
+                             alpha=settings.outlier_alpha, reject_outliers=robust, refine=robust)
     raw = tri.points_m.reshape(T, K, 3)
-    seen = np.isfinite(tracks).all(axis=-1)
-    status3d = combine_status(np.where(seen, status2d, np.int8(Status.MISSING)).astype(np.int8), axis=0)
+    cov = tri.cov_m2.reshape(T, K, 3, 3)
+    used = tri.used.reshape(C, T, K)
+    rejected = tri.rejected.reshape(C, T, K)
+    status3d = combine_status(np.where(used, status2d, np.int8(Status.MISSING)).astype(np.int8), axis=0)
     status3d = np.where(np.isfinite(raw).all(axis=-1), status3d, np.int8(Status.MISSING)).astype(np.int8)
+    if rejected.any():
+        notes.append(f"triangulation: {int(rejected.sum())} view(s) rejected as outliers (chi-square, alpha={settings.outlier_alpha:g})")
     timings["triangulate"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
     filled, was_filled = fill_gaps(raw, max_gap=settings.max_gap)
+    cov = fill_gaps_covariance(raw, cov, max_gap=settings.max_gap)
     status3d = np.where(was_filled, np.int8(Status.INTERPOLATED), status3d).astype(np.int8)
     timings["fill gaps"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    notes = []
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RuntimeWarning)
-        smooth = butterworth(filled, fps=fps, cutoff_hz=settings.cutoff_hz, order=settings.filter_order)
+        if settings.smooth_space == "3d":
+            sm = smooth(filled, fps=fps, method=settings.smoother, **opts)
+        else:  # already smoothed in 2-D: differentiate only (a Gram fit of degree 3 over 5 frames)
+            sm = smooth(filled, fps=fps, method="gram", window=5, polyorder=3)
     for w in caught:
         logger.warning("%s", w.message)
         notes.append(str(w.message))
-    vel = central_difference(smooth, fps=fps, order=1)
-    acc = central_difference(smooth, fps=fps, order=2)
     timings["smooth and differentiate"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    table = load_segment_table(sex=settings.sex)
-    com = body_com(smooth, tuple(landmarks), table)
-    com_v = body_com(vel, tuple(landmarks), table)
-    com_a = body_com(acc, tuple(landmarks), table)
+    if settings.smooth_space == "3d":
+        scov = state_covariance(cov, fps=fps, method=settings.smoother, column_params=sm.params.get("column_params"),
+                                window=settings.gram_window, polyorder=settings.gram_polyorder)
+    else:
+        scov = state_covariance(cov, fps=fps, method="gram", window=5, polyorder=3)
+    timings["uncertainty"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    table = load_segment_table(sex=settings.sex, model=settings.segment_model)
+    names = tuple(landmarks)
+    com = body_com(sm.position, names, table)
+    com_v = body_com(sm.velocity, names, table)
+    com_a = body_com(sm.acceleration, names, table)
+    w = com_weights(names, table)
+    need = w > 0
+    com_cov = np.einsum("k,tkij->tij", w[need] ** 2, scov[:, need])
+    check = check_segment_lengths(filled, names, cov_m2=cov)
+    release = None
+    if settings.release_landmark is not None:
+        if settings.release_landmark not in names:
+            raise ValueError(f"release_landmark: {settings.release_landmark!r} is not one of the trial's landmarks")
+        k = names.index(settings.release_landmark)
+        if np.isfinite(sm.velocity[:, k]).any():
+            release = release_parameters(sm.position[:, k], sm.velocity[:, k], state_cov=scov[:, k, :6, :6])
     timings["centre of mass"] = time.perf_counter() - t0
 
     return Reconstruction(
@@ -123,26 +224,63 @@ def reconstruct(tracks_px, status2d, cameras, *, fps: float, landmarks, settings
         ray_gap_m=tri.ray_gap_m.reshape(T, K),
         n_cameras=tri.n_cameras.reshape(T, K),
         status3d=status3d,
-        points_m=smooth,
-        velocity_m_s=vel,
-        acceleration_m_s2=acc,
+        points_m=np.array(sm.position),
+        velocity_m_s=np.array(sm.velocity),
+        acceleration_m_s2=np.array(sm.acceleration),
         com_m=com,
         com_velocity_m_s=com_v,
         com_acceleration_m_s2=com_a,
         notes=tuple(notes),
         timings_s=timings,
+        raw_cov_m2=cov,
+        state_cov=scov,
+        com_state_cov=com_cov,
+        n_used=tri.n_used.reshape(T, K),
+        rejected=rejected,
+        chi2=tri.chi2.reshape(T, K),
+        consistent=tri.consistent.reshape(T, K),
+        interpolated=was_filled,
+        smoother=sm.method,
+        smoother_params={k_: v for k_, v in sm.params.items() if k_ in ("cutoff_hz", "order", "window", "polyorder", "gamma")},
+        segment_check=check,
+        release=release,
     )
+
+
+def _sigma(cov, sl) -> np.ndarray:
+    """sqrt(trace) of a diagonal block of (..., n, n) covariances."""
+    return np.sqrt(np.trace(cov[..., sl, sl], axis1=-2, axis2=-1))
 
 
 def write_reconstruction(out, spec: TrialSpec, recon: Reconstruction) -> list[Path]:
     """Write ``points3d.csv`` and ``kinematics.csv`` into the folder ``out``."""
     out = Path(out)
+    T, K = recon.status3d.shape
+    nan = np.full((T, K), np.nan)
+    extra = {}
+    if recon.raw_cov_m2 is not None:
+        c = recon.raw_cov_m2
+        extra.update({
+            "sigma_m": np.sqrt(np.trace(c, axis1=-2, axis2=-1)),
+            "cov_xx_m2": c[..., 0, 0], "cov_yy_m2": c[..., 1, 1], "cov_zz_m2": c[..., 2, 2],
+            "cov_xy_m2": c[..., 0, 1], "cov_xz_m2": c[..., 0, 2], "cov_yz_m2": c[..., 1, 2],
+        })
+    if recon.state_cov is not None:
+        s = recon.state_cov
+        extra.update({
+            "sigma_s_m": _sigma(s, slice(0, 3)), "sigma_v_m_s": _sigma(s, slice(3, 6)),
+            "sigma_a_m_s2": _sigma(s, slice(6, 9)),
+        })
+    if recon.n_used is not None:
+        extra["n_used"] = recon.n_used.astype(float)
+        extra["chi2"] = recon.chi2
+        extra["consistent"] = np.where(np.isfinite(recon.chi2), recon.consistent.astype(float), nan)
     paths = [
         write_points3d(
             out / "points3d.csv", spec, time_s=recon.time_s, raw_m=recon.raw_m,
             ray_gap_m=recon.ray_gap_m, reproj_px=recon.reproj_px, n_cameras=recon.n_cameras,
             status=recon.status3d, smooth_m=recon.points_m, velocity_m_s=recon.velocity_m_s,
-            acceleration_m_s2=recon.acceleration_m_s2,
+            acceleration_m_s2=recon.acceleration_m_s2, extra=extra,
         ),
     ]
     v, a = recon.com_velocity_m_s, recon.com_acceleration_m_s2
@@ -152,13 +290,44 @@ def write_reconstruction(out, spec: TrialSpec, recon: Reconstruction) -> list[Pa
         "com_speed_m_s": np.linalg.norm(v, axis=1),
         "com_ax_m_s2": a[:, 0], "com_ay_m_s2": a[:, 1], "com_az_m_s2": a[:, 2],
     }
+    if recon.com_state_cov is not None:
+        cc = recon.com_state_cov
+        with np.errstate(invalid="ignore", divide="ignore"):
+            pc = path_components(v, a, cov_va=cc[:, 3:, 3:])
+        columns.update({
+            "com_sigma_m": _sigma(cc, slice(0, 3)), "com_sigma_v_m_s": _sigma(cc, slice(3, 6)),
+            "com_sigma_a_m_s2": _sigma(cc, slice(6, 9)),
+            "com_sigma_speed_m_s": pc.sigma_speed_m_s,
+            "com_at_m_s2": pc.tangential_m_s2, "com_sigma_at_m_s2": pc.sigma_tangential_m_s2,
+            "com_an_m_s2": pc.normal_m_s2, "com_sigma_an_m_s2": pc.sigma_normal_m_s2,
+            "com_radius_m": pc.radius_m,
+        })
     paths.append(write_kinematics(out / "kinematics.csv", time_s=recon.time_s, columns=columns))
     return paths
 
 
 def reconstruction_summary(recon: Reconstruction) -> dict:
     """The entries ``summary.json`` takes from the reconstruction."""
-    return {
+    summary = {
         "status_counts_3d": {st.label: int((recon.status3d == st).sum()) for st in Status},
         "notes": list(recon.notes),
     }
+    if recon.smoother:
+        summary["smoother"] = {"method": recon.smoother, **(recon.smoother_params or {})}
+    if recon.rejected is not None:
+        summary["outlier_views_rejected"] = int(recon.rejected.sum())
+        summary["inconsistent_points"] = int((np.isfinite(recon.chi2) & ~recon.consistent).sum())
+    chk = recon.segment_check
+    if chk is not None:
+        summary["segment_lengths"] = {
+            name: {
+                "median_m": None if not np.isfinite(chk.reference_m[j]) else round(float(chk.reference_m[j]), 5),
+                "robust_sd_m": None if not np.isfinite(chk.spread_m[j]) else round(float(chk.spread_m[j]), 5),
+                "flagged_frames": np.flatnonzero(chk.flagged[:, j]).tolist(),
+            }
+            for j, name in enumerate(chk.names)
+        }
+    if recon.release is not None:
+        r = recon.release
+        summary["release"] = {k: (round(v, 6) if isinstance(v, float) else v) for k, v in r.__dict__.items()}
+    return summary

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from vision import TrackerSettings
 
-__all__ = ["RunSettings"]
+__all__ = ["RunSettings", "RECONSTRUCTION_SMOOTHERS"]
+
+RECONSTRUCTION_SMOOTHERS = ("butterworth", "auto", "gram", "spline", "quintic")
 
 
 @dataclass(frozen=True)
@@ -16,9 +19,9 @@ class RunSettings:
     Parameters
     ----------
     cutoff_hz : float, Hz
-        Cut-off of the zero-lag Butterworth low-pass applied to the 3-D
-        trajectories (after the dual-pass correction, so this is the -3 dB
-        frequency of the whole filter).
+        Cut-off of the zero-lag Butterworth low-pass (``smoother =
+        "butterworth"``), after the dual-pass correction, so this is the -3 dB
+        frequency of the whole filter.
     max_gap : int, frames
         Longest run of missing 3-D samples that is filled by cubic
         interpolation before smoothing (0: no gap filling). Filled samples
@@ -26,7 +29,40 @@ class RunSettings:
     filter_order : int
         Order of each pass of the Butterworth filter.
     sex : {"male", "female"}
-        Which de Leva (1996) segment parameters to use for the centre of mass.
+        Which segment parameters to use for the centre of mass.
+    smoother : {"quintic", "butterworth", "auto", "gram", "spline"}
+        ``"quintic"`` (default): GCV quintic smoothing spline per landmark
+        coordinate, the most accurate accelerations on the synthetic
+        benchmark (``benchmarks/results/kinematics.md``); ``"butterworth"``
+        at ``cutoff_hz``; ``"auto"``: Butterworth with a
+        cut-off per landmark coordinate by Winter's residual analysis;
+        ``"gram"``: Savitzky-Golay with ``gram_window``, ``gram_polyorder``;
+        ``"spline"``: GCV cubic smoothing spline.
+    smooth_space : {"3d", "2d"}
+        Smooth the 3-D trajectories after triangulation (default) or the
+        2-D tracks of each camera before it.
+    gram_window, gram_polyorder : int
+        Window and degree of the Gram smoother.
+    gcv_gamma : float
+        Degree-of-freedom cost of the splines' GCV (1 classic; the default
+        1.4 of Kim and Gu 2004 smooths a little more, which on the synthetic
+        benchmark cut the CoM acceleration error by a quarter).
+    triangulation : {"robust", "linear"}
+        ``"robust"``: maximum-likelihood refinement with sigma-scaled
+        outlier-view rejection; ``"linear"``: N-view DLT only. Both report
+        the first-order 3-D covariance.
+    outlier_alpha : float
+        False-alarm probability of the chi-square test of a point's views.
+    default_sigma_px : float, px
+        Pixel sigma where the tracker gives none.
+    segment_model : {"deleva", "dempster"}
+        Body-segment table (de Leva 1996 or Dempster via Winter).
+    release_landmark : str, optional
+        A landmark whose release parameters (frame of peak speed) go into
+        the summary, e.g. ``"r_hand"`` for a throw.
+    multiview_rounds : int
+        Rounds of cross-camera re-acquisition after tracking (0: cameras tracked
+        independently and not cross-checked; see ``kinodigit.tracking``).
     tracker : vision.TrackerSettings
     """
 
@@ -34,7 +70,18 @@ class RunSettings:
     max_gap: int = 10
     filter_order: int = 2
     sex: str = "male"
+    smoother: str = "quintic"
+    smooth_space: str = "3d"
+    gram_window: int = 11
+    gram_polyorder: int = 3
+    gcv_gamma: float = 1.4
+    triangulation: str = "robust"
+    outlier_alpha: float = 1e-3
+    default_sigma_px: float = 0.5
+    segment_model: str = "deleva"
+    release_landmark: str | None = None
     tracker: TrackerSettings = field(default_factory=TrackerSettings)
+    multiview_rounds: int = 3
 
     def __post_init__(self):
         if not (isinstance(self.cutoff_hz, (int, float)) and self.cutoff_hz > 0):
@@ -43,3 +90,24 @@ class RunSettings:
             raise ValueError(f"max_gap: expected a whole number of frames >= 0, got {self.max_gap!r}")
         if self.sex not in ("male", "female"):
             raise ValueError(f"sex: expected 'male' or 'female', got {self.sex!r}")
+        if self.smoother not in RECONSTRUCTION_SMOOTHERS:
+            raise ValueError(f"smoother: expected one of {', '.join(RECONSTRUCTION_SMOOTHERS)}, got {self.smoother!r}")
+        if self.smooth_space not in ("3d", "2d"):
+            raise ValueError(f"smooth_space: expected '3d' or '2d', got {self.smooth_space!r}")
+        if isinstance(self.gram_window, bool) or not isinstance(self.gram_window, int) or self.gram_window < 3 or self.gram_window % 2 == 0:
+            raise ValueError(f"gram_window: expected an odd number of frames >= 3, got {self.gram_window!r}")
+        if isinstance(self.gram_polyorder, bool) or not isinstance(self.gram_polyorder, int) or not 0 <= self.gram_polyorder < self.gram_window:
+            raise ValueError(f"gram_polyorder: expected an integer from 0 to gram_window - 1, got {self.gram_polyorder!r}")
+        if not (isinstance(self.gcv_gamma, (int, float)) and not isinstance(self.gcv_gamma, bool)
+                and math.isfinite(self.gcv_gamma) and self.gcv_gamma > 0):
+            raise ValueError(f"gcv_gamma: expected a positive number, got {self.gcv_gamma!r}")
+        if self.triangulation not in ("robust", "linear"):
+            raise ValueError(f"triangulation: expected 'robust' or 'linear', got {self.triangulation!r}")
+        if not (isinstance(self.outlier_alpha, float) and 0.0 < self.outlier_alpha < 1.0):
+            raise ValueError(f"outlier_alpha: expected a probability between 0 and 1, got {self.outlier_alpha!r}")
+        if not (isinstance(self.default_sigma_px, (int, float)) and math.isfinite(self.default_sigma_px) and self.default_sigma_px > 0):
+            raise ValueError(f"default_sigma_px: expected a positive number of pixels, got {self.default_sigma_px!r}")
+        if self.segment_model not in ("deleva", "dempster"):
+            raise ValueError(f"segment_model: expected 'deleva' or 'dempster', got {self.segment_model!r}")
+        if self.release_landmark is not None and not (isinstance(self.release_landmark, str) and self.release_landmark):
+            raise ValueError(f"release_landmark: expected a landmark name or None, got {self.release_landmark!r}")

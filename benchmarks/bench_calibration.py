@@ -1,0 +1,268 @@
+"""Calibration benchmark: the acceptance figures of issue 4, each against a Monte Carlo.
+
+Run ``python benchmarks/bench_calibration.py [--quick]``; writes
+``benchmarks/results/calibration.md``. Scene: the synthetic trial's cameras
+(``vision.synth.build_cameras``) at 20 m, three cameras 120 deg apart,
+1024x768 px, f = 5120 px, k1 = -2 (barrel, ~20 px at the corners); clicks are
+the true projections plus Gaussian noise of 0.5 px per axis, drawn as
+``vision.synth.simulated_calibration_clicks`` draws those of ``kinodigit synth``
+(seed 0 is the trial's own realisation; the Monte Carlo runs seeds 0..N-1).
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import math
+import platform
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from calib import (
+    Camera,
+    calibrate_dlt,
+    calibrate_lens_from_images,
+    calibrate_pnp,
+    circle_pose,
+    project,
+    read_anipose_calibration,
+    read_dlt_coefficients,
+    read_opencv_yaml,
+    write_anipose_calibration,
+    write_dlt_coefficients,
+    write_opencv_yaml,
+)
+from kinodigit import reconstruct
+from kinodigit.settings import RunSettings
+from vision.synth import (
+    LANDMARKS,
+    SynthSettings,
+    body_positions,
+    build_cameras,
+    checkerboard_poses,
+    circle_rim_points_m,
+    control_points_m,
+    frame_times_s,
+    render_checkerboards,
+    simulated_calibration_clicks,
+)
+
+SIGMA = 0.5
+N_POINTS = 16
+
+
+def _stats(values):
+    v = np.abs(np.asarray(values, float))
+    return f"{np.sqrt(np.mean(v**2)):.3f} / {np.percentile(v, 95):.3f} / {v.max():.3f}"
+
+
+def _scene(distance_m=20.0, k1=-2.0):
+    s = SynthSettings(distance_m=distance_m, n_cameras=3, angle_deg=120.0, k1=k1)
+    return s, build_cameras(s)
+
+
+def _clicks(cameras, settings, seed):
+    X = control_points_m()
+    true_px = np.stack([project(X, c) for c in cameras])
+    control, rim = simulated_calibration_clicks(cameras, settings.replace(seed=seed), true_px)
+    return X, control, rim
+
+
+def bench_points(n_mc: int):
+    rows = []
+    for k1, model in ((-2.0, "k1"), (0.0, "none")):
+        s, cams = _scene(k1=k1)
+        per = {c.name: {"centre": [], "focal": [], "rms": [], "pnp": []} for c in cams}
+        first = {}
+        for seed in range(n_mc):
+            X, control, _ = _clicks(cams, s, seed)
+            for cam in cams:
+                names, xy = control[cam.name]
+                idx = [int(n[1:]) for n in names][:N_POINTS]
+                fit = calibrate_dlt(X[idx], xy[:N_POINTS], name=cam.name, image_size=cam.image_size,
+                                    distortion=model, fix_principal_point=True)
+                d = float(np.linalg.norm(cam.center_m))
+                e = per[cam.name]
+                e["centre"].append(100 * np.linalg.norm(fit.camera.center_m - cam.center_m) / d)
+                e["focal"].append(100 * (fit.camera.fx_px / cam.fx_px - 1))
+                e["rms"].append(fit.rms_px / math.sqrt(2) / SIGMA)  # per-axis RMS over the per-axis sigma
+                pnp = calibrate_pnp(X[idx], xy[:N_POINTS], cam.replace(rvec=(0, 0, 0), tvec_m=(0, 0, 1)))
+                e["pnp"].append(100 * np.linalg.norm(pnp.camera.center_m - cam.center_m) / d)
+                if seed == 0:
+                    first[cam.name] = (e["centre"][0], e["focal"][0], e["rms"][0], e["pnp"][0])
+        for cam in cams:
+            e = per[cam.name]
+            f = first[cam.name]
+            rows.append(f"| {cam.name} | {model} | {f[0]:.3f} | {_stats(e['centre'])} | {f[1]:+.3f} | "
+                        f"{_stats(e['focal'])} | {f[2]:.3f} | {np.sqrt(np.mean(np.square(e['rms']))):.3f} | "
+                        f"{f[3]:.3f} | {_stats(e['pnp'])} |")
+    head = ("| camera | distortion fitted | centre err % (trial) | centre err % MC rms / p95 / max | "
+            "focal err % (trial) | focal err % MC rms / p95 / max | RMS/sigma (trial) | RMS/sigma MC | "
+            "PnP centre err % (trial) | PnP MC rms / p95 / max |\n|---|---|---|---|---|---|---|---|---|---|")
+    return head + "\n" + "\n".join(rows)
+
+
+def bench_circle(n_mc: int):
+    rows = []
+    for distance_m in (20.0, 50.0):
+        s, cams = _scene(distance_m=distance_m)
+        for n_rim in (16, 20):
+            scale, tilt, wrong = [], [], 0
+            for seed in range(n_mc):
+                rng = np.random.default_rng([seed, 7])
+                for cam in cams:
+                    rim = project(circle_rim_points_m(n_rim, phase_rad=rng.uniform(0, 2 * np.pi)), cam)
+                    rim = rim + rng.normal(0, SIGMA, rim.shape)
+                    pose = circle_pose(rim, cam.replace(rvec=(0, 0, 0), tvec_m=(0, 0, 0)))
+                    scale.append(100 * (pose.distance_m / np.linalg.norm(cam.t) - 1))
+                    t = math.degrees(math.acos(min(1.0, float(pose.normal_cam @ cam.R[:, 2]))))
+                    tilt.append(t)
+                    wrong += t > 5
+            rows.append(f"| {distance_m:g} | {n_rim} | {_stats(scale)} | {_stats(tilt)} | {wrong} of {len(tilt)} |")
+    head = ("| distance m | rim clicks | scale err % rms / p95 / max | tilt deg rms / p95 / max | wrong branch |\n"
+            "|---|---|---|---|---|")
+    return head + "\n" + "\n".join(rows)
+
+
+def bench_checkerboard(seeds):
+    lens = Camera("L", (640, 480), 420.0, 420.0, 319.5, 239.5, (-0.28, 0.09, 0.0, 0.0, 0.0))
+    rows = []
+    for seed in seeds:
+        t0 = time.perf_counter()
+        poses = checkerboard_poses(lens, 12, distance_m=0.3 * 2, seed=seed)
+        images, _ = render_checkerboards(lens, poses, supersample=3, noise_sigma=1.0, seed=seed)
+        res = calibrate_lens_from_images(images, inner_corners=(9, 6), square_m=0.03)
+        d = np.array(res.camera.dist[:2])
+        err = 100 * (d / np.array(lens.dist[:2]) - 1)
+        rows.append(f"| {seed} | {int(res.used.sum())} of {len(res.used)} | {d[0]:.4f} ({err[0]:+.2f} %) | "
+                    f"{d[1]:.4f} ({err[1]:+.2f} %) | {100 * (res.camera.fx_px / 420 - 1):+.3f} | {res.rms_px:.3f} | "
+                    f"{time.perf_counter() - t0:.1f} |")
+    head = ("| seed | views used | k1 (true -0.28) | k2 (true 0.09) | fx err % | RMS px | s |\n"
+            "|---|---|---|---|---|---|---|")
+    return head + "\n" + "\n".join(rows)
+
+
+def bench_round_trips():
+    _, cams = _scene()
+    rng = np.random.default_rng(0)
+    pts = rng.uniform([-2, -2, 0], [2, 2, 2.2], (2000, 3))
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        out = []
+        for conv in ("bottom-left", "dltdv8"):
+            write_dlt_coefficients(tmp / "dlt.csv", cams, convention=conv)
+            back = read_dlt_coefficients(tmp / "dlt.csv", names=[c.name for c in cams],
+                                         image_sizes=[c.image_size for c in cams], convention=conv,
+                                         dists=[c.dist for c in cams])
+            out.append((f"DLT coefficients ({conv})", back))
+        write_anipose_calibration(tmp / "calibration.toml", cams)
+        out.append(("Anipose calibration.toml", read_anipose_calibration(tmp / "calibration.toml")))
+        back = []
+        for c in cams:
+            write_opencv_yaml(tmp / f"{c.name}.yml", c)
+            back.append(read_opencv_yaml(tmp / f"{c.name}.yml"))
+        out.append(("OpenCV YAML", back))
+        rows = []
+        for name, back in out:
+            err = max(float(np.nanmax(np.abs(project(pts, b) - project(pts, c)))) for b, c in zip(back, cams))
+            rows.append(f"| {name} | {err:.2e} |")
+    return "| format | max projection difference px (2000 points, 3 cameras) |\n|---|---|\n" + "\n".join(rows)
+
+
+def bench_end_to_end(n_mc: int):
+    s, cams = _scene()
+    t = frame_times_s(s)
+    X = body_positions(t)
+    true2d = np.stack([project(X, c) for c in cams])
+    settings = RunSettings()
+    ratios, e_true, e_est = [], [], []
+    for seed in range(n_mc):
+        rng = np.random.default_rng([seed, 11])
+        tracks = true2d + rng.normal(0, SIGMA, true2d.shape)
+        status = np.full(tracks.shape[:3], 3, np.int8)  # tracked
+        Xc, control, _ = _clicks(cams, s, seed)
+        est = []
+        for cam in cams:
+            names, xy = control[cam.name]
+            idx = [int(n[1:]) for n in names][:N_POINTS]
+            est.append(calibrate_dlt(Xc[idx], xy[:N_POINTS], name=cam.name, image_size=cam.image_size,
+                                     distortion="k1", fix_principal_point=True).camera)
+        errs = []
+        for cset in (cams, est):
+            rec = reconstruct(tracks, status, cset, fps=s.fps, landmarks=LANDMARKS, settings=settings)
+            errs.append(1000 * float(np.sqrt(np.nanmean(np.sum((rec.raw_m - X) ** 2, axis=-1)))))
+        e_true.append(errs[0])
+        e_est.append(errs[1])
+        ratios.append(errs[1] / errs[0])
+    return (f"| true cameras | {np.mean(e_true):.2f} |\n| DLT cameras (16 clicks each) | {np.mean(e_est):.2f} |\n"
+            f"| ratio (mean over {n_mc}; p95 {np.percentile(ratios, 95):.2f}, max {np.max(ratios):.2f}) | "
+            f"{np.mean(ratios):.2f} |")
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="small Monte Carlo (for a smoke test)")
+    parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "calibration.md")
+    args = parser.parse_args(argv)
+    n = 20 if args.quick else 200
+    t0 = time.perf_counter()
+    parts = [
+        "# Calibration benchmark (issue 4)",
+        "",
+        f"Produced by `python benchmarks/bench_calibration.py` on {platform.machine()} / Python "
+        f"{platform.python_version()}; Monte Carlo of {n} click realisations (seed 0 = the synthetic trial's own).",
+        "Scene: 3 cameras 120 deg apart, 20 m from the circle centre, 1.5 m high, 1024x768 px, f = 5120 px, "
+        "k1 = -2; 16 of the 18 control points (6 poles, 0.25-1.85 m high), 0.5 px click noise per axis.",
+        "",
+        "## Cameras from control points (DLT-11 + refinement, principal point at the image centre) and PnP",
+        "",
+        "Acceptance: centre within 1 % of the camera distance, focal length within 1 %, RMS within 1.2x the "
+        "click noise; PnP centre within 0.15 %. RMS/sigma is the per-axis reprojection RMS over the per-axis "
+        "click sigma (a least-squares fit of 10 parameters to 32 numbers leaves sqrt(22/32) = 0.83).",
+        "",
+        bench_points(n),
+        "",
+        "## Throwing circle alone (known intrinsics, 2.135 m)",
+        "",
+        "Acceptance: scale <= 0.2 %, tilt <= 0.2 deg. Scale error: estimated over true camera-to-centre "
+        "distance; tilt: angle between the estimated and true ground normals. 'wrong branch': the "
+        "vertical hint chose the other solution of the two-fold ambiguity (tilt > 5 deg).",
+        "",
+        bench_circle(max(n // 2, 10)),
+        "",
+        "## Lens from a synthetic checkerboard set",
+        "",
+        "640x480 px, f = 420 px, k1 = -0.28, k2 = 0.09, 12 views of a 9x6-corner, 3 cm board ~0.6 m away, "
+        "rendered by 3x3 supersampling through the distorted camera, 1 grey level noise. Acceptance: k1, k2 "
+        "within 2 %, RMS < 0.2 px.",
+        "",
+        bench_checkerboard((1,) if args.quick else (1, 2, 3)),
+        "",
+        "## Interchange round trips (acceptance: 1e-6 px)",
+        "",
+        bench_round_trips(),
+        "",
+        "## End to end: 3-D landmark error, true vs estimated cameras",
+        "",
+        "The true projections of the 23 landmarks over the 121 frames plus 0.5 px noise, reconstructed by "
+        "`kinodigit.reconstruct` (default settings) with the true cameras and with the DLT cameras from the "
+        "same seed's clicks; error = RMS of the raw triangulated points against the truth (mm). "
+        "Acceptance: ratio <= 1.3.",
+        "",
+        "| cameras | 3-D RMS error mm |\n|---|---|",
+        bench_end_to_end(max(n // 20, 3)),
+        "",
+        f"Total time {time.perf_counter() - t0:.0f} s.",
+        "",
+    ]
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text("\n".join(parts))
+    print("\n".join(parts))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,764 @@
+#!/usr/bin/env python
+"""Benchmark of the 2-D tracker (issue 3): accuracy, speed, scaling and memory.
+
+Run from the repository root::
+
+    python benchmarks/bench_tracking.py           # full run, writes benchmarks/results/tracking.{md,json}
+    python benchmarks/bench_tracking.py --quick   # ~2 min with cached trials (~4 min rendering them first),
+                                                  # writes benchmarks/.cache/results-quick/
+
+Synthetic trials are rendered by ``kinodigit.make_synthetic_trial`` into
+``benchmarks/.cache/`` (git-ignored) and reused while their settings and the
+renderer's source are unchanged. Every trial is seeded like an operator would:
+one click per landmark per camera at its first visible frame, truth plus
+0.5 px Gaussian noise per axis (``kinodigit.simulated_clicks``, seed 0).
+
+Sections:
+
+a. accuracy (``kinodigit.tracking_accuracy`` of ``vision.track_camera``) on
+   the default 1024x768 two-camera trial, and versus image noise and blur;
+b. speed on one core, every method in the same loop on the same 1280x960 PNG
+   frames (decode only, ours, ``skimage.feature.match_template``, OpenCV
+   CSRT, hold-last-position), with each method's accuracy;
+c. scaling to 2 processes (one camera per process) against sequential;
+d. peak memory (VmHWM) of tracking 100 versus 1000 frames, each in a fresh
+   subprocess.
+
+One-core figures: the script sets ``OMP_NUM_THREADS`` (and the BLAS
+variants) to 1 before numpy is imported and calls ``cv2.setNumThreads(1)``
+in every process. Timings are the best of several repeats (the machine may
+be shared); CSRT, by far the slowest, is timed once in the full run.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS"):
+    os.environ[_var] = "1"
+
+import argparse  # noqa: E402
+import concurrent.futures  # noqa: E402
+import dataclasses  # noqa: E402
+import datetime  # noqa: E402
+import hashlib  # noqa: E402
+import json  # noqa: E402
+import math  # noqa: E402
+import platform  # noqa: E402
+import shutil  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+import skimage  # noqa: E402
+from skimage.feature import match_template as sk_match_template  # noqa: E402
+
+import kinodigit  # noqa: E402
+import vision  # noqa: E402
+from calib import Status, atomic_write_text, read_calibration  # noqa: E402
+from kinodigit import (  # noqa: E402
+    accuracy_table,
+    load_truth,
+    make_synthetic_trial,
+    read_trial,
+    seeds_by_camera,
+    simulated_clicks,
+    synth_settings_from_options,
+    tracking_accuracy,
+)
+from kinodigit.trial import frames_path  # noqa: E402
+from vision import TrackerSettings, open_frames, subpixel_peak, track_camera  # noqa: E402
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parent
+CACHE = HERE / ".cache"
+
+CLICK_SIGMA_PX = 0.5
+CLICK_SEED = 0
+BASE_SYNTH = {"noise_sigma": 3.0, "blur_sigma_px": 0.8}  # the issue's trials: noise 3 grey levels, mild blur
+
+FULL = {
+    "accuracy_duration_s": 1.2,  # the whole default turn (121 frames)
+    "sweep_duration_s": 0.6,
+    "speed_duration_s": 1.2,
+    "speed_image_size": (1280, 960),
+    "repeats": 3,
+    "csrt_repeats": 1,
+    "memory_frames": (100, 1000),
+    "memory_image_size": (640, 480),
+}
+QUICK = {
+    "accuracy_duration_s": 0.4,
+    "sweep_duration_s": 0.3,
+    "speed_duration_s": 0.15,
+    "speed_image_size": (1280, 960),
+    "repeats": 2,
+    "csrt_repeats": 1,
+    "memory_frames": (30, 300),
+    "memory_image_size": (640, 480),
+}
+NOISE_LEVELS = (1.0, 3.0, 6.0)
+BLUR_LEVELS_PX = (0.6, 1.2)
+
+
+def log(msg: str) -> None:
+    print(f"[{time.strftime('%H:%M:%S')}] {msg}", flush=True)
+
+
+# ----------------------------------------------------------------------------- trials
+
+def _renderer_hash() -> str:
+    h = hashlib.sha1()
+    for p in sorted((REPO / "vision" / "synth").glob("*.py")) + [REPO / "kinodigit" / "synthtrial.py"]:
+        h.update(p.read_bytes())
+    return h.hexdigest()[:10]
+
+
+def synthetic_trial(name: str, options: dict) -> tuple[Path, float]:
+    """The cached trial for ``options`` (rendered when absent); returns the folder and the render time (s).
+
+    The folder is ``.cache/<name>-<options hash>-<renderer hash>``; a trial of
+    the same options made by an older renderer is removed when the new one is
+    rendered.
+    """
+    settings = synth_settings_from_options(options)
+    opt_key = hashlib.sha1(repr(sorted(dataclasses.asdict(settings).items())).encode()).hexdigest()[:8]
+    stem = f"{name}-{opt_key}"
+    folder = CACHE / f"{stem}-{_renderer_hash()}"
+    if (folder / "truth" / "truth.npz").is_file() and (folder / "trial.toml").is_file():
+        return folder, 0.0
+    for old in CACHE.glob(f"{stem}-*"):
+        if old.is_dir() and (old / ".kinodigit-synthetic").is_file():
+            shutil.rmtree(old)
+    log(f"rendering {name}: {settings.n_frames} frames x {settings.n_cameras} cameras at "
+        f"{settings.image_size[0]}x{settings.image_size[1]} -> {folder.relative_to(REPO)}")
+    t0 = time.perf_counter()
+    make_synthetic_trial(folder, settings=settings, replace=True)
+    return folder, time.perf_counter() - t0
+
+
+def seeds_for(truth) -> list[dict]:
+    clicks = simulated_clicks(truth.points2d_px, truth.visible, click_sigma_px=CLICK_SIGMA_PX, seed=CLICK_SEED)
+    return seeds_by_camera(clicks, len(truth.cameras))
+
+
+def camera_frames(folder: Path, c: int):
+    spec = read_trial(folder)
+    return open_frames(frames_path(folder, spec.cameras[c]), camera=spec.cameras[c].name)
+
+
+def _accuracy(xy, status, sigma, truth, cams=None):
+    cams = slice(None) if cams is None else cams
+    return tracking_accuracy(xy, status, sigma, truth.points2d_px[cams], truth.visible[cams])
+
+
+def track_all(folder: Path) -> tuple[dict, object]:
+    """``track_camera`` on every camera of a trial: arrays ``(C, T, K, ...)`` and the truth."""
+    truth = load_truth(folder)
+    per_cam = seeds_for(truth)
+    C, T, K = truth.visible.shape
+    out = {"xy": np.full((C, T, K, 2), np.nan), "status": np.zeros((C, T, K), np.int8),
+           "sigma": np.full((C, T, K), np.nan), "seconds": []}
+    for c in range(C):
+        t0 = time.perf_counter()
+        r = track_camera(camera_frames(folder, c), per_cam[c], n_landmarks=K)
+        out["seconds"].append(time.perf_counter() - t0)
+        out["xy"][c], out["status"][c], out["sigma"][c] = r.xy_px, r.status, r.sigma_px
+    return out, truth
+
+
+def worst_landmarks(res: dict, truth, n: int = 5) -> list[dict]:
+    """Per camera and landmark, the confident visible samples' error; the ``n`` largest by p99."""
+    conf = np.isin(res["status"], [int(Status.SEEDED), int(Status.CORRECTED), int(Status.TRACKED)])
+    conf &= truth.visible & np.isfinite(res["xy"]).all(axis=-1)
+    err = np.linalg.norm(res["xy"] - truth.points2d_px, axis=-1)
+    rows = []
+    C, _, K = conf.shape
+    for c in range(C):
+        for k in range(K):
+            e = err[c, conf[c, :, k], k]
+            if e.size:
+                rows.append({"camera": truth.cameras[c], "landmark": truth.landmarks[k], "n": int(e.size),
+                             "rms_px": float(np.sqrt(np.mean(e**2))), "p99_px": float(np.percentile(e, 99)),
+                             "max_px": float(e.max()),
+                             "confident_fraction": float(conf[c, :, k].sum() / max(truth.visible[c, :, k].sum(), 1))})
+    return sorted(rows, key=lambda r: -r["p99_px"])[:n]
+
+
+# ----------------------------------------------------------------------------- baselines
+
+def _empty(T, K):
+    return np.full((T, K, 2), np.nan), np.zeros((T, K), np.int8), np.full((T, K), np.nan)
+
+
+def _first_seeds(seeds: dict) -> dict:
+    """Each landmark's earliest click ``(frame, x, y)``: the baselines start from one click and go forward."""
+    return {k: clicks[0] for k, clicks in seeds.items() if clicks}
+
+
+def run_decode(frames, seeds, K) -> None:
+    for _t, _img in frames.iter_frames():
+        pass
+
+
+def run_ours(frames, seeds, K, *, totals: list):
+    """``vision.track_camera`` on the frame source as opened; ``totals`` gets the frames it processed."""
+    r = track_camera(frames, seeds, n_landmarks=K, progress=lambda done, total: totals.append(total))
+    return r.xy_px, r.status, r.sigma_px
+
+
+def run_ours_cached(frames, seeds, K, *, decoded: list):
+    """``vision.track_camera`` on ``vision.CachedFrames`` (each frame decoded once, as ``track_trial`` does)."""
+    cached = vision.CachedFrames(frames)  # an anonymous temporary cache file, deleted on close
+    try:
+        r = track_camera(cached, seeds, n_landmarks=K)
+        decoded.append(cached.decoded)
+    finally:
+        cached.close()
+    return r.xy_px, r.status, r.sigma_px
+
+
+def run_hold(frames, seeds, K):
+    """Hold-last-position: the click, held for every later frame (decoding the frames like the others)."""
+    T = len(frames)
+    xy, st, sig = _empty(T, K)
+    first = _first_seeds(seeds)
+    for t, _img in frames.iter_frames():
+        for k, (t0, x, y) in first.items():
+            if t >= t0:
+                xy[t, k] = (x, y)
+                st[t, k] = Status.SEEDED if t == t0 else Status.TRACKED
+    return xy, st, sig
+
+
+def run_skimage(frames, seeds, K, *, half_px: int, radius_px: int):
+    """``skimage.feature.match_template`` (NCC) of the seed's patch in a window around the last position.
+
+    The template is the ``2 half_px + 1`` square patch at the rounded click,
+    never updated; the window extends ``radius_px`` around the last position;
+    the peak is refined with ``vision.subpixel_peak`` (the tracker's 3x3
+    quadratic fit). Every match is reported TRACKED: this baseline has no
+    failure test.
+    """
+    T = len(frames)
+    W, H = frames.image_size
+    xy, st, sig = _empty(T, K)
+    first = _first_seeds(seeds)
+    tpl, last, offset = {}, {}, {}
+    for t, img in frames.iter_frames():
+        for k, (t0, x, y) in first.items():
+            if t == t0:
+                cx, cy = int(round(x)), int(round(y))
+                if half_px <= cx < W - half_px and half_px <= cy < H - half_px:
+                    tpl[k] = img[cy - half_px:cy + half_px + 1, cx - half_px:cx + half_px + 1].copy()
+                    last[k], offset[k] = (cx, cy), (x - cx, y - cy)
+                xy[t, k], st[t, k] = (x, y), Status.SEEDED
+            elif t > t0 and k in tpl:
+                lx, ly = last[k]
+                x0, y0 = max(lx - radius_px - half_px, 0), max(ly - radius_px - half_px, 0)
+                x1, y1 = min(lx + radius_px + half_px + 1, W), min(ly + radius_px + half_px + 1, H)
+                win = img[y0:y1, x0:x1]
+                if win.shape[0] <= 2 * half_px or win.shape[1] <= 2 * half_px:
+                    st[t, k] = Status.LOST
+                    continue
+                scores = sk_match_template(win, tpl[k])
+                v, u = np.unravel_index(int(np.argmax(scores)), scores.shape)
+                peak = subpixel_peak(scores, at=(int(v), int(u)))
+                uf, vf = (float(u), float(v)) if peak is None else (peak[0], peak[1])
+                cxf, cyf = x0 + uf + half_px, y0 + vf + half_px
+                xy[t, k] = (cxf + offset[k][0], cyf + offset[k][1])
+                st[t, k] = Status.TRACKED
+                last[k] = (int(round(cxf)), int(round(cyf)))
+    return xy, st, sig
+
+
+def run_csrt(frames, seeds, K, *, half_px: int):
+    """OpenCV's CSRT tracker, one per landmark, initialised with a ``2 half_px + 1`` box at the click.
+
+    CSRT returns whole-pixel boxes; the point is the box centre plus the
+    click's sub-pixel offset. A failed ``update`` is LOST, otherwise TRACKED.
+    """
+    T = len(frames)
+    W, H = frames.image_size
+    xy, st, sig = _empty(T, K)
+    first = _first_seeds(seeds)
+    trackers, offset = {}, {}
+    size = 2 * half_px + 1
+    for t, img in frames.iter_frames():
+        u8 = cv2.convertScaleAbs(img, alpha=255.0)
+        for k, (t0, x, y) in first.items():
+            if t == t0:
+                cx, cy = int(round(x)), int(round(y))
+                if half_px <= cx < W - half_px and half_px <= cy < H - half_px:
+                    tr = cv2.TrackerCSRT.create()
+                    tr.init(u8, (cx - half_px, cy - half_px, size, size))
+                    trackers[k], offset[k] = tr, (x - cx, y - cy)
+                xy[t, k], st[t, k] = (x, y), Status.SEEDED
+            elif t > t0 and k in trackers:
+                ok, box = trackers[k].update(u8)
+                if ok:
+                    bx, by, bw, bh = box
+                    xy[t, k] = (bx + (bw - 1) / 2 + offset[k][0], by + (bh - 1) / 2 + offset[k][1])
+                    st[t, k] = Status.TRACKED
+                else:
+                    st[t, k] = Status.LOST
+    return xy, st, sig
+
+
+# ----------------------------------------------------------------------------- sections
+
+def section_accuracy(cfg: dict, report: dict) -> None:
+    log("a. accuracy")
+    folder, rt = synthetic_trial("accuracy", {**BASE_SYNTH, "duration_s": cfg["accuracy_duration_s"]})
+    res, truth = track_all(folder)
+    cols = {cam: _accuracy(res["xy"][c:c + 1], res["status"][c:c + 1], res["sigma"][c:c + 1], truth,
+                           slice(c, c + 1)) for c, cam in enumerate(truth.cameras)}
+    cols["all cameras"] = _accuracy(res["xy"], res["status"], res["sigma"], truth)
+    report["accuracy"] = {
+        "trial": str(folder.relative_to(REPO)), "render_s": rt, "track_s": res["seconds"],
+        "n_frames": int(truth.visible.shape[1]), "columns": {k: v.as_dict() for k, v in cols.items()},
+        "table": accuracy_table(cols), "worst_landmarks": worst_landmarks(res, truth),
+    }
+    print(report["accuracy"]["table"], flush=True)
+
+    sweep = {}
+    for noise in NOISE_LEVELS:
+        sweep[f"noise {noise:g}"] = {**BASE_SYNTH, "noise_sigma": noise}
+    for blur in BLUR_LEVELS_PX:
+        sweep[f"blur {blur:g} px"] = {**BASE_SYNTH, "blur_sigma_px": blur}
+    cols, meta = {}, {}
+    for name, options in sweep.items():
+        opts = {**options, "duration_s": cfg["sweep_duration_s"]}
+        folder, rt = synthetic_trial("sweep", opts)
+        res, truth = track_all(folder)
+        cols[name] = _accuracy(res["xy"], res["status"], res["sigma"], truth)
+        meta[name] = {"options": opts, "trial": str(folder.relative_to(REPO)), "render_s": rt}
+    report["sweep"] = {"columns": {k: v.as_dict() for k, v in cols.items()}, "trials": meta,
+                       "table": accuracy_table(cols)}
+    print(report["sweep"]["table"], flush=True)
+
+
+def _timed(fn, *args, **kw):
+    t0 = time.perf_counter()
+    out = fn(*args, **kw)
+    return time.perf_counter() - t0, out
+
+
+def section_speed(cfg: dict, report: dict) -> tuple[Path, object]:
+    log("b. speed on one core")
+    folder, rt = synthetic_trial("speed", {**BASE_SYNTH, "duration_s": cfg["speed_duration_s"],
+                                           "image_size": tuple(cfg["speed_image_size"])})
+    truth = load_truth(folder)
+    per_cam = seeds_for(truth)
+    C, T, K = truth.visible.shape
+    width = cfg["speed_image_size"][0]
+    half = int(round(TrackerSettings().template_half_px * width / 1024))  # the tracker's default, scaled
+    radius = int(round(0.025 * width))  # 32 px at 1280: above the fastest landmark's 22 px/frame
+    totals: list[list] = [[] for _ in range(C)]
+    decoded: list[list] = [[] for _ in range(C)]
+    methods = {
+        "decode only": (run_decode, {}),
+        "ours (track_camera)": (run_ours, {"totals": None}),
+    }
+    if hasattr(vision, "CachedFrames"):
+        methods["ours, CachedFrames"] = (run_ours_cached, {"decoded": None})
+    methods |= {
+        "skimage match_template": (run_skimage, {"half_px": half, "radius_px": radius}),
+        "OpenCV CSRT": (run_csrt, {"half_px": half}),
+        "hold last position": (run_hold, {}),
+    }
+    best = {m: [math.inf] * C for m in methods}
+    results = {m: _empty_cams(C, T, K) for m in methods if m != "decode only"}
+    n_decoded = [0] * C
+    for rep in range(cfg["repeats"]):
+        for c in range(C):
+            for m, (fn, kw) in methods.items():
+                if m == "OpenCV CSRT" and rep >= cfg["csrt_repeats"]:
+                    continue
+                frames = camera_frames(folder, c)  # opened afresh: frame 0 is decoded on opening, each time
+                kw = {k: (totals[c] if k == "totals" else decoded[c] if k == "decoded" else v) for k, v in kw.items()}
+                seconds, out = _timed(fn, frames, per_cam[c], K, **kw)
+                best[m][c] = min(best[m][c], seconds)
+                if out is not None and rep == 0:
+                    for arr, val in zip(results[m], out):
+                        arr[c] = val
+            log(f"  repeat {rep + 1}/{cfg['repeats']} camera {truth.cameras[c]}: "
+                + ", ".join(f"{m} {best[m][c]:.2f} s" for m in methods))
+    for c in range(C):  # frames the tracker processes (forward and backward passes), from its progress total
+        n_decoded[c] = totals[c][-1] if totals[c] else 0
+    decode_s = sum(best["decode only"])
+    rows = []
+    for m in methods:
+        seconds = sum(best[m])
+        row = {"method": m, "seconds": seconds, "per_camera_s": best[m], "frames_per_s": C * T / seconds,
+               "ms_per_frame": 1000 * seconds / (C * T),
+               "overhead_vs_decode_pct": 100 * (seconds - decode_s) / decode_s,
+               "repeats": cfg["csrt_repeats"] if m == "OpenCV CSRT" else cfg["repeats"]}
+        if m in results:
+            xy, st, sig = results[m]
+            row["accuracy"] = _accuracy(xy, st, sig, truth).as_dict()
+        rows.append(row)
+    report["speed"] = {"trial": str(folder.relative_to(REPO)), "render_s": rt, "n_cameras": C, "n_frames": T,
+                       "n_landmarks": K, "image_size": list(cfg["speed_image_size"]),
+                       "baseline_template_half_px": half, "baseline_search_radius_px": radius,
+                       "ours_frames_decoded_per_camera": n_decoded,
+                       "cached_frames_decoded_per_camera": [d[-1] if d else None for d in decoded], "rows": rows}
+    print(speed_table(report["speed"]), flush=True)
+    return folder, truth
+
+
+def _empty_cams(C, T, K):
+    return np.full((C, T, K, 2), np.nan), np.zeros((C, T, K), np.int8), np.full((C, T, K), np.nan)
+
+
+def _track_one_camera(folder: str, c: int, seeds: dict, K: int) -> tuple[float, np.ndarray, np.ndarray]:
+    """Worker of section c: one camera in its own process, one OpenCV thread."""
+    cv2.setNumThreads(1)
+    t0 = time.perf_counter()
+    r = track_camera(camera_frames(Path(folder), c), seeds, n_landmarks=K)
+    return time.perf_counter() - t0, r.xy_px, r.status
+
+
+def _scaling_runs_pool(folder: Path, per_cam: list, K: int):
+    """Sequential and 2-process runs of ``_track_one_camera``: ``run(workers) -> (seconds, [(xy, status)])``."""
+    C = len(per_cam)
+
+    def run(workers: int):
+        t0 = time.perf_counter()
+        if workers == 1:
+            out = [_track_one_camera(str(folder), c, per_cam[c], K) for c in range(C)]
+        else:
+            with concurrent.futures.ProcessPoolExecutor(workers) as pool:
+                out = list(pool.map(_track_one_camera, [str(folder)] * C, range(C), per_cam, [K] * C))
+        return time.perf_counter() - t0, [(o[1], o[2]) for o in out]
+    return run
+
+
+def _scaling_runs_track_trial(folder: Path, per_cam: list, K: int):
+    """``kinodigit.track_trial`` with ``rounds=0`` (cameras tracked independently), a fresh ``out_dir`` each run."""
+    spec = read_trial(folder)
+    by_name = {c.name: c for c in read_calibration(folder / "calibration.toml")}
+    cameras = [by_name[n] for n in spec.camera_names]
+    paths = [frames_path(folder, src) for src in spec.cameras]
+
+    def run(workers: int):
+        with tempfile.TemporaryDirectory(dir=CACHE, prefix="track_trial-") as tmp:
+            t0 = time.perf_counter()
+            tt = kinodigit.track_trial(paths, cameras, per_cam, n_landmarks=K, out_dir=tmp, rounds=0,
+                                       workers=workers, resume=False)
+            seconds = time.perf_counter() - t0
+        return seconds, list(zip(tt.xy_px, tt.status))
+    return run
+
+
+def section_scaling(cfg: dict, report: dict, folder: Path, truth) -> None:
+    log("c. scaling to 2 processes")
+    per_cam = seeds_for(truth)
+    C, T, K = truth.visible.shape
+    note = ""
+    if hasattr(kinodigit, "track_trial"):
+        used = "kinodigit.track_trial(..., rounds=0, resume=False, workers=1 or 2), a fresh out_dir per run"
+        run = _scaling_runs_track_trial(folder, per_cam, K)
+        try:
+            run(1)  # also checks that the call matches track_trial's signature
+        except TypeError as exc:
+            note = f"kinodigit.track_trial could not be called as expected ({exc}); fell back to the process pool"
+            log("  " + note)
+            run = None
+    else:
+        run = None
+    if run is None:
+        used = "concurrent.futures.ProcessPoolExecutor(2), one camera per process, vision.track_camera each"
+        run = _scaling_runs_pool(folder, per_cam, K)
+    seq_best, par_best, same = math.inf, math.inf, True
+    for _rep in range(cfg["repeats"]):
+        seq_s, seq = run(1)
+        par_s, par = run(2)
+        seq_best, par_best = min(seq_best, seq_s), min(par_best, par_s)
+        same &= all(np.array_equal(a[0], b[0], equal_nan=True) and np.array_equal(a[1], b[1])
+                    for a, b in zip(seq, par))
+    report["scaling"] = {"method": used, "note": note, "n_cameras": C, "n_frames": T, "repeats": cfg["repeats"],
+                         "sequential_s": seq_best, "parallel_s": par_best,
+                         "speedup": seq_best / par_best, "identical_results": bool(same),
+                         "parallel_frames_per_s": C * T / par_best, "sequential_frames_per_s": C * T / seq_best}
+    s = report["scaling"]
+    log(f"  {used}: sequential {s['sequential_s']:.2f} s, 2 processes {s['parallel_s']:.2f} s: "
+        f"speedup {s['speedup']:.2f}, identical results: {s['identical_results']}")
+
+
+def _memory_child(frames_dir: str, truth_folder: str, n: int) -> None:
+    """Child process of section d: track camera 0's first ``n`` frames and print its peak memory as JSON."""
+    cv2.setNumThreads(1)
+    before = _proc_status()
+    truth = load_truth(truth_folder)
+    per_cam = seeds_by_camera(simulated_clicks(truth.points2d_px[:, :n], truth.visible[:, :n],
+                                               click_sigma_px=CLICK_SIGMA_PX, seed=CLICK_SEED), len(truth.cameras))
+    frames = open_frames(frames_dir)
+    assert len(frames) == n, (len(frames), n)  # a benchmark self-check, not input validation
+    ready = _proc_status()
+    t0 = time.perf_counter()
+    r = track_camera(frames, per_cam[0], n_landmarks=len(truth.landmarks))
+    seconds = time.perf_counter() - t0
+    after = _proc_status()
+    import resource
+    acc = tracking_accuracy(r.xy_px[None], r.status[None], r.sigma_px[None], truth.points2d_px[:1, :n],
+                            truth.visible[:1, :n])
+    print(json.dumps({"frames": n, "seconds": seconds, "rss_before_tracking_kb": ready["VmRSS"],
+                      "rss_after_imports_kb": before["VmRSS"], "peak_rss_kb": after["VmHWM"],
+                      "ru_maxrss_kb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
+                      "confident_fraction": acc.confident_fraction, "rms_px": acc.rms_px}))
+
+
+def _proc_status() -> dict:
+    out = {}
+    for line in Path("/proc/self/status").read_text().splitlines():
+        key, _, value = line.partition(":")
+        if key in ("VmRSS", "VmHWM"):
+            out[key] = int(value.split()[0])
+    return out
+
+
+def section_memory(cfg: dict, report: dict) -> None:
+    log("d. peak memory vs number of frames")
+    n_small, n_big = cfg["memory_frames"]
+    fps = 100.0
+    duration = n_big / fps
+    folder, rt = synthetic_trial("memory", {**BASE_SYNTH, "image_size": tuple(cfg["memory_image_size"]),
+                                            "duration_s": duration, "turn_duration_s": duration, "fps": fps})
+    spec = read_trial(folder)
+    src = frames_path(folder, spec.cameras[0])
+    files = vision.list_frame_files(src)
+    rows = []
+    for n in (n_small, n_big):
+        sub = folder / "subsets" / f"{n}" / spec.cameras[0].name
+        if not sub.is_dir() or len(list(sub.iterdir())) != n:
+            sub.mkdir(parents=True, exist_ok=True)
+            for f in files[:n]:
+                link = sub / f.name
+                if not link.exists():
+                    link.symlink_to(f)
+        cmd = [sys.executable, str(Path(__file__).resolve()), "--memory-child", str(sub), str(folder), str(n)]
+        proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+        if proc.returncode != 0:
+            raise RuntimeError(f"memory child failed ({' '.join(cmd)}):\n{proc.stderr[-3000:]}")
+        rows.append(json.loads(proc.stdout.strip().splitlines()[-1]))
+        log(f"  {n} frames: peak RSS {rows[-1]['peak_rss_kb'] / 1024:.1f} MiB, {rows[-1]['seconds']:.1f} s")
+    report["memory"] = {"trial": str(folder.relative_to(REPO)), "render_s": rt,
+                        "image_size": list(cfg["memory_image_size"]), "camera": spec.cameras[0].name,
+                        "note": f"a {duration:g} s trial at {fps:g} frames/s (the turn slowed to {duration:g} s), "
+                                f"{cfg['memory_image_size'][0]}x{cfg['memory_image_size'][1]} px to keep the "
+                                "rendering short; camera 0's first N frames (symlinked), each N in a fresh "
+                                "subprocess; peak = VmHWM of /proc/self/status",
+                        "rows": rows,
+                        "peak_growth_kb": rows[1]["peak_rss_kb"] - rows[0]["peak_rss_kb"]}
+
+
+# ----------------------------------------------------------------------------- report
+
+def machine_info() -> dict:
+    model = ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    git = {}
+    for key, cmd in (("commit", ["git", "rev-parse", "--short", "HEAD"]),
+                     ("dirty_tracker_files", ["git", "status", "--porcelain", "vision", "kinodigit"])):
+        p = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, check=False)
+        git[key] = p.stdout.strip()
+    return {
+        "date_utc": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M:%S UTC"),
+        "nproc": os.cpu_count(), "cpus_usable": len(os.sched_getaffinity(0)), "cpu_model": model,
+        "load_average_start": list(os.getloadavg()), "python": platform.python_version(),
+        "numpy": np.__version__, "opencv": cv2.__version__, "skimage": skimage.__version__,
+        "cv2_threads": cv2.getNumThreads(), "omp_num_threads": os.environ.get("OMP_NUM_THREADS"),
+        "git_commit": git["commit"], "git_uncommitted_in_vision_or_kinodigit": bool(git["dirty_tracker_files"]),
+    }
+
+
+def speed_table(speed: dict) -> str:
+    head = ("| method | repeats | s (both cameras) | frames/s | ms/frame | vs decode only | tracked w/o click "
+            "| RMS px | p99 px | max px | unflagged > 2 px | confident while hidden |")
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    for r in speed["rows"]:
+        a = r.get("accuracy")
+        acc = ("| - | - | - | - | - | - |" if a is None else
+               f"| {100 * a['confident_fraction']:.2f} % | {a['rms_px']:.3f} | {a['p99_px']:.3f} | {a['max_px']:.2f} "
+               f"| {a['n_gross']} | {a['n_confident_invisible']} |")
+        over = "-" if r["method"] == "decode only" else f"{r['overhead_vs_decode_pct']:+.0f} %"
+        lines.append(f"| {r['method']} | {r['repeats']} | {r['seconds']:.2f} | {r['frames_per_s']:.1f} "
+                     f"| {r['ms_per_frame']:.1f} | {over} " + acc)
+    return "\n".join(lines)
+
+
+def acceptance(report: dict) -> list[tuple[str, str, bool]]:
+    a = report["accuracy"]["columns"]["all cameras"]
+    rows = [
+        ("RMS error of (confident) visible samples <= 0.15 px", f"{a['rms_px']:.3f} px", a["rms_px"] <= 0.15),
+        ("99th percentile <= 0.5 px", f"{a['p99_px']:.3f} px", a["p99_px"] <= 0.5),
+        (">= 98 % of visible samples tracked without a further click", f"{100 * a['confident_fraction']:.2f} %",
+         a["confident_fraction"] >= 0.98),
+        ("re-acquisition within 3 frames after an occlusion",
+         f"{100 * a['reacquired_within_fraction']:.1f} % of {a['n_occlusions']} occlusions "
+         f"({a['n_occlusions'] - a['n_reacquired']} never)", a["reacquired_within_fraction"] == 1.0),
+        ("no confident sample with error > 2 px", f"{a['n_gross']} (+{a['n_confident_invisible']} while hidden)",
+         a["n_gross"] == 0 and a["n_confident_invisible"] == 0),
+        ("sigma calibrated: per-axis errors within 1 / 2 sigma near 68.3 / 95.4 % (here: +-5 / +-3 points)",
+         f"{100 * a['axis_within_1sigma']:.1f} / {100 * a['axis_within_2sigma']:.1f} %",
+         abs(a["axis_within_1sigma"] - 0.683) <= 0.05 and abs(a["axis_within_2sigma"] - 0.954) <= 0.03),
+    ]
+    if "speed" in report:
+        ours = next(r for r in report["speed"]["rows"] if r["method"].startswith("ours"))
+        rows.append(("tracking adds <= 30 % over decoding (one core)", f"{ours['overhead_vs_decode_pct']:+.0f} %",
+                     ours["overhead_vs_decode_pct"] <= 30))
+    if "memory" in report:
+        m = report["memory"]["rows"]
+        rows.append(("peak memory does not grow with the number of frames (here: by <= 5 %)",
+                     f"{m[0]['peak_rss_kb'] / 1024:.1f} MiB ({m[0]['frames']} fr) vs "
+                     f"{m[1]['peak_rss_kb'] / 1024:.1f} MiB ({m[1]['frames']} fr)",
+                     report["memory"]["peak_growth_kb"] <= 0.05 * m[0]["peak_rss_kb"]))
+    return rows
+
+
+def markdown(report: dict) -> str:
+    m, s = report["machine"], report["settings"]
+    out = [
+        "# Tracking benchmark (issue 3)", "",
+        f"Produced by `{report['command']}` on {m['date_utc']} in {report['run_time_s'] / 60:.1f} min "
+        f"(git {m['git_commit']}{', uncommitted changes in vision/ or kinodigit/' if m['git_uncommitted_in_vision_or_kinodigit'] else ''}). "
+        "Every figure below is computed by the script; none is typed in.", "",
+        f"Machine: {m['cpu_model']}, {m['nproc']} CPUs ({m['cpus_usable']} usable), shared with other jobs "
+        f"(load average {m['load_average_start'][0]:.2f} at the start, {report['load_average_end'][0]:.2f} at the end); "
+        f"Python {m['python']}, numpy {m['numpy']}, OpenCV {m['opencv']}, scikit-image {m['skimage']}; "
+        f"one thread per process (OMP_NUM_THREADS={m['omp_num_threads']}, cv2 threads {m['cv2_threads']}).", "",
+        f"Trials: `kinodigit.make_synthetic_trial` with {json.dumps(BASE_SYNTH)} and the default motion "
+        "(limb occlusions included), other fields default (`vision.SynthSettings`); seeds: one simulated click per "
+        f"landmark per camera at its first visible frame, truth + N(0, {CLICK_SIGMA_PX} px) per axis "
+        f"(`kinodigit.simulated_clicks`, seed {CLICK_SEED}). Tracker: `vision.track_camera` with the default "
+        "`TrackerSettings` (recorded in the JSON). Definitions: `kinodigit/track_eval.py` (confident = seeded, "
+        "corrected or tracked; errors over confident visible samples; an occlusion is an invisible run between "
+        "visible frames).", "",
+        "## Acceptance (issue 3), default trial, both cameras", "",
+        "| criterion | measured | met |", "|---|---|---|",
+    ]
+    out += [f"| {c} | {v} | {'yes' if ok else 'NO'} |" for c, v, ok in acceptance(report)]
+    acc = report["accuracy"]
+    out += ["", f"## a. Accuracy: default trial ({acc['n_frames']} frames, 1024x768, 2 cameras)", "",
+            "```text", acc["table"], "```", "",
+            "Largest errors of confident visible samples, by camera and landmark (p99 order):", "",
+            "| camera | landmark | confident samples | tracked w/o click | RMS px | p99 px | max px |",
+            "|---|---|---|---|---|---|---|"]
+    out += [f"| {r['camera']} | {r['landmark']} | {r['n']} | {100 * r['confident_fraction']:.1f} % | "
+            f"{r['rms_px']:.3f} | {r['p99_px']:.3f} | {r['max_px']:.3f} |" for r in acc["worst_landmarks"]]
+    out += ["", f"### Versus noise (grey levels, blur 0.8 px) and blur (noise 3), {s['sweep_duration_s']} s trials, "
+            "both cameras", "", "```text", report["sweep"]["table"], "```"]
+    if "speed" in report:
+        sp = report["speed"]
+        out += ["", f"## b. Speed on one core: {sp['n_cameras']} cameras x {sp['n_landmarks']} landmarks x "
+                f"{sp['n_frames']} frames, {sp['image_size'][0]}x{sp['image_size'][1]} 8-bit PNG", "",
+                "Each method decodes the frames itself in the same loop (decode + track); seconds are the best "
+                "of the repeats, summed over cameras; frames/s counts camera frames. Accuracy over both cameras. "
+                f"`track_camera` processes {sp['ours_frames_decoded_per_camera']} frames per camera (forward and "
+                f"backward passes, each a decode from a plain frame source) for {sp['n_frames']} frames; "
+                f"with `vision.CachedFrames` it decodes {sp['cached_frames_decoded_per_camera']}. Baselines start at each landmark's click and run "
+                f"forward with a {2 * sp['baseline_template_half_px'] + 1} px square template/box; "
+                f"skimage searches {sp['baseline_search_radius_px']} px around the last position, refines with "
+                "`vision.subpixel_peak` and never flags; CSRT flags only when its `update` fails.", "",
+                speed_table(sp)]
+    if "scaling" in report:
+        sc = report["scaling"]
+        out += ["", "## c. Scaling to 2 processes", "",
+                f"{sc['method']}, same trial as b, best of {sc['repeats']}: sequential {sc['sequential_s']:.2f} s "
+                f"({sc['sequential_frames_per_s']:.1f} frames/s), 2 processes {sc['parallel_s']:.2f} s "
+                f"({sc['parallel_frames_per_s']:.1f} frames/s): speedup {sc['speedup']:.2f} on "
+                f"{report['machine']['cpus_usable']} shared CPUs; identical results: {sc['identical_results']}."]
+    if "memory" in report:
+        me = report["memory"]
+        out += ["", "## d. Peak memory versus number of frames", "", me["note"] + ".", "",
+                "| frames | RSS after imports (MiB) | RSS before tracking (MiB) | peak RSS (MiB) | tracking s |"
+                " tracked w/o click |", "|---|---|---|---|---|---|"]
+        out += [f"| {r['frames']} | {r['rss_after_imports_kb'] / 1024:.1f} | {r['rss_before_tracking_kb'] / 1024:.1f} "
+                f"| {r['peak_rss_kb'] / 1024:.1f} | {r['seconds']:.1f} | {100 * r['confident_fraction']:.1f} % |"
+                for r in me["rows"]]
+        out += ["", f"Peak growth from {me['rows'][0]['frames']} to {me['rows'][1]['frames']} frames: "
+                f"{me['peak_growth_kb'] / 1024:+.1f} MiB."]
+    out += ["", "## Settings", "", "```json", json.dumps(report["settings"], indent=1), "```", ""]
+    return "\n".join(out)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--quick", action="store_true", help="short trials for development (< 3 min)")
+    p.add_argument("--out", type=Path, default=None, help="results folder (default benchmarks/results, "
+                   "or benchmarks/.cache/results-quick with --quick)")
+    p.add_argument("--sections", default="abcd", help="which sections to run (default abcd)")
+    p.add_argument("--memory-child", nargs=3, metavar=("FRAMES_DIR", "TRIAL", "N"), help=argparse.SUPPRESS)
+    args = p.parse_args(argv)
+    cv2.setNumThreads(1)
+    if args.memory_child:
+        _memory_child(args.memory_child[0], args.memory_child[1], int(args.memory_child[2]))
+        return 0
+    cfg = QUICK if args.quick else FULL
+    out_dir = args.out or (CACHE / "results-quick" if args.quick else HERE / "results")
+    t_start = time.perf_counter()
+    report = {"command": "python benchmarks/bench_tracking.py" + (" --quick" if args.quick else "")
+              + (f" --sections {args.sections}" if args.sections != "abcd" else ""),
+              "machine": machine_info()}
+    report["settings"] = {**cfg, "base_synth_options": BASE_SYNTH, "noise_levels": NOISE_LEVELS,
+                          "blur_levels_px": BLUR_LEVELS_PX, "click_sigma_px": CLICK_SIGMA_PX,
+                          "click_seed": CLICK_SEED, "synth_defaults": dataclasses.asdict(vision.SynthSettings()),
+                          "tracker_settings": dataclasses.asdict(TrackerSettings())}
+    log(f"machine: {report['machine']}")
+    if "a" in args.sections:
+        section_accuracy(cfg, report)
+    if "b" in args.sections or "c" in args.sections:
+        folder, truth = section_speed(cfg, report) if "b" in args.sections else (None, None)
+        if "c" in args.sections:
+            if folder is None:
+                folder, _ = synthetic_trial("speed", {**BASE_SYNTH, "duration_s": cfg["speed_duration_s"],
+                                                      "image_size": tuple(cfg["speed_image_size"])})
+                truth = load_truth(folder)
+            section_scaling(cfg, report, folder, truth)
+    if "d" in args.sections:
+        section_memory(cfg, report)
+    report["run_time_s"] = time.perf_counter() - t_start
+    report["load_average_end"] = list(os.getloadavg())
+    out_dir.mkdir(parents=True, exist_ok=True)
+    if "accuracy" in report:
+        atomic_write_text(out_dir / "tracking.md", markdown(report))
+    atomic_write_text(out_dir / "tracking.json", json.dumps(_finite(report), indent=1, default=_json_default,
+                                                              allow_nan=False) + "\n")
+    log(f"wrote {out_dir / 'tracking.md'} and tracking.json in {report['run_time_s'] / 60:.1f} min")
+    return 0
+
+
+def _finite(o):
+    """``o`` with NaN and infinite floats as ``None`` (strict JSON)."""
+    if isinstance(o, dict):
+        return {k: _finite(v) for k, v in o.items()}
+    if isinstance(o, list | tuple):
+        return [_finite(v) for v in o]
+    if isinstance(o, float) and not math.isfinite(o):
+        return None
+    return o
+
+
+def _json_default(o):
+    if isinstance(o, np.integer | np.floating):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(f"not JSON-serialisable: {type(o).__name__}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,130 @@
+"""Segment-length consistency: flag frames where a rigid segment changes length.
+
+A rigid segment (upper arm, forearm, thigh, shank, ...) keeps its length;
+a digitizing or tracking error at either end shows as a length that departs
+from the trial's own robust mean (the paper's Table 3: a forearm measured
+between 255 and 338 mm across 14 frames). The reference length is the median
+over the trial; the spread is ``1.4826 MAD`` (the standard deviation for
+Gaussian scatter). A frame is flagged where
+
+``|L_t - median| > max(tolerance * median, k_sigma * spread_t)``
+
+with ``spread_t`` the larger of the trial's robust spread and, when the 3-D
+covariances are given, the length's own propagated sigma at that frame.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["RIGID_SEGMENTS", "SegmentLengthCheck", "check_segment_lengths"]
+
+RIGID_SEGMENTS = (
+    ("r_upper_arm", "r_shoulder", "r_elbow"),
+    ("l_upper_arm", "l_shoulder", "l_elbow"),
+    ("r_forearm", "r_elbow", "r_wrist"),
+    ("l_forearm", "l_elbow", "l_wrist"),
+    ("r_hand", "r_wrist", "r_hand"),
+    ("l_hand", "l_wrist", "l_hand"),
+    ("r_thigh", "r_hip", "r_knee"),
+    ("l_thigh", "l_hip", "l_knee"),
+    ("r_shank", "r_knee", "r_ankle"),
+    ("l_shank", "l_knee", "l_ankle"),
+    ("r_foot", "r_heel", "r_toe"),
+    ("l_foot", "l_heel", "l_toe"),
+    ("pelvis", "r_hip", "l_hip"),
+)
+
+
+@dataclass(frozen=True)
+class SegmentLengthCheck:
+    """Result of :func:`check_segment_lengths` (S segments, T frames).
+
+    Attributes
+    ----------
+    names : tuple of str
+    lengths_m : (T, S) float, m
+    reference_m : (S,) float, m
+        Median length over the trial.
+    spread_m : (S,) float, m
+        ``1.4826 * MAD``.
+    deviation_m : (T, S) float, m
+        ``lengths_m - reference_m``.
+    flagged : (T, S) bool
+    flagged_frames : (T,) bool
+        Any segment flagged in that frame.
+    """
+
+    names: tuple
+    lengths_m: np.ndarray
+    reference_m: np.ndarray
+    spread_m: np.ndarray
+    deviation_m: np.ndarray
+    flagged: np.ndarray
+    flagged_frames: np.ndarray
+
+
+def check_segment_lengths(
+    points_m, landmarks, *, segments=RIGID_SEGMENTS, tolerance: float = 0.05, k_sigma: float = 4.0, cov_m2=None
+) -> SegmentLengthCheck:
+    """Flag frames where a rigid segment's length departs from the trial's median.
+
+    Parameters
+    ----------
+    points_m : (T, K, 3) float, m
+    landmarks : sequence of str, length K
+    segments : sequence of (name, landmark, landmark)
+        Segments to check; those whose landmarks the trial lacks are skipped.
+    tolerance : float
+        Relative departure always allowed (0.05: 5 %).
+    k_sigma : float
+        Departures within ``k_sigma`` robust spreads are allowed too.
+    cov_m2 : (T, K, 3, 3) float, optional
+        3-D covariances; the length's own sigma widens the band.
+
+    Returns
+    -------
+    SegmentLengthCheck
+
+    Examples
+    --------
+    >>> pts = np.zeros((10, 2, 3)); pts[:, 1, 2] = 0.30
+    >>> pts[4, 1, 2] = 0.36                                   # a bad frame: +20 %
+    >>> chk = check_segment_lengths(pts, ["r_elbow", "r_wrist"])
+    >>> chk.names, np.flatnonzero(chk.flagged_frames).tolist(), float(chk.reference_m[0])
+    (('r_forearm',), [4], 0.3)
+    """
+    pts = np.asarray(points_m, dtype=float)
+    if pts.ndim != 3 or pts.shape[-1] != 3:
+        raise ValueError(f"points_m: expected shape (T, K, 3), got {pts.shape}")
+    names = [str(n) for n in landmarks]
+    if len(names) != pts.shape[1]:
+        raise ValueError(f"landmarks: expected {pts.shape[1]} names, got {len(names)}")
+    if not (0 <= tolerance < 1):
+        raise ValueError(f"tolerance: expected a fraction in [0, 1), got {tolerance!r}")
+    index = {n: i for i, n in enumerate(names)}
+    keep = [(s, a, b) for s, a, b in segments if a in index and b in index]
+    T = pts.shape[0]
+    S = len(keep)
+    lengths = np.full((T, S), np.nan)
+    sig_len = np.zeros((T, S))
+    for j, (_, a, b) in enumerate(keep):
+        d = pts[:, index[b]] - pts[:, index[a]]
+        lengths[:, j] = np.linalg.norm(d, axis=-1)
+        if cov_m2 is not None:
+            cov = np.asarray(cov_m2, dtype=float)
+            u = d / lengths[:, j, None]
+            c = cov[:, index[a]] + cov[:, index[b]]
+            sig_len[:, j] = np.sqrt(np.maximum(np.einsum("ti,tij,tj->t", u, c, u), 0.0))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN segments
+        ref = np.nanmedian(lengths, axis=0) if T else np.full(S, np.nan)
+        spread = 1.4826 * np.nanmedian(np.abs(lengths - ref), axis=0)
+    dev = lengths - ref
+    band = np.maximum(tolerance * ref, k_sigma * np.maximum(spread, np.nan_to_num(sig_len)))
+    flagged = np.abs(dev) > band
+    flagged &= np.isfinite(dev)
+    return SegmentLengthCheck(tuple(s for s, _, _ in keep), lengths, ref, spread, dev, flagged, flagged.any(axis=1))

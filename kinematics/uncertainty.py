@@ -1,0 +1,187 @@
+"""Uncertainty: from 3-D covariances through smoothing, derivatives and any quantity.
+
+Every smoother here is linear in the data once its parameter (cut-off,
+``lambda``, window) is fixed, so on a run of ``L`` frames its position,
+velocity and acceleration outputs are ``M_d @ x`` for three ``L x L``
+matrices ``M_d`` (found by smoothing the identity: column ``i`` is the
+response to a unit impulse at frame ``i``). Landmarks are triangulated
+independently frame by frame, so with ``Sigma_i`` the 3-D covariance at
+frame ``i``,
+
+.. math:: \\mathrm{Cov}(s_{d,a}(t), s_{e,b}(t)) = \\sum_i M^{(a)}_{d,ti}\\,M^{(b)}_{e,ti}\\,\\Sigma_{i,ab}
+
+for outputs ``d, e`` (position, velocity, acceleration) and coordinates
+``a, b``. :func:`state_covariance` returns this ``9 x 9`` covariance of
+``(position, velocity, acceleration)`` per frame and landmark.
+
+For a derived quantity ``f(x)`` of such states (a speed, an angle, a
+radius of curvature) :func:`first_order` applies the first-order law
+``var f = g^T Sigma g`` with ``g = df/dx`` by central differences; the
+paper's ``delta f = sum E_i |df/dx_i|`` (a worst-case bound for errors
+``E_i``) is :func:`worst_case`.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from ._runs import finite_runs
+from .gram import gram_smooth
+from .smoothing import butterworth_smooth
+from .splines import smoothing_spline
+
+__all__ = ["smoothing_operators", "state_covariance", "first_order", "worst_case"]
+
+
+def smoothing_operators(n: int, *, fps: float, method: str, param=None, window: int = 5, polyorder: int = 2) -> np.ndarray:
+    """The ``(3, n, n)`` matrices of a smoother's position, velocity, acceleration outputs.
+
+    Parameters
+    ----------
+    n : int
+        Run length, frames.
+    fps : float, Hz
+    method : {"butterworth", "auto", "gram", "spline", "quintic", "reinsch"}
+        ``param`` is the cut-off in Hz (butterworth, auto) or ``lambda``
+        (spline, reinsch: cubic; quintic).
+    param : float
+    window, polyorder : int
+        For ``"gram"``.
+
+    Examples
+    --------
+    >>> M = smoothing_operators(20, fps=10.0, method="gram", window=5, polyorder=2)
+    >>> x = np.arange(20.0) ** 2
+    >>> bool(np.allclose(M[2] @ x, 200.0))          # d2/dt2 of (10 t)^2 = 200
+    True
+    """
+    eye = np.eye(n)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        if method in ("butterworth", "auto"):
+            s = butterworth_smooth(eye, fps=fps, cutoff_hz=float(param))
+        elif method == "gram":
+            s = gram_smooth(eye, fps=fps, window=window, polyorder=polyorder)
+        elif method in ("spline", "reinsch"):
+            s = smoothing_spline(eye, fps=fps, order=2, lam=float(param))
+        elif method == "quintic":
+            s = smoothing_spline(eye, fps=fps, order=3, lam=float(param))
+        else:
+            raise ValueError(f"method: expected a linear smoother name, got {method!r}")
+    return np.stack([s.position, s.velocity, s.acceleration])
+
+
+def state_covariance(cov_m2, *, fps: float, method: str, column_params=None, window: int = 5, polyorder: int = 2) -> np.ndarray:
+    """Covariance of smoothed position, velocity and acceleration per frame and landmark.
+
+    Parameters
+    ----------
+    cov_m2 : (T, K, 3, 3) float, m²
+        3-D covariance of each raw point (NaN where missing); independent
+        across frames and landmarks.
+    fps : float, Hz
+    method : str
+        The smoother (see :func:`smoothing_operators`).
+    column_params : (K, 3) float, optional
+        Its parameter per landmark coordinate (``Smoothed.params
+        ["column_params"]``); not needed for ``"gram"``.
+    window, polyorder : int
+        For ``"gram"``.
+
+    Returns
+    -------
+    (T, K, 9, 9) float
+        Rows/columns ``(x, y, z, vx, vy, vz, ax, ay, az)`` in m, m/s, m/s²;
+        NaN where the point is missing or its run too short.
+
+    Examples
+    --------
+    >>> cov = np.tile(np.eye(3) * 1e-6, (30, 1, 1, 1))        # 1 mm per axis
+    >>> S = state_covariance(cov, fps=100.0, method="gram", window=5, polyorder=2)
+    >>> round(float(np.sqrt(S[15, 0, 0, 0]) * 1000), 4)       # sqrt(17/35) mm at the centre
+    0.6969
+    """
+    cov = np.asarray(cov_m2, dtype=float)
+    if cov.ndim != 4 or cov.shape[2:] != (3, 3):
+        raise ValueError(f"cov_m2: expected shape (T, K, 3, 3), got {cov.shape}")
+    T, K = cov.shape[:2]
+    if method != "gram":
+        params = np.broadcast_to(np.asarray(column_params, dtype=float), (K, 3))
+    out = np.full((T, K, 9, 9), np.nan)
+    cache: dict = {}
+    for k in range(K):
+        finite = np.isfinite(cov[:, k]).all(axis=(1, 2))
+        for start, stop in finite_runs(finite):
+            L = stop - start
+            ops = []
+            for a in range(3):
+                key = (L, None if method == "gram" else float(params[k, a]))
+                if key not in cache:
+                    if method != "gram" and not np.isfinite(key[1]):
+                        cache[key] = np.full((3, L, L), np.nan)
+                    else:
+                        cache[key] = smoothing_operators(L, fps=fps, method=method, param=key[1], window=window, polyorder=polyorder)
+                ops.append(cache[key])
+            G = np.stack(ops, axis=1)  # (3 deriv, 3 coord, L, L)
+            G = np.transpose(G, (2, 3, 0, 1))  # (t, i, d, a)
+            S = np.einsum("tida,tieb,iab->tdaeb", G, G, cov[start:stop, k])
+            out[start:stop, k] = S.reshape(L, 9, 9)
+    return out
+
+
+def _jacobian(func, x: np.ndarray, step) -> np.ndarray:
+    x = np.asarray(x, dtype=float)
+    n = x.shape[-1]
+    f0 = np.asarray(func(x))
+    J = np.empty(f0.shape + (n,))
+    for i in range(n):
+        h = step * np.maximum(1.0, np.abs(x[..., i]))
+        xp, xm = x.copy(), x.copy()
+        xp[..., i] += h
+        xm[..., i] -= h
+        J[..., i] = (np.asarray(func(xp)) - np.asarray(func(xm))) / (2 * h)
+    return f0, J
+
+
+def first_order(func, x, cov, *, step: float = 1e-6):
+    """Value and standard deviation of ``func(x)`` by first-order propagation.
+
+    Parameters
+    ----------
+    func : callable
+        ``(..., n) -> (...)``, vectorised over the leading axes.
+    x : (..., n) float
+    cov : (..., n, n) float
+        Covariance of ``x``.
+    step : float
+        Relative central-difference step.
+
+    Returns
+    -------
+    value : (...) float
+    sigma : (...) float
+
+    Examples
+    --------
+    >>> v, s = first_order(lambda x: np.hypot(x[..., 0], x[..., 1]), np.array([3.0, 4.0]), np.diag([0.01, 0.04]))
+    >>> round(float(v), 6), round(float(s), 6)            # sqrt((0.6*0.1)^2 + (0.8*0.2)^2)
+    (5.0, 0.17088)
+    """
+    f0, J = _jacobian(func, x, step)
+    var = np.einsum("...i,...ij,...j->...", J, np.asarray(cov, dtype=float), J)
+    return f0, np.sqrt(np.maximum(var, 0.0))
+
+
+def worst_case(func, x, errors, *, step: float = 1e-6):
+    """The paper's error bound ``delta f = sum_i E_i |df/dx_i|``.
+
+    Examples
+    --------
+    >>> v, d = worst_case(lambda x: x[..., 0] * x[..., 1], np.array([2.0, 3.0]), np.array([0.1, 0.1]))
+    >>> round(float(d), 9)                                # 0.1 * 3 + 0.1 * 2
+    0.5
+    """
+    f0, J = _jacobian(func, x, step)
+    return f0, np.sum(np.abs(J) * np.asarray(errors, dtype=float), axis=-1)

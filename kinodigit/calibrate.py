@@ -1,0 +1,461 @@
+"""``kinodigit calibrate TRIAL``: cameras from the calibration inputs of a trial folder.
+
+Reads whichever of ``control_points.csv``, ``control_clicks.csv`` and
+``circle_clicks.csv`` the trial has (``docs/trial-format.md``) and writes
+``calibration.toml`` (the one it replaces is kept as
+``calibration.previous.toml``) and a report ``out/calibration_report.txt``
+with the same figures in ``out/calibration_report.json``.
+
+Methods (``--method``):
+
+* ``dlt`` -- every camera from its control-point clicks: the normalised DLT,
+  then a refinement with square pixels, the principal point at the image
+  centre and ``k1`` (``--distortion``); residual per point and a
+  leave-one-out check that names the worst point.
+* ``pnp`` -- the pose only, with the intrinsics and distortion of the
+  present ``calibration.toml`` (RANSAC against mis-clicks).
+* ``circle`` -- the pose of each camera from the rim of the throwing circle
+  (intrinsics from ``calibration.toml``): ground plane, origin and scale;
+  the azimuth follows the camera's optical axis, so several cameras are not
+  related to one another by the circle alone (the report says so).
+* ``auto`` (default) -- ``dlt`` when control points and clicks are there,
+  else ``circle``. Whenever rim clicks are present they also check the
+  cameras found from control points (RMS distance of the clicks from the
+  projected circle, and the scale and tilt of the circle-only pose).
+
+The work is done by :func:`calibrate_trial` (pure: reads, returns a
+:class:`TrialCalibration`) and :func:`write_calibration_outputs`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from calib import (
+    CIRCLE_CLICKS_FILE,
+    CIRCLE_DIAMETERS_M,
+    CONTROL_CLICKS_FILE,
+    CONTROL_POINTS_FILE,
+    CalibrationError,
+    Camera,
+    atomic_write_bytes,
+    atomic_write_text,
+    calibrate_dlt,
+    calibrate_pnp,
+    calibration_warnings,
+    circle_pose,
+    ground_tilt_deg,
+    leave_one_out,
+    pair_control_points,
+    project,
+    read_calibration,
+    read_circle_clicks,
+    read_control_clicks,
+    read_control_points,
+    tilt_scale_error,
+    write_calibration,
+)
+
+from .trial import TrialError, frames_path, read_trial
+
+__all__ = [
+    "COMMAND",
+    "METHODS",
+    "CameraReport",
+    "TrialCalibration",
+    "calibrate_trial",
+    "write_calibration_outputs",
+    "add_parser",
+    "run",
+]
+
+COMMAND = "calibrate"
+METHODS = ("auto", "dlt", "pnp", "circle")
+REPORT_FORMAT_VERSION = 1
+PREVIOUS_FILE = "calibration.previous.toml"
+
+
+@dataclass(frozen=True)
+class CameraReport:
+    """What the calibration of one camera found.
+
+    Parameters
+    ----------
+    camera : Camera
+    method : str
+    rms_px : float, px
+        RMS residual of the clicks the camera was fitted to.
+    point_names : tuple of str
+        Control points (empty for the circle method).
+    point_errors_px : (N,) float, px
+        Residual length per control point (or rim click).
+    inliers : (N,) bool
+    loo_errors_px : (N,) float, px or None
+        Leave-one-out prediction error per control point.
+    circle : dict
+        Circle check or circle pose figures (empty without rim clicks).
+    """
+
+    camera: Camera
+    method: str
+    rms_px: float
+    point_names: tuple[str, ...]
+    point_errors_px: np.ndarray
+    inliers: np.ndarray
+    loo_errors_px: np.ndarray | None = None
+    circle: dict = field(default_factory=dict)
+
+    @property
+    def worst_point(self) -> str | None:
+        """The control point with the largest leave-one-out error (None without a check)."""
+        if self.loo_errors_px is None or not np.any(np.isfinite(self.loo_errors_px)):
+            return None
+        return self.point_names[int(np.nanargmax(self.loo_errors_px))]
+
+
+@dataclass(frozen=True)
+class TrialCalibration:
+    """The cameras of a trial and the report of how they were found."""
+
+    folder: Path
+    method: str
+    cameras: tuple[Camera, ...]
+    reports: tuple[CameraReport, ...]
+    warnings: tuple[str, ...]
+
+    def to_json(self) -> dict:
+        """The report as plain JSON data (``format_version``, fixed keys, px and m units)."""
+        cams = []
+        for r in self.reports:
+            c = r.camera
+            entry = {
+                "name": c.name, "method": r.method, "rms_px": r.rms_px,
+                "fx_px": c.fx_px, "fy_px": c.fy_px, "cx_px": c.cx_px, "cy_px": c.cy_px,
+                "dist": list(c.dist), "center_m": c.center_m.tolist(),
+                "points": [
+                    {"point": n, "error_px": float(e), "inlier": bool(i),
+                     "loo_error_px": (None if r.loo_errors_px is None or not np.isfinite(r.loo_errors_px[k])
+                                      else float(r.loo_errors_px[k]))}
+                    for k, (n, e, i) in enumerate(zip(r.point_names, r.point_errors_px, r.inliers))
+                ],
+                "worst_point": r.worst_point,
+                "circle": r.circle,
+            }
+            cams.append(entry)
+        return {"format_version": REPORT_FORMAT_VERSION, "method": self.method, "units": {"length": "m", "image": "px"},
+                "cameras": cams, "warnings": list(self.warnings)}
+
+    def report_text(self) -> str:
+        """A readable report: per camera intrinsics, centre, residuals, worst point, circle check, warnings."""
+        lines = [f"kinodigit calibration report: {self.folder}", f"method: {self.method}", ""]
+        for r in self.reports:
+            c = r.camera
+            cx, cy, cz = c.center_m
+            k1 = c.dist[0] if c.dist else 0.0
+            lines.append(f"camera {c.name} ({r.method})")
+            lines.append(f"  focal {c.fx_px:.1f} x {c.fy_px:.1f} px, principal point ({c.cx_px:.1f}, {c.cy_px:.1f}) px, "
+                         f"k1 {k1:.4g}")
+            lines.append(f"  centre ({cx:.3f}, {cy:.3f}, {cz:.3f}) m, {float(np.linalg.norm(c.center_m)):.2f} m from the origin")
+            lines.append(f"  reprojection RMS {r.rms_px:.3f} px over {int(r.inliers.sum())} of {len(r.inliers)} points")
+            if r.point_names:
+                lines.append("  point      error_px   leave-one-out_px")
+                for k, name in enumerate(r.point_names):
+                    loo = "" if r.loo_errors_px is None else f"{r.loo_errors_px[k]:10.3f}"
+                    flag = "" if r.inliers[k] else "   (outlier, not used)"
+                    lines.append(f"  {name:<10} {r.point_errors_px[k]:8.3f}   {loo}{flag}")
+                if r.worst_point is not None:
+                    lines.append(f"  worst point (leave-one-out): {r.worst_point}")
+            for key, value in r.circle.items():
+                lines.append(f"  circle {key.replace('_', ' ')}: {value:.4g}" if isinstance(value, float)
+                             else f"  circle {key.replace('_', ' ')}: {value}")
+            lines.append("")
+        lines.append("warnings:" if self.warnings else "warnings: none")
+        lines += [f"  - {w}" for w in self.warnings]
+        return "\n".join(lines) + "\n"
+
+
+def _wrap(camera: str, path: Path):
+    def deco(fn):
+        @functools.wraps(fn)
+        def inner(*a, **k):
+            try:
+                return fn(*a, **k)
+            except CalibrationError as exc:
+                raise TrialError(f"{path}: camera {camera!r}: {exc}") from None
+        return inner
+    return deco
+
+
+def _image_sizes(folder: Path, spec, existing) -> dict[str, tuple[int, int]]:
+    sizes = {c.name: c.image_size for c in existing or ()}
+    missing = [c for c in spec.cameras if c.name not in sizes]
+    if missing:
+        from vision import open_frames
+
+        for src in missing:
+            sizes[src.name] = tuple(open_frames(frames_path(folder, src), camera=src.name).image_size)
+    return sizes
+
+
+def _circle_figures(rim_px, camera: Camera, diameter_m: float, *, pose_camera: Camera | None = None) -> dict:
+    """Circle check of a posed camera: rim RMS from the projected circle, and the circle-only pose."""
+    pose = circle_pose(rim_px, camera, diameter_m=diameter_m)
+    ref = pose_camera if pose_camera is not None else pose.camera
+    phi = np.linspace(0, 2 * np.pi, 3600, endpoint=False)
+    r = diameter_m / 2
+    curve = project(np.c_[r * np.cos(phi), r * np.sin(phi), 0 * phi], ref)
+    dist = np.linalg.norm(np.asarray(rim_px)[:, None] - curve[None], axis=-1).min(axis=1)
+    out = {
+        "clicks": int(len(rim_px)),
+        "diameter_m": float(diameter_m),
+        "rim_rms_px": float(np.sqrt(np.mean(dist**2))),
+        "distance_m": pose.distance_m,
+        "elevation_deg": pose.elevation_deg,
+        "hint_margin_deg": float(pose.hint_deviation_deg[1] - pose.hint_deviation_deg[0]),
+    }
+    if pose_camera is not None:
+        d_ref = float(np.linalg.norm(pose_camera.t))
+        out["scale_vs_points"] = pose.distance_m / d_ref - 1.0
+        out["tilt_vs_points_deg"] = ground_tilt_deg(pose.camera, pose_camera)
+    return out
+
+
+def calibrate_trial(
+    folder,
+    *,
+    method: str = "auto",
+    circle_diameter_m: float = CIRCLE_DIAMETERS_M["shot"],
+    distortion: str = "k1",
+    fix_principal_point: bool = True,
+    leave_one_out_check: bool = True,
+    checkerboard=None,
+    board_inner_corners=(9, 6),
+    board_square_m: float = 0.03,
+) -> TrialCalibration:
+    """Calibrate every camera of a trial from its calibration inputs.
+
+    Parameters
+    ----------
+    folder : path
+        The trial folder (``trial.toml`` and the calibration CSV files).
+    method : {"auto", "dlt", "pnp", "circle"}
+    circle_diameter_m : float, m
+        Inner diameter of the throwing circle (2.135 shot/hammer, 2.5 discus).
+    distortion : {"none", "k1", "k1k2"}
+        Distortion estimated by ``dlt``.
+    fix_principal_point : bool
+        ``dlt``: keep the principal point at the image centre.
+    leave_one_out_check : bool
+        Refit without each control point to name the worst one.
+    checkerboard : path, optional
+        A folder with one sub-folder of checkerboard images per camera
+        (``checkerboard/<camera>/*.png``): the lens intrinsics and distortion
+        come from them (``calib.calibrate_lens_from_images``), and ``auto``
+        then means ``pnp`` (or ``circle`` without control points).
+    board_inner_corners : (int, int)
+        Inner corners of the board, ``(cols, rows)``.
+    board_square_m : float, m
+
+    Returns
+    -------
+    TrialCalibration
+        Cameras in trial order.
+
+    Raises
+    ------
+    TrialError
+        A missing input for the method, a camera without clicks, or a fault
+        the estimators report (the message names the file and camera).
+    calib.CalibrationFileError
+        A malformed CSV or calibration file.
+    """
+    folder = Path(folder)
+    if method not in METHODS:
+        raise TrialError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
+    if not (isinstance(circle_diameter_m, (int, float)) and math.isfinite(circle_diameter_m) and circle_diameter_m > 0):
+        raise TrialError(f"circle_diameter_m: expected a positive diameter in metres, got {circle_diameter_m!r}")
+    spec = read_trial(folder)
+    cp_path, cc_path, rim_path = folder / CONTROL_POINTS_FILE, folder / CONTROL_CLICKS_FILE, folder / CIRCLE_CLICKS_FILE
+    cal_path = folder / "calibration.toml"
+    existing = read_calibration(cal_path) if cal_path.is_file() else None
+    has_points = cp_path.is_file() and cc_path.is_file()
+    if method == "auto":
+        method = ("pnp" if checkerboard is not None else "dlt") if has_points else "circle"
+    if method in ("dlt", "pnp") and not has_points:
+        raise TrialError(f"{folder}: method {method} needs {CONTROL_POINTS_FILE} and {CONTROL_CLICKS_FILE} "
+                         "(survey control points and click them in every camera)")
+    if method == "circle" and not rim_path.is_file():
+        raise TrialError(f"{rim_path}: no such file (method circle needs clicks on the circle's rim; "
+                         f"or give {CONTROL_POINTS_FILE} and {CONTROL_CLICKS_FILE})")
+    known = {c.name: c for c in existing or ()}
+    lens_notes = {}
+    if checkerboard is not None:
+        for src in spec.cameras:
+            known[src.name], lens_notes[src.name] = _lens_from_folder(Path(checkerboard), src.name,
+                                                                      board_inner_corners, board_square_m)
+        if method == "dlt":
+            raise TrialError("--checkerboard gives the intrinsics; use --method pnp or circle with it, not dlt")
+    if method in ("pnp", "circle"):
+        lacking = [c.name for c in spec.cameras if c.name not in known]
+        if lacking:
+            raise TrialError(f"{cal_path}: method {method} needs the intrinsics of cameras {', '.join(lacking)} "
+                             "(calibrate the lens first or use --method dlt)")
+    sizes = _image_sizes(folder, spec, existing)
+    rims = read_circle_clicks(rim_path) if rim_path.is_file() else {}
+    unknown = sorted(set(rims) - {c.name for c in spec.cameras})
+    if unknown:
+        raise TrialError(f"{rim_path}: cameras {', '.join(unknown)} are not in trial.toml")
+    if has_points:
+        names3, pts = read_control_points(cp_path)
+        clicks = read_control_clicks(cc_path, points=names3)
+        unknown = sorted(set(clicks) - {c.name for c in spec.cameras})
+        if unknown:
+            raise TrialError(f"{cc_path}: cameras {', '.join(unknown)} are not in trial.toml")
+    cams, reports = [], []
+    for src in spec.cameras:
+        name = src.name
+        if method in ("dlt", "pnp"):
+            if name not in clicks:
+                raise TrialError(f"{cc_path}: camera {name!r} has no control-point clicks")
+            report = _wrap(name, cc_path)(_points_camera)(
+                name, method, names3, pts, clicks[name], sizes[name], known.get(name), distortion,
+                fix_principal_point, leave_one_out_check)
+            if name in rims:
+                report = _with_circle(report, rims[name], circle_diameter_m, rim_path)
+        else:
+            if name not in rims:
+                raise TrialError(f"{rim_path}: camera {name!r} has no rim clicks")
+            report = _wrap(name, rim_path)(_circle_camera)(known[name], rims[name], circle_diameter_m)
+        if name in lens_notes:
+            report = CameraReport(report.camera, report.method, report.rms_px, report.point_names,
+                                  report.point_errors_px, report.inliers, report.loo_errors_px,
+                                  {**report.circle, **lens_notes[name]})
+        cams.append(report.camera)
+        reports.append(report)
+    warnings = list(calibration_warnings(cams))
+    for r in reports:
+        tilt = r.circle.get("tilt_vs_points_deg")
+        if tilt is not None and tilt_scale_error(tilt) > 0.005:
+            warnings.append(f"camera {r.camera.name}: the circle's plane is {tilt:.2f} deg off the control points' "
+                            "ground (a scale error above 0.5 %); check the survey or the rim clicks")
+    if method == "circle" and len(cams) > 1:
+        warnings.append("circle only: each camera's azimuth follows its own optical axis, so the cameras are not "
+                        "related to one another; add control points for 3-D reconstruction")
+    return TrialCalibration(folder, method, tuple(cams), tuple(reports), tuple(warnings))
+
+
+def _lens_from_folder(folder: Path, camera: str, inner_corners, square_m):
+    from calib import calibrate_lens_from_images
+
+    sub = folder / camera
+    if not sub.is_dir():
+        raise TrialError(f"{sub}: no such folder (expected checkerboard images of camera {camera!r} in it)")
+    files = sorted(p for p in sub.iterdir() if p.suffix.lower() in (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp"))
+    try:
+        lens = calibrate_lens_from_images(files, inner_corners=tuple(inner_corners), square_m=square_m, name=camera)
+    except CalibrationError as exc:
+        raise TrialError(f"{sub}: camera {camera!r}: {exc}") from None
+    notes = {"lens_rms_px": lens.rms_px, "lens_views_used": f"{int(lens.used.sum())} of {len(lens.used)}"}
+    return lens.camera, notes
+
+
+def _points_camera(name, method, names3, pts, clicks, size, known, distortion, fix_pp, loo) -> CameraReport:
+    click_names, xy = clicks
+    names, X, x = pair_control_points(names3, pts, click_names, xy, camera=name)
+    if method == "dlt":
+        fit_fn = functools.partial(calibrate_dlt, name=name, image_size=size, distortion=distortion,
+                                   fix_principal_point=fix_pp)
+    else:
+        fit_fn = functools.partial(calibrate_pnp, intrinsics=known)
+    fit = fit_fn(X, x)
+    loo_err = None
+    if loo and len(X) >= 7:
+        loo_err = leave_one_out(X, x, fit_fn, point_names=names).errors_px
+    return CameraReport(fit.camera, fit.method, fit.rms_px, names, fit.errors_px, fit.inliers, loo_err)
+
+
+def _with_circle(report: CameraReport, rim, diameter_m, rim_path) -> CameraReport:
+    try:
+        fig = _circle_figures(rim, report.camera, diameter_m, pose_camera=report.camera)
+    except CalibrationError as exc:
+        fig = {"check_failed": f"{rim_path}: {exc}"}
+    return CameraReport(report.camera, report.method, report.rms_px, report.point_names, report.point_errors_px,
+                        report.inliers, report.loo_errors_px, fig)
+
+
+def _circle_camera(known: Camera, rim, diameter_m) -> CameraReport:
+    pose = circle_pose(rim, known, diameter_m=diameter_m)
+    fig = _circle_figures(rim, known, diameter_m)
+    return CameraReport(pose.camera, "circle", pose.rms_px, (), pose.residuals_px,
+                        np.ones(len(pose.residuals_px), bool), None, fig)
+
+
+def write_calibration_outputs(folder, result: TrialCalibration) -> list[Path]:
+    """Write ``calibration.toml`` (keeping the old one as ``calibration.previous.toml``) and the report.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written.
+    """
+    folder = Path(folder)
+    written = []
+    cal = folder / "calibration.toml"
+    if cal.is_file():
+        written.append(atomic_write_bytes(folder / PREVIOUS_FILE, cal.read_bytes()))
+    write_calibration(cal, result.cameras)
+    written.append(cal)
+    out = folder / "out"
+    out.mkdir(exist_ok=True)
+    atomic_write_text(out / "calibration_report.txt", result.report_text())
+    atomic_write_text(out / "calibration_report.json", json.dumps(result.to_json(), indent=2) + "\n")
+    written += [out / "calibration_report.txt", out / "calibration_report.json"]
+    return [Path(p) for p in written]
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Add ``calibrate`` to the ``kinodigit`` sub-commands."""
+    p = subparsers.add_parser(
+        COMMAND, help="calibrate the cameras from control points or the throwing circle",
+        description="Calibrate every camera of TRIAL from control_points.csv + control_clicks.csv "
+                    "(DLT or PnP) or circle_clicks.csv (throwing circle); writes calibration.toml "
+                    "(the old one kept as calibration.previous.toml) and out/calibration_report.txt.",
+    )
+    p.add_argument("trial", type=Path, help="trial folder (see docs/trial-format.md)")
+    p.add_argument("--method", choices=METHODS, default="auto", help="calibration method (default auto)")
+    p.add_argument("--circle-diameter-m", type=float, default=CIRCLE_DIAMETERS_M["shot"],
+                   help="inner diameter of the throwing circle (2.135 shot/hammer, 2.5 discus)")
+    p.add_argument("--distortion", choices=("none", "k1", "k1k2"), default="k1",
+                   help="lens distortion estimated by the DLT method (default k1)")
+    p.add_argument("--free-principal-point", action="store_true",
+                   help="estimate the principal point (default: the image centre)")
+    p.add_argument("--no-leave-one-out", action="store_true", help="skip the leave-one-out check")
+    p.add_argument("--checkerboard", type=Path, default=None,
+                   help="folder with checkerboard images per camera (DIR/<camera>/*.png) for the lens intrinsics")
+    p.add_argument("--board-corners", type=int, nargs=2, metavar=("COLS", "ROWS"), default=(9, 6),
+                   help="inner corners of the checkerboard (default 9 6)")
+    p.add_argument("--square-m", type=float, default=0.03, help="checkerboard square size in metres (default 0.03)")
+    return p
+
+
+def run(args, progress) -> int:
+    """Run ``kinodigit calibrate``; raises an ``INPUT_ERRORS`` exception on bad input."""
+    result = calibrate_trial(args.trial, method=args.method, circle_diameter_m=args.circle_diameter_m,
+                             distortion=args.distortion, fix_principal_point=not args.free_principal_point,
+                             leave_one_out_check=not args.no_leave_one_out, checkerboard=args.checkerboard,
+                             board_inner_corners=tuple(args.board_corners), board_square_m=args.square_m)
+    for path in write_calibration_outputs(args.trial, result):
+        print(f"wrote {path}")
+    for r in result.reports:
+        worst = f", worst point {r.worst_point}" if r.worst_point else ""
+        print(f"camera {r.camera.name}: {r.method}, RMS {r.rms_px:.3f} px{worst}")
+    for w in result.warnings:
+        print(f"warning: {w}")
+    return 0

@@ -1,0 +1,57 @@
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from calib import CalibrationError, bundle_adjust, calibrate_dlt, look_at_camera, project, triangulate_linear
+
+
+def _scene():
+    cams = [look_at_camera(n, position_m=(20 * np.cos(a), 20 * np.sin(a), 1.5), target_m=(0, 0, 1),
+                           image_size=(1024, 768), focal_px=5120.0, dist=(-2.0, 0, 0, 0, 0))
+            for n, a in zip("ABC", np.radians([-45.0, 75.0, 195.0]))]
+    az = np.radians(np.arange(30, 360, 60))
+    cp = np.array([(1.5 * np.cos(a), 1.5 * np.sin(a), h + 0.1 * (k % 3))
+                   for k, a in enumerate(az) for h in (0.25, 0.95, 1.65)])
+    rng = np.random.default_rng(2)
+    pts = rng.uniform([-0.8, -0.8, 0.1], [0.8, 0.8, 2.0], (150, 3))  # "landmarks" inside the circle
+    return cams, cp, pts, rng
+
+
+def test_triangulate_linear_exact():
+    cams, _, pts, _ = _scene()
+    obs = np.stack([project(pts, c) for c in cams])
+    obs[0, :10] = np.nan  # seen by two cameras only
+    obs[1:, 10] = np.nan  # seen by one camera: NaN
+    X = triangulate_linear(obs, cams)
+    assert_allclose(X[np.arange(150) != 10], pts[np.arange(150) != 10], atol=1e-6)  # exact data, 1e-6 m
+    assert np.all(np.isnan(X[10]))
+
+
+def test_bundle_improves_dlt_cameras():
+    cams, cp, pts, rng = _scene()
+    cp_px = np.stack([project(cp, c) for c in cams]) + rng.normal(0, 0.5, (3, len(cp), 2))
+    obs = np.stack([project(pts, c) for c in cams]) + rng.normal(0, 0.5, (3, len(pts), 2))
+    start = [calibrate_dlt(cp, cp_px[k], name=c.name, image_size=c.image_size, distortion="k1",
+                           fix_principal_point=True).camera for k, c in enumerate(cams)]
+    res = bundle_adjust(start, obs, control_points_m=cp, control_px=cp_px, refine_focal=True, refine_k1=True)
+    before = [np.linalg.norm(s.center_m - c.center_m) for s, c in zip(start, cams)]
+    after = [np.linalg.norm(s.center_m - c.center_m) for s, c in zip(res.cameras, cams)]
+    # 150 shared points add the rigidity the 18 control points lack: centres move closer to the truth
+    assert np.mean(after) < 0.5 * np.mean(before)
+    assert np.all(res.rms_after_px <= res.rms_before_px + 1e-9)
+    # the residual RMS approaches the click noise (0.5 px per axis -> 0.71 px length)
+    assert np.all(res.rms_after_px < 0.85)
+    X0 = triangulate_linear(obs, start)
+    assert np.sqrt(np.nanmean(np.sum((res.points_m - pts) ** 2, 1))) < np.sqrt(np.nanmean(np.sum((X0 - pts) ** 2, 1)))
+    assert res.n_observations.tolist() == [150 + 18] * 3
+
+
+def test_bundle_needs_control_points():
+    cams, cp, pts, _ = _scene()
+    cp_px = np.stack([project(cp, c) for c in cams])
+    cp_px[1, 2:] = np.nan
+    obs = np.stack([project(pts, c) for c in cams])
+    with pytest.raises(CalibrationError, match="camera 'B': 2 control points"):
+        bundle_adjust(cams, obs, control_points_m=cp, control_px=cp_px)
+    with pytest.raises(CalibrationError, match="observations_px"):
+        bundle_adjust(cams, obs[:2], control_points_m=cp, control_px=cp_px)

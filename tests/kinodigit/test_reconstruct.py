@@ -1,0 +1,111 @@
+"""reconstruct(): sigma-scaled outlier views, covariance, smoother choices, summary and files."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from calib import Status, project
+from kinematics import body_com, load_segment_table
+from kinodigit.reconstruct import reconstruct, reconstruction_summary, write_reconstruction
+from kinodigit.settings import RunSettings
+from kinodigit import CameraSource, TrialSpec
+from vision.synth import LANDMARKS, SynthSettings, body_motion, build_cameras, frame_times_s
+
+SCENE = SynthSettings(n_cameras=3, angle_deg=120.0, image_size=(1024, 768), duration_s=0.4)
+
+
+@pytest.fixture(scope="module")
+def scene():
+    cams = build_cameras(SCENE)
+    t = frame_times_s(SCENE)
+    X, V, A = body_motion(t)
+    px = np.stack([project(X, c) for c in cams])  # every landmark in every view (no occlusion)
+    return cams, X, V, A, px
+
+
+def _run(scene, tracks, **kw):
+    cams = scene[0]
+    status = np.where(np.isfinite(tracks).all(-1), Status.TRACKED, Status.MISSING).astype(np.int8)
+    return reconstruct(tracks, status, cams, fps=SCENE.fps, landmarks=LANDMARKS, **kw)
+
+
+def test_sigma_scaled_outlier_view_is_rejected(scene):
+    cams, X, _, _, px = scene
+    tracks = px.copy()
+    tracks[1, 10, 4] += (4.0, 3.0)  # a 5 px mistake in camera 1
+    tracks[1, 20, 4] += (4.0, 3.0)  # the same, where the tracker says it is unsure
+    sigma = np.full(px.shape[:-1], 0.2)
+    sigma[1, 20, 4] = 5.0
+    rec = _run(scene, tracks, sigma_px=sigma, settings=RunSettings(max_gap=0))
+    assert rec.rejected[1, 10, 4] and not rec.rejected[:, 20, 4].any()
+    assert rec.rejected.sum() == 1 and rec.n_used[10, 4] == 2
+    assert_allclose(rec.raw_m[10, 4], X[10, 4], atol=1e-9)  # the two good views are exact
+    summary = reconstruction_summary(rec)
+    assert summary["outlier_views_rejected"] == 1
+
+
+def test_covariance_is_carried_to_the_com(scene):
+    cams, X, V, A, px = scene
+    rng = np.random.default_rng(0)
+    sig = 0.3
+    tracks = px + rng.normal(0, sig, px.shape)
+    rec = _run(scene, tracks, sigma_px=np.full(px.shape[:-1], sig), settings=RunSettings(smoother="butterworth", cutoff_hz=12.0))
+    s3 = np.sqrt(np.trace(rec.raw_cov_m2, axis1=-2, axis2=-1))
+    err = np.linalg.norm(rec.raw_m - X, axis=-1)
+    # raw 3-D error vs the propagated sigma over 1900 points: within 20 %
+    assert 0.8 < np.sqrt(np.mean(err**2)) / np.sqrt(np.mean(s3**2)) < 1.2
+    assert rec.com_state_cov.shape == (len(X), 9, 9)
+    com_sigma = np.sqrt(np.trace(rec.com_state_cov[:, :3, :3], axis1=-2, axis2=-1))
+    assert np.all(com_sigma < np.median(s3))  # averaging over ~20 landmarks shrinks it
+
+
+@pytest.mark.parametrize("settings", [
+    RunSettings(),
+    RunSettings(smoother="butterworth", cutoff_hz=15.0),
+    RunSettings(smoother="auto"),
+    RunSettings(smoother="gram", gram_window=7, gram_polyorder=3),
+    RunSettings(smoother="spline"),
+    RunSettings(smoother="butterworth", cutoff_hz=15.0, smooth_space="2d"),
+    RunSettings(segment_model="dempster", triangulation="linear"),
+], ids=["quintic", "butterworth", "auto", "gram", "spline", "2d", "dempster-linear"])
+def test_every_smoother_gives_the_com_of_exact_data(scene, settings):
+    cams, X, V, A, px = scene
+    rec = _run(scene, px, settings=settings)
+    table = load_segment_table(sex="male", model=settings.segment_model)
+    com = body_com(X, LANDMARKS, table)
+    # smoothing exact data of a smooth turn moves the CoM by well under a millimetre (measured < 0.3 mm)
+    assert np.nanmax(np.linalg.norm(rec.com_m - com, axis=-1)) < 2e-3
+    assert np.isfinite(rec.com_m).all() and rec.smoother
+
+
+def test_files_and_summary(scene, tmp_path):
+    cams, X, _, _, px = scene
+    rng = np.random.default_rng(1)
+    tracks = px + rng.normal(0, 0.2, px.shape)
+    tracks[0, 5:8, 3] = np.nan  # seen by two cameras only there
+    tracks[:, 12:14, 2] = np.nan  # lost in every view: filled
+    rec = _run(scene, tracks, settings=RunSettings(release_landmark="r_hand"))
+    assert (rec.status3d[12:14, 2] == Status.INTERPOLATED).all() and rec.interpolated[12:14, 2].all()
+    spec = TrialSpec(name="t", fps=SCENE.fps, landmarks=tuple(LANDMARKS),
+                     cameras=tuple(CameraSource(c.name, "frames/" + c.name) for c in cams))
+    paths = write_reconstruction(tmp_path, spec, rec)
+    rows = list(csv.DictReader(paths[0].read_text().splitlines()))
+    for col in ("sigma_m", "cov_xx_m2", "cov_yz_m2", "sigma_s_m", "sigma_v_m_s", "sigma_a_m_s2", "n_used", "chi2", "consistent"):
+        assert col in rows[0]
+    r = next(r for r in rows if r["frame"] == "12" and r["landmark"] == LANDMARKS[2])
+    assert r["status"] == "interpolated" and float(r["sigma_m"]) > 0
+    kin = list(csv.DictReader(paths[1].read_text().splitlines()))
+    assert {"com_sigma_m", "com_at_m_s2", "com_an_m_s2", "com_radius_m"} <= set(kin[0])
+    summary = json.loads(json.dumps(reconstruction_summary(rec)))
+    assert summary["smoother"]["method"] == "quintic spline"
+    assert "r_forearm" in summary["segment_lengths"] and summary["release"]["frame"] >= 0
+
+
+def test_bad_sigma_shape(scene):
+    with pytest.raises(ValueError, match="sigma_px"):
+        _run(scene, scene[4], sigma_px=np.ones((2, 3)))
+    with pytest.raises(ValueError, match="release_landmark"):
+        _run(scene, scene[4], settings=RunSettings(release_landmark="javelin"))
