@@ -17,7 +17,8 @@ from .frames import (
 )
 from .subpixel import Match, ScoreMap, correlation_map, extract_template, find_peaks, match_template, subpixel_peak
 from .synth import LANDMARKS, SynthSettings, SynthTrial, render_synthetic_trial
-from .track import KEY_STATUSES, TrackResult, retrack_camera, track_camera
+from .retrack import retrack_camera
+from .track import KEY_STATUSES, TrackResult, track_camera
 from .track_settings import TrackerSettings
 from .video import VideoFrames
 
