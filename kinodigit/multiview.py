@@ -3,14 +3,19 @@
 Markers look alike, so after an occlusion a single camera cannot tell which
 landmark reappeared. The other cameras can: a landmark seen (confidently)
 by them lies on their viewing rays, so its image in the camera that lost it
-is predicted to a few pixels. Two functions use this, on the tracks of all
-cameras of a trial (``(C, T, K, 2)`` px, distorted, NaN missing):
+is predicted to a few pixels. These functions use this, on the tracks of
+all cameras of a trial (``(C, T, K, 2)`` px, distorted, NaN missing):
 
 * :func:`crosscheck` flags every confident sample that no other camera
   agrees with: the midpoint of its ray and the other camera's ray
   reprojects farther than ``max(min_px, n_sigma * sigma_px)`` from either
-  sample (an identity swap or a drift); with two cameras both samples of a
-  disagreeing pair are flagged, with more the odd one out;
+  sample (an identity swap or a drift), or, where two or more other cameras
+  see the landmark, the point their rays fix reprojects that far from it
+  (one pair of views leaves an error along the epipolar line unseen); with
+  two cameras both samples of a disagreeing pair are flagged, with more the
+  odd one out;
+* :func:`verify_runs` judges whole tracked runs by the same votes: an
+  identity belongs to a run, not to a frame;
 * :func:`find_anchors` predicts, for every sample a camera lacks, where the
   other cameras put the landmark (the rays' intersection when two or more see
   it; else the point of the one ray nearest to the landmark's 3-D track
@@ -19,7 +24,7 @@ cameras of a trial (``(C, T, K, 2)`` px, distorted, NaN missing):
   (status ``TRACKED``) from which :func:`vision.track_camera` tracks the
   landmark forwards and backwards.
 
-Both take the cameras in the order of axis 0; neither changes its inputs.
+All take the cameras in the order of axis 0; none changes its inputs.
 """
 
 from __future__ import annotations
@@ -32,7 +37,7 @@ import numpy as np
 from calib import Camera, Status, pixel_rays, project
 from vision import correlation_map, extract_template, find_peaks, match_template
 
-__all__ = ["MultiviewSettings", "crosscheck", "find_anchors", "CONFIDENT_2D"]
+__all__ = ["MultiviewSettings", "crosscheck", "verify_runs", "find_anchors", "seed_templates", "CONFIDENT_2D"]
 
 #: Statuses of samples the tracker (or a person) vouches for.
 CONFIDENT_2D = (int(Status.SEEDED), int(Status.CORRECTED), int(Status.TRACKED))
@@ -66,6 +71,15 @@ class MultiviewSettings:
         Also place anchors from a single other camera's ray (a 1-D
         constraint: on a synthetic two-camera trial it re-acquired more but
         let through wrong identities, so it is off by default).
+    accel_reach_m_per_frame2, max_reach_m : float
+        Re-acquisition from the landmark's own 3-D motion
+        (:mod:`kinodigit.reacquire3d`): the search sphere's radius grows by
+        this times the squared frames since the last triangulated sample
+        (m per frame^2; 0.0025 is half of 50 m/s^2 at 100 frames/s), and no
+        search is made once it exceeds ``max_reach_m``.
+    max_contradictions, contradicted_fraction : int, float
+        A tracked run with more blamed frames than both is flagged whole
+        (:func:`verify_runs`).
     reach_m, reach_m_per_frame : float
         Where only one other camera sees the landmark, its ray is searched
         over the depths of the 3-D track's nearest samples plus ``reach_m +
@@ -75,7 +89,7 @@ class MultiviewSettings:
 
     min_px: float = 2.0
     n_sigma: float = 4.0
-    search_px: float = 6.0
+    search_px: float = 3.0
     min_score: float = 0.8
     margin: float = 0.1
     min_separation_px: float = 6.0
@@ -84,6 +98,10 @@ class MultiviewSettings:
     reach_m: float = 0.1
     reach_m_per_frame: float = 0.1
     single_ray: bool = False
+    max_contradictions: int = 2
+    contradicted_fraction: float = 0.2
+    accel_reach_m_per_frame2: float = 0.0025
+    max_reach_m: float = 0.5
 
     def __post_init__(self):
         for name in ("min_px", "n_sigma", "search_px", "min_separation_px"):
@@ -119,6 +137,112 @@ def _intersect(origins, dirs, weights):
     ok = np.linalg.det(A) > 1e-12
     out[ok] = np.linalg.solve(A[ok], b[ok][..., None])[..., 0]
     return out
+
+
+def _agreement(xy, st, sig, cameras, s: MultiviewSettings):
+    """Per sample: (agrees with some other camera, seen by another camera) masks, and pairwise disagreement.
+
+    ``disagree[(a, b)]`` is the (T, K) mask where cameras a and b both see
+    the landmark confidently and their rays do not meet.
+    """
+    C = xy.shape[0]
+    conf = np.isin(st, CONFIDENT_2D) & np.isfinite(xy).all(axis=-1)
+    rays = np.stack([pixel_rays(np.where(conf[c, ..., None], xy[c], np.nan), cam) for c, cam in enumerate(cameras)])
+    centres = np.stack([cam.center_m for cam in cameras])
+    agree = np.zeros(st.shape, dtype=bool)
+    seen_by_other = np.zeros(st.shape, dtype=bool)
+    disagree = {}
+    for a in range(C):
+        for b in range(a + 1, C):
+            both = conf[a] & conf[b]
+            if not both.any():
+                continue
+            o = np.broadcast_to(np.stack([centres[a], centres[b]]), both.shape + (2, 3))
+            d = np.stack([rays[a], rays[b]], axis=-2)
+            X = _intersect(o, np.nan_to_num(d), both[..., None].astype(float) * np.ones(2))
+            ea = np.linalg.norm(project(X, cameras[a]) - xy[a], axis=-1)
+            eb = np.linalg.norm(project(X, cameras[b]) - xy[b], axis=-1)
+            tol_a = np.maximum(s.min_px, s.n_sigma * np.nan_to_num(sig[a], nan=0.0))
+            tol_b = np.maximum(s.min_px, s.n_sigma * np.nan_to_num(sig[b], nan=0.0))
+            ok = both & (ea <= tol_a) & (eb <= tol_b)
+            agree[a] |= ok
+            agree[b] |= ok
+            seen_by_other[a] |= both
+            seen_by_other[b] |= both
+            disagree[(a, b)] = both & ~ok
+    if C >= 3:  # where two or more others see it, their rays fix the point: no slack along an epipolar line
+        for a in range(C):
+            others = [b for b in range(C) if b != a]
+            n = conf[others].sum(axis=0)
+            fixed = conf[a] & (n >= 2)
+            if not fixed.any():
+                continue
+            o = np.broadcast_to(centres[others], n.shape + (len(others), 3))
+            X = _intersect(o, np.nan_to_num(np.moveaxis(rays[others], 0, -2)),
+                           np.moveaxis(conf[others], 0, -1).astype(float))
+            e = np.linalg.norm(project(X, cameras[a]) - xy[a], axis=-1)
+            tol = np.maximum(s.min_px, s.n_sigma * np.nan_to_num(sig[a], nan=0.0))
+            agree[a] = np.where(fixed, e <= tol, agree[a])
+            for b in others:
+                pair = (min(a, b), max(a, b))
+                if pair in disagree:
+                    disagree[pair] = disagree[pair] | (fixed & conf[b] & ~(e <= tol))
+    return conf, agree, seen_by_other, disagree
+
+
+def _runs(mask_1d):
+    """(start, stop) of the runs of True in a 1-D bool array."""
+    d = np.diff(np.r_[0, mask_1d.astype(np.int8), 0])
+    return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)))
+
+
+def verify_runs(xy_px, status, sigma_px, cameras, *, settings: MultiviewSettings | None = None) -> np.ndarray:
+    """Tracked runs that the other cameras contradict, flagged whole.
+
+    A landmark's identity belongs to a run of ``TRACKED`` samples (between
+    key frames, losses and doubtful samples), not to a frame: a wrong
+    re-acquisition stays wrong until the track is lost again. For every
+    run, each frame where another camera also sees the landmark confidently
+    is a vote: agreement (the rays meet, as in :func:`crosscheck`) or
+    contradiction. Where two cameras contradict each other the blame goes
+    to the sample in the shorter run (the newer identity). A run with more
+    than ``max(max_contradictions, contradicted_fraction * votes)`` blamed
+    frames is flagged entirely; single blamed frames are flagged too.
+
+    Parameters and returns as :func:`crosscheck`.
+    """
+    s = settings or MultiviewSettings()
+    xy, st = _check(xy_px, status, cameras)
+    sig = np.broadcast_to(np.asarray(sigma_px, dtype=float), st.shape)
+    C, T, K = st.shape
+    conf, agree, seen, disagree = _agreement(xy, st, sig, cameras, s)
+    tracked = st == int(Status.TRACKED)
+    run_len = np.zeros(st.shape)
+    run_id = np.full(st.shape, -1)
+    runs = []
+    for c in range(C):
+        for k in range(K):
+            for a, b in _runs(tracked[c, :, k]):
+                run_len[c, a:b, k] = b - a
+                run_id[c, a:b, k] = len(runs)
+                runs.append((c, k, a, b))
+    blamed = np.zeros(st.shape, dtype=bool)
+    for (a, b), dis in disagree.items():
+        if not dis.any():
+            continue
+        la = np.where(tracked[a], run_len[a], np.inf)  # clicks are never to blame
+        lb = np.where(tracked[b], run_len[b], np.inf)
+        blame_a = dis & ~agree[a] & (la <= lb)
+        blame_b = dis & ~agree[b] & (lb <= la)
+        blamed[a] |= blame_a
+        blamed[b] |= blame_b
+    flagged = blamed & tracked
+    for i, (c, k, a, b) in enumerate(runs):
+        votes = int(seen[c, a:b, k].sum())
+        bad = int(blamed[c, a:b, k].sum())
+        if bad > max(s.max_contradictions, s.contradicted_fraction * votes):
+            flagged[c, a:b, k] = True
+    return flagged
 
 
 def crosscheck(xy_px, status, sigma_px, cameras, *, settings: MultiviewSettings | None = None) -> np.ndarray:
@@ -157,29 +281,7 @@ def crosscheck(xy_px, status, sigma_px, cameras, *, settings: MultiviewSettings 
     s = settings or MultiviewSettings()
     xy, st = _check(xy_px, status, cameras)
     sig = np.broadcast_to(np.asarray(sigma_px, dtype=float), st.shape)
-    C = xy.shape[0]
-    conf = np.isin(st, CONFIDENT_2D) & np.isfinite(xy).all(axis=-1)
-    rays = np.stack([pixel_rays(np.where(conf[c, ..., None], xy[c], np.nan), cam) for c, cam in enumerate(cameras)])
-    centres = np.stack([cam.center_m for cam in cameras])
-    agree = np.zeros(st.shape, dtype=bool)
-    seen_by_other = np.zeros(st.shape, dtype=bool)
-    for a in range(C):
-        for b in range(a + 1, C):
-            both = conf[a] & conf[b]
-            if not both.any():
-                continue
-            o = np.broadcast_to(np.stack([centres[a], centres[b]]), both.shape + (2, 3))
-            d = np.stack([rays[a], rays[b]], axis=-2)
-            X = _intersect(o, np.nan_to_num(d), both[..., None].astype(float) * np.ones(2))
-            ea = np.linalg.norm(project(X, cameras[a]) - xy[a], axis=-1)
-            eb = np.linalg.norm(project(X, cameras[b]) - xy[b], axis=-1)
-            tol_a = np.maximum(s.min_px, s.n_sigma * np.nan_to_num(sig[a], nan=0.0))
-            tol_b = np.maximum(s.min_px, s.n_sigma * np.nan_to_num(sig[b], nan=0.0))
-            ok = both & (ea <= tol_a) & (eb <= tol_b)
-            agree[a] |= ok
-            agree[b] |= ok
-            seen_by_other[a] |= both
-            seen_by_other[b] |= both
+    conf, agree, seen_by_other, _ = _agreement(xy, st, sig, cameras, s)
     return conf & seen_by_other & ~agree
 
 
@@ -351,12 +453,14 @@ def _unique_match(frame, template, centre, s: MultiviewSettings):
     if smap.failure:
         return None
     peaks = [(smap.xy_px(i, j), sc) for i, j, sc in find_peaks(smap.scores, min_separation_px=2)]
-    near = [(xy, sc) for xy, sc in peaks if math.dist(xy, centre) <= s.search_px]
-    if not near or near[0][1] < s.min_score:
+    if not peaks:
         return None
-    rivals = [sc for xy, sc in peaks[1:] if sc >= near[0][1] - s.margin and math.dist(xy, near[0][0]) > 2]
-    if rivals or near[0] is not peaks[0]:
+    best_xy, best = peaks[0]  # highest first
+    if best < s.min_score or math.dist(best_xy, centre) > s.search_px:
+        return None  # the best match is elsewhere: not a clear match at the predicted point
+    if any(sc >= best - s.margin for xy, sc in peaks[1:] if math.dist(xy, best_xy) > 2):
         return None
+    near = [(best_xy, best)]
     m = match_template(frame, template, centre_xy_px=near[0][0], search_radius_px=2)
     if not m.found or math.dist(m.xy_px, centre) > s.search_px:
         return None

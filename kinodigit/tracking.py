@@ -7,12 +7,14 @@ with two or more calibrated cameras, it alternates (``rounds`` times at
 most) between
 
 1. :func:`kinodigit.multiview.find_anchors`: where a camera lost a
-   landmark that other cameras see, a single clear match at the point they
-   predict becomes a key frame of that camera (status ``TRACKED``);
+   landmark that two other cameras see, a single clear match at the point
+   they predict becomes a key frame of that camera (status ``TRACKED``);
+   :func:`kinodigit.reacquire3d.find_anchors_3d`: where no two cameras see
+   it, the landmark's own 3-D motion says where to look in all of them;
 2. re-tracking the cameras that got new key frames,
 
-and finally flags (``PREDICTED``) every confident sample that the other
-cameras contradict (:func:`kinodigit.multiview.crosscheck`).
+and finally flags (``PREDICTED``) every tracked run that the other
+cameras contradict (:func:`kinodigit.multiview.verify_runs`).
 
 Every camera's result of every round is saved as it is made
 (``out/.tracking/<camera>-r<round>.npz``, atomically, with a key made of
@@ -38,7 +40,8 @@ import numpy as np
 from calib import Status, atomic_write_bytes
 from vision import CachedFrames, TrackerSettings, TrackResult, open_frames, track_camera
 
-from .multiview import MultiviewSettings, crosscheck, find_anchors, seed_templates
+from .multiview import MultiviewSettings, find_anchors, seed_templates, verify_runs
+from .reacquire3d import find_anchors_3d
 
 __all__ = ["TrialTracks", "track_trial", "track_summary"]
 
@@ -222,9 +225,17 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, sett
             timings["anchor templates"] = time.perf_counter() - t0
             for r in range(1, rounds + 1):
                 t0 = time.perf_counter()
-                xy, st = _stack(results, "xy_px"), _stack(results, "status")
+                xy, st = _stack(results, "xy_px"), _stack(results, "status").copy()
+                st[verify_runs(xy, st, _stack(results, "sigma_px"), cameras, settings=mv)] = int(Status.PREDICTED)
                 key_frames = [{k: {int(row[0]) for row in v} for k, v in keys[c].items()} for c in range(C)]
                 new = find_anchors(frames, xy, st, cameras, key_frames, templates=templates, settings=mv)
+                for c in range(C):  # the landmark's own 3-D motion, where no two cameras see it
+                    for k, rows in new[c].items():
+                        key_frames[c].setdefault(k, set()).update(r[0] for r in rows)
+                more = find_anchors_3d(frames, xy, st, cameras, key_frames, templates=templates, settings=mv)
+                for c in range(C):
+                    for k, rows in more[c].items():
+                        new[c].setdefault(k, []).extend(rows)
                 timings[f"find anchors {r}"] = time.perf_counter() - t0
                 todo = [c for c in range(C) if new[c]]
                 n_new = sum(len(v) for a in new for v in a.values())
@@ -253,8 +264,7 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, sett
     sigma = _stack(results, "sigma_px")
     flagged = np.zeros(st.shape, dtype=bool)
     if C >= 2 and rounds > 0:
-        flagged = crosscheck(xy, st, sigma, cameras, settings=mv)
-        flagged &= st == int(Status.TRACKED)  # clicks are never overruled
+        flagged = verify_runs(xy, st, sigma, cameras, settings=mv)  # clicks are never overruled
         st[flagged] = int(Status.PREDICTED)
     skipped = tuple(f"camera {names[c]!r}: {msg}" for c in range(C) for msg in results[c].skipped)
     return TrialTracks(xy, _stack(results, "score"), sigma, st, _stack(results, "fb_gap_px"), flagged,
