@@ -4,8 +4,11 @@
 Run from the repository root::
 
     python benchmarks/bench_tracking.py           # full run, writes benchmarks/results/tracking.{md,json}
-    python benchmarks/bench_tracking.py --quick   # ~2 min with cached trials (~4 min rendering them first),
-                                                  # writes benchmarks/.cache/results-quick/
+    python benchmarks/bench_tracking.py --quick   # about 4 min when it renders its trials, less once they
+                                                  # are cached; writes benchmarks/.cache/results-quick/
+
+The full run took 21 min on the shared 2-CPU machine (OpenCV CSRT alone
+about 9 min: it is timed once).
 
 Synthetic trials are rendered by ``kinodigit.make_synthetic_trial`` into
 ``benchmarks/.cache/`` (git-ignored) and reused while their settings and the

@@ -14,13 +14,16 @@ from .evaluate import (
     load_truth,
 )
 from .outputs import write_kinematics, write_points3d
+from .multiview import MultiviewSettings, crosscheck, find_anchors, verify_runs
 from .pipeline import (
     INPUT_ERRORS,
     RunResult,
     load_trial_inputs,
     run_trial,
+    track_inputs,
     write_outputs,
 )
+from .reacquire3d import find_anchors_3d
 from .reconstruct import (
     Reconstruction,
     reconstruct,
@@ -29,8 +32,9 @@ from .reconstruct import (
 )
 from .settings import RunSettings
 from .synthtrial import make_synthetic_trial, synth_settings_from_options
-from .tracks_io import read_tracks2d, write_tracks2d
 from .track_eval import TrackingAccuracy, accuracy_table, tracking_accuracy
+from .tracking import TrialTracks, track_summary, track_trial
+from .tracks_io import read_tracks2d, write_tracks2d
 from .trial import (
     CameraSource,
     Seed,
@@ -45,6 +49,15 @@ from .trial import (
 
 __all__ = [
     "INPUT_ERRORS",
+    "MultiviewSettings",
+    "crosscheck",
+    "verify_runs",
+    "find_anchors",
+    "find_anchors_3d",
+    "track_inputs",
+    "TrialTracks",
+    "track_trial",
+    "track_summary",
     "CameraSource",
     "DemoResult",
     "ErrorStats",

@@ -35,9 +35,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from calib import Camera, Status, pixel_rays, project
-from vision import correlation_map, extract_template, find_peaks, match_template
+from vision import FrameError, correlation_map, extract_template, find_peaks, match_template
 
-__all__ = ["MultiviewSettings", "crosscheck", "verify_runs", "find_anchors", "seed_templates", "CONFIDENT_2D"]
+__all__ = ["MultiviewSettings", "crosscheck", "verify_runs", "find_anchors", "seed_templates", "read_frame", "CONFIDENT_2D"]
 
 #: Statuses of samples the tracker (or a person) vouches for.
 CONFIDENT_2D = (int(Status.SEEDED), int(Status.CORRECTED), int(Status.TRACKED))
@@ -124,6 +124,14 @@ def _check(xy_px, status, cameras):
     if len(cameras) != xy.shape[0] or not all(isinstance(c, Camera) for c in cameras):
         raise ValueError(f"cameras: expected {xy.shape[0]} calib.Camera objects (one per view), got {len(cameras)}")
     return xy, st
+
+
+def read_frame(frames, t: int):
+    """Frame ``t`` of a camera as float32, or None if it cannot be read (the tracker skipped it too)."""
+    try:
+        return np.asarray(frames[int(t)], dtype=np.float32)
+    except FrameError:
+        return None
 
 
 def _intersect(origins, dirs, weights):
@@ -433,7 +441,9 @@ def find_anchors(frames, xy_px, status, cameras, keys, *, templates, settings: M
                 if seg is None and not (half <= p[0] <= w - 1 - half and half <= p[1] <= h - 1 - half):
                     continue
                 if frame is None:
-                    frame = np.asarray(frames[c][int(t)], dtype=np.float32)
+                    frame = read_frame(frames[c], t)
+                    if frame is None:
+                        break
                 m = _unique_match(frame, tpl, p, s) if seg is None else _on_segment(frame, tpl, seg, s)
                 if m is None:
                     continue
@@ -475,5 +485,7 @@ def seed_templates(frames, keys_xy, *, half_px: int = 10) -> dict:
             if not clicks:
                 continue
             t, x, y = min(clicks)[:3]
-            out[(c, k)] = extract_template(np.asarray(frames[c][int(t)], dtype=np.float32), (x, y), half_px=half_px)
+            frame = read_frame(frames[c], t)
+            if frame is not None:
+                out[(c, k)] = extract_template(frame, (x, y), half_px=half_px)
     return out

@@ -30,7 +30,7 @@ import numpy as np
 from calib import Status, pixel_rays, project
 from vision import correlation_map, find_peaks, match_template
 
-from .multiview import CONFIDENT_2D, MultiviewSettings, _intersect
+from .multiview import CONFIDENT_2D, MultiviewSettings, _intersect, read_frame
 
 __all__ = ["find_anchors_3d", "track_positions_3d"]
 
@@ -116,7 +116,7 @@ def find_anchors_3d(frames, xy_px, status, cameras, keys, *, templates, settings
 
     def frame_of(c, t):
         if (c, t) not in cache:
-            cache[(c, t)] = np.asarray(frames[c][t], dtype=np.float32)
+            cache[(c, t)] = read_frame(frames[c], t)
         return cache[(c, t)]
 
     for k in range(K):
@@ -149,7 +149,8 @@ def find_anchors_3d(frames, xy_px, status, cameras, keys, *, templates, settings
                     continue
                 radius = reach * max(cameras[c].fx_px, cameras[c].fy_px) / depth + s.search_px
                 taken = xy[c, t][conf[c, t] & (np.arange(K) != k)]
-                found = _candidates(frame_of(c, t), templates[(c, k)], p, radius, s, taken)
+                frame = frame_of(c, t)
+                found = [] if frame is None else _candidates(frame, templates[(c, k)], p, radius, s, taken)
                 if found:
                     cand[c] = found
             points = []
