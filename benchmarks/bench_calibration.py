@@ -23,6 +23,7 @@ import numpy as np
 
 from calib import (
     Camera,
+    bundle_adjust,
     calibrate_dlt,
     calibrate_lens_from_images,
     calibrate_pnp,
@@ -73,17 +74,18 @@ def _clicks(cameras, settings, seed):
 
 def bench_points(n_mc: int):
     rows = []
-    for k1, model in ((-2.0, "k1"), (0.0, "none")):
+    for k1, model, with_rim in ((-2.0, "k1", False), (-2.0, "k1", True), (0.0, "none", False)):
         s, cams = _scene(k1=k1)
         per = {c.name: {"centre": [], "focal": [], "rms": [], "pnp": []} for c in cams}
         first = {}
         for seed in range(n_mc):
-            X, control, _ = _clicks(cams, s, seed)
+            X, control, rims = _clicks(cams, s, seed)
             for cam in cams:
                 names, xy = control[cam.name]
                 idx = [int(n[1:]) for n in names][:N_POINTS]
+                rim = {"rim_px": rims[cam.name], "circle_radius_m": 2.135 / 2} if with_rim else {}
                 fit = calibrate_dlt(X[idx], xy[:N_POINTS], name=cam.name, image_size=cam.image_size,
-                                    distortion=model, fix_principal_point=True)
+                                    distortion=model, fix_principal_point=True, **rim)
                 d = float(np.linalg.norm(cam.center_m))
                 e = per[cam.name]
                 e["centre"].append(100 * np.linalg.norm(fit.camera.center_m - cam.center_m) / d)
@@ -96,7 +98,8 @@ def bench_points(n_mc: int):
         for cam in cams:
             e = per[cam.name]
             f = first[cam.name]
-            rows.append(f"| {cam.name} | {model} | {f[0]:.3f} | {_stats(e['centre'])} | {f[1]:+.3f} | "
+            label = model + (" + 20 rim clicks" if with_rim else "")
+            rows.append(f"| {cam.name} | {label} | {f[0]:.3f} | {_stats(e['centre'])} | {f[1]:+.3f} | "
                         f"{_stats(e['focal'])} | {f[2]:.3f} | {np.sqrt(np.mean(np.square(e['rms']))):.3f} | "
                         f"{f[3]:.3f} | {_stats(e['pnp'])} |")
     head = ("| camera | distortion fitted | centre err % (trial) | centre err % MC rms / p95 / max | "
@@ -202,6 +205,56 @@ def bench_end_to_end(n_mc: int):
             f"{np.mean(ratios):.2f} |")
 
 
+def bench_bundle(n_mc: int):
+    """Bundle adjustment of DLT and PnP cameras with tracked landmarks (every 10th frame) and the control points."""
+    s, cams = _scene()
+    t = frame_times_s(s)
+    X = body_positions(t)
+    true2d = np.stack([project(X, c) for c in cams])
+    sub = slice(0, None, 10)
+    settings = RunSettings()
+    rows = []
+    for start_kind in ("dlt", "pnp"):
+        acc = {"before": [], "after": [], "c_before": [], "c_after": [], "e_true": [], "e_start": [], "e_ba": []}
+        for seed in range(n_mc):
+            rng = np.random.default_rng([seed, 13])
+            tracks = true2d + rng.normal(0, SIGMA, true2d.shape)
+            Xc, control, _ = _clicks(cams, s, seed)
+            start, cp_px = [], np.full((len(cams), len(Xc), 2), np.nan)
+            for c, cam in enumerate(cams):
+                names, xy = control[cam.name]
+                idx = [int(n[1:]) for n in names][:N_POINTS]
+                cp_px[c, idx] = xy[:N_POINTS]
+                if start_kind == "dlt":
+                    start.append(calibrate_dlt(Xc[idx], xy[:N_POINTS], name=cam.name, image_size=cam.image_size,
+                                               distortion="k1", fix_principal_point=True).camera)
+                else:
+                    start.append(calibrate_pnp(Xc[idx], xy[:N_POINTS],
+                                               cam.replace(rvec=(0, 0, 0), tvec_m=(0, 0, 1))).camera)
+            obs = tracks[:, sub].reshape(len(cams), -1, 2)
+            res = bundle_adjust(start, obs, control_points_m=Xc, control_px=cp_px,
+                                refine_focal=start_kind == "dlt", refine_k1=start_kind == "dlt")
+            acc["before"].append(res.rms_before_px)
+            acc["after"].append(res.rms_after_px)
+            d = np.array([np.linalg.norm(c.center_m) for c in cams])
+            acc["c_before"].append([100 * np.linalg.norm(a.center_m - b.center_m) for a, b in zip(start, cams)] / d)
+            acc["c_after"].append([100 * np.linalg.norm(a.center_m - b.center_m) for a, b in zip(res.cameras, cams)] / d)
+            status = np.full(tracks.shape[:3], 3, np.int8)
+            for key, cset in (("e_true", cams), ("e_start", start), ("e_ba", res.cameras)):
+                rec = reconstruct(tracks, status, cset, fps=s.fps, landmarks=LANDMARKS, settings=settings)
+                acc[key].append(1000 * float(np.sqrt(np.nanmean(np.sum((rec.raw_m - X) ** 2, axis=-1)))))
+        b, a = np.mean(acc["before"], axis=0), np.mean(acc["after"], axis=0)
+        cb = np.sqrt(np.mean(np.square(acc["c_before"]), axis=0))
+        ca = np.sqrt(np.mean(np.square(acc["c_after"]), axis=0))
+        for c, cam in enumerate(cams):
+            rows.append(f"| {start_kind} | {cam.name} | {b[c]:.3f} | {a[c]:.3f} | {cb[c]:.3f} | {ca[c]:.3f} |")
+        rows.append(f"| {start_kind} | 3-D error mm: true {np.mean(acc['e_true']):.2f}, start "
+                    f"{np.mean(acc['e_start']):.2f}, after BA {np.mean(acc['e_ba']):.2f} | | | | |")
+    head = ("| start | camera | RMS before px | RMS after px | centre err % before (rms) | centre err % after (rms) |\n"
+            "|---|---|---|---|---|---|")
+    return head + "\n" + "\n".join(rows)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="small Monte Carlo (for a smoke test)")
@@ -220,8 +273,10 @@ def main(argv=None) -> int:
         "## Cameras from control points (DLT-11 + refinement, principal point at the image centre) and PnP",
         "",
         "Acceptance: centre within 1 % of the camera distance, focal length within 1 %, RMS within 1.2x the "
-        "click noise; PnP centre within 0.15 %. RMS/sigma is the per-axis reprojection RMS over the per-axis "
-        "click sigma (a least-squares fit of 10 parameters to 32 numbers leaves sqrt(22/32) = 0.83).",
+        "click noise; PnP centre within 0.15 %. RMS/sigma is the per-axis reprojection RMS of the control "
+        "points over the per-axis click sigma (a least-squares fit of 10 parameters to 32 numbers leaves "
+        "sqrt(22/32) = 0.83). '+ 20 rim clicks': the refinement also fits the trial's rim clicks "
+        "(`calibrate_dlt(..., rim_px=, circle_radius_m=)`, `kinodigit calibrate --use-circle`).",
         "",
         bench_points(n),
         "",
@@ -254,6 +309,15 @@ def main(argv=None) -> int:
         "",
         "| cameras | 3-D RMS error mm |\n|---|---|",
         bench_end_to_end(max(n // 20, 3)),
+        "",
+        "## Bundle adjustment (calib.bundle_adjust, scipy least_squares with a sparse Jacobian)",
+        "",
+        "Starting cameras from the same 16 control clicks (DLT: focal and k1 refined too; PnP: pose only), "
+        "free points = the 23 landmarks in every 10th frame (299 points, tracks = truth + 0.5 px), the control "
+        "points fixed (the gauge). RMS = per-camera reprojection error (length) over free and control points, "
+        f"mean over {max(n // 40, 2)} seeds; the 3-D error is over all 121 frames with `kinodigit.reconstruct`.",
+        "",
+        bench_bundle(max(n // 40, 2)),
         "",
         f"Total time {time.perf_counter() - t0:.0f} s.",
         "",

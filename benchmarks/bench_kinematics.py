@@ -22,7 +22,8 @@ c. smoothing choice on 0.15 px noise: automatic (residual analysis, GCV
    splines) against every fixed Butterworth cut-off from 4 to 20 Hz;
 d. CoM position, velocity, acceleration errors of the default settings at
    0.15 px (the tracker's target accuracy) over 5 noise seeds, with the
-   reconstruct wall time.
+   reconstruct wall time;
+e. outlier views (2 % of samples displaced by 5-30 px): linear against robust triangulation.
 """
 
 from __future__ import annotations
@@ -129,10 +130,33 @@ def section_b():
         f" ({eq / sigma:.1f} sigma), a linear extrapolation 2 f2 - f3 by {el:.3f} cm ({el / sigma:.1f} sigma):",
         "on noisy data extrapolation amplifies the noise (weights 3, -3, 1: sqrt(19) = 4.4x), which is why",
         "`fill_gaps` extrapolates only when asked (`end_points=True`).",
-        "On these data the cubic beats the line by 1.1-1.6x; the \"5-7x\" of the issue holds for smooth,",
-        "fast signals with little noise (the synthetic trial), not for real digitizing noise of 2 mm.",
+        "On these noisy data the cubic beats the line by 1.06-1.6x for 3-5 frame gaps and loses for 1-2",
+        "frame gaps (its weights amplify the nodes' own noise more than the line's).",
+        "",
+        *_synthetic_gap_rows(),
         "",
     ])
+
+
+def _synthetic_gap_rows():
+    """Linear vs cubic on the synthetic athlete's exact 3-D motion (no noise): interpolation error only."""
+    t = frame_times_s(SynthSettings())
+    X = body_motion(t)[0]
+    rows = ["Same comparison on the synthetic athlete's exact 3-D trajectories (23 landmarks, 100 frames/s, no noise:",
+            "the interpolation error alone), RMS over every second gap position:", "",
+            "| gap (frames) | linear (mm) | cubic (mm) | linear / cubic |", "|---:|---:|---:|---:|"]
+    for gap in (1, 3, 5):
+        res = {}
+        for method in ("linear", "cubic"):
+            errs = []
+            for s in range(3, X.shape[0] - gap - 3, 2):
+                h = X.copy()
+                h[s : s + gap] = np.nan
+                f, _ = fill_gaps(h, max_gap=5, method=method)
+                errs.append(np.linalg.norm(f[s : s + gap] - X[s : s + gap], axis=-1).ravel())
+            res[method] = 1000 * np.sqrt(np.mean(np.concatenate(errs) ** 2))
+        rows.append(f"| {gap} | {res['linear']:.3f} | {res['cubic']:.3f} | {res['linear'] / res['cubic']:.1f} |")
+    return rows
 
 
 def _scene():
@@ -179,8 +203,10 @@ def section_c(scene, seeds=(1, 2, 3)):
     for name in ("auto", "spline", "quintic"):
         results[name] = np.mean([_errors(_run(scene, RunSettings(smoother=name), noise, sd)[0], scene[4]) for sd in seeds], axis=0)
     results["quintic, classic GCV (gamma 1)"] = np.mean([_errors(_run(scene, RunSettings(smoother="quintic", gcv_gamma=1.0), noise, sd)[0], scene[4]) for sd in seeds], axis=0)
+    results["quintic on the 2-D tracks"] = np.mean([_errors(_run(scene, RunSettings(smooth_space="2d"), noise, sd)[0], scene[4]) for sd in seeds], axis=0)
+    results["butterworth 15 Hz on the 2-D tracks"] = np.mean([_errors(_run(scene, RunSettings(smoother="butterworth", cutoff_hz=15.0, smooth_space="2d"), noise, sd)[0], scene[4]) for sd in seeds], axis=0)
     results["gram 11/3"] = np.mean([_errors(_run(scene, RunSettings(smoother="gram"), noise, sd)[0], scene[4]) for sd in seeds], axis=0)
-    fixed = {k: v for k, v in results.items() if k.startswith("butterworth")}
+    fixed = {k: v for k, v in results.items() if k.startswith("butterworth") and "2-D" not in k}
     best = [min(fixed.values(), key=lambda v: v[i])[i] for i in range(3)]
     best_name = [min(fixed, key=lambda k: fixed[k][i]) for i in range(3)]
     rows = [f"| {k} | {v[0]:.3f} | {v[1]:.4f} | {v[2]:.3f} |" for k, v in results.items()]
@@ -193,7 +219,8 @@ def section_c(scene, seeds=(1, 2, 3)):
         "",
         "`auto` is Butterworth with a cut-off per coordinate by residual analysis; `spline`/`quintic` are GCV",
         "splines with the pipeline's default GCV gamma 1.4 (Kim and Gu 2004; 1.0, 1.4 and 2.0 were tried, the",
-        "published 1.4 was best and is the default).",
+        "published 1.4 was best and is the default). \"On the 2-D tracks\": each camera's tracks smoothed before",
+        "triangulation, the 3-D result then differentiated by a 5-frame cubic Gram fit.",
         "",
         "| smoother | CoM (mm) | CoM velocity (m/s) | CoM acceleration (m/s^2) |",
         "|---|---:|---:|---:|",
@@ -239,6 +266,54 @@ def section_d(scene, seeds=(11, 12, 13, 14, 15)):
     ])
 
 
+def section_e(scene, seeds=(21, 22, 23)):
+    """Outlier views: 2 % of the 2-D samples displaced by 5-30 px (wrong re-acquisitions)."""
+    s, cams, px, vis, truth, X = scene
+    rows = []
+    cases = (
+        ("linear (DLT)", RunSettings(triangulation="linear"), 0.15),
+        ("robust, views only (keep inconsistent points)", RunSettings(drop_inconsistent=False), 0.15),
+        ("robust (default: reject views, drop inconsistent points)", RunSettings(), 0.15),
+        ("robust, true noise 0.45 px but 0.15 claimed", RunSettings(), 0.45),
+        ("robust, 0.45 px, 0.15 claimed, no sigma check", RunSettings(check_sigma=False), 0.45),
+    )
+    for name, settings, noise in cases:
+        e3, ecom, eacc, rej = [], [], [], []
+        for sd in seeds:
+            rng = np.random.default_rng(sd)
+            tracks = np.where(vis[..., None], px + rng.normal(0, noise, px.shape), np.nan)
+            bad = vis & (rng.random(vis.shape) < 0.02)
+            ang = rng.uniform(0, 2 * np.pi, bad.sum())
+            mag = rng.uniform(5, 30, bad.sum())
+            tracks[bad] += np.c_[mag * np.cos(ang), mag * np.sin(ang)]
+            status = np.where(vis, Status.TRACKED, Status.MISSING).astype(np.int8)
+            import warnings
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                rec = reconstruct(tracks, status, cams, fps=s.fps, landmarks=tuple(LANDMARKS), settings=settings,
+                                  sigma_px=np.full(vis.shape, 0.15))
+            e3.append(1000 * np.sqrt(np.nanmean(np.sum((rec.raw_m - X) ** 2, -1))))
+            c = _errors(rec, truth)
+            ecom.append(c[0])
+            eacc.append(c[2])
+            rej.append(int(rec.rejected.sum()) / max(int(bad.sum()), 1))
+        rows.append(f"| {name} | {np.mean(e3):.2f} | {np.mean(ecom):.3f} | {np.mean(eacc):.3f} | {np.mean(rej):.2f} |")
+    return "\n".join([
+        "## e. Outlier views",
+        "",
+        f"As d, plus 2 % of the visible 2-D samples displaced by 5-30 px in a random direction (seeds {list(seeds)});",
+        "every sample claims sigma = 0.15 px. Rejected / displaced counts views rejected per displaced sample",
+        "(a displaced sample in a point seen by two views only cannot be rejected: the default drops such",
+        "inconsistent points, and gap filling bridges them). The last two rows claim sigma 3x too small: the",
+        "a posteriori variance factor (`check_sigma`) finds it and rescales the sigmas before testing.",
+        "",
+        "| triangulation | raw 3-D RMS (mm) | CoM (mm) | CoM acceleration (m/s^2) | rejected / displaced |",
+        "|---|---:|---:|---:|---:|",
+        *rows,
+        "",
+    ])
+
+
 def main() -> int:
     t0 = time.perf_counter()
     parts = ["# Kinematics benchmark (issue 5)", "",
@@ -249,6 +324,7 @@ def main() -> int:
     c_text, _ = section_c(scene)
     parts.append(c_text)
     parts.append(section_d(scene))
+    parts.append(section_e(scene))
     parts.append(f"Total benchmark time {time.perf_counter() - t0:.0f} s on this machine.\n")
     out = ROOT / "benchmarks" / "results" / "kinematics.md"
     out.parent.mkdir(parents=True, exist_ok=True)

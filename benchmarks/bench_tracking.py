@@ -18,12 +18,18 @@ one click per landmark per camera at its first visible frame, truth plus
 
 Sections:
 
-a. accuracy (``kinodigit.tracking_accuracy`` of ``vision.track_camera``) on
-   the default 1024x768 two-camera trial, and versus image noise and blur;
+a. accuracy (``kinodigit.tracking_accuracy``) of ``vision.track_camera`` per
+   camera, ``kinodigit.track_trial(rounds=0)`` (cameras independent) and
+   ``kinodigit.track_trial(rounds=3)`` (cross-camera re-acquisition and
+   run-level cross-check, the default) side by side on the same clicks, on
+   the default 1024x768 two-camera trial and a three-camera trial (120
+   degrees apart), with wall time and the anchors added (each checked
+   against the truth); then ``track_camera`` versus image noise and blur;
 b. speed on one core, every method in the same loop on the same 1280x960 PNG
    frames (decode only, ours, ``skimage.feature.match_template``, OpenCV
    CSRT, hold-last-position), with each method's accuracy;
-c. scaling to 2 processes (one camera per process) against sequential;
+c. scaling: ``kinodigit.track_trial(rounds=0)`` with ``workers=2`` (one camera
+   per process) against ``workers=1``;
 d. peak memory (VmHWM) of tracking 100 versus 1000 frames, each in a fresh
    subprocess.
 
@@ -41,7 +47,6 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUME
     os.environ[_var] = "1"
 
 import argparse  # noqa: E402
-import concurrent.futures  # noqa: E402
 import dataclasses  # noqa: E402
 import datetime  # noqa: E402
 import hashlib  # noqa: E402
@@ -62,7 +67,7 @@ from skimage.feature import match_template as sk_match_template  # noqa: E402
 
 import kinodigit  # noqa: E402
 import vision  # noqa: E402
-from calib import Status, atomic_write_text, read_calibration  # noqa: E402
+from calib import Status, atomic_write_text  # noqa: E402
 from kinodigit import (  # noqa: E402
     accuracy_table,
     load_truth,
@@ -72,6 +77,7 @@ from kinodigit import (  # noqa: E402
     simulated_clicks,
     synth_settings_from_options,
     tracking_accuracy,
+    write_seeds,
 )
 from kinodigit.trial import frames_path  # noqa: E402
 from vision import TrackerSettings, open_frames, subpixel_peak, track_camera  # noqa: E402
@@ -93,6 +99,9 @@ FULL = {
     "csrt_repeats": 1,
     "memory_frames": (100, 1000),
     "memory_image_size": (640, 480),
+    "noise_levels": (1.0, 3.0, 6.0),
+    "blur_levels_px": (0.6, 1.2),
+    "track_trial_workers": None,  # track_trial's default: min(cameras, CPUs)
 }
 QUICK = {
     "accuracy_duration_s": 0.4,
@@ -103,9 +112,14 @@ QUICK = {
     "csrt_repeats": 1,
     "memory_frames": (30, 300),
     "memory_image_size": (640, 480),
+    "noise_levels": (1.0, 6.0),
+    "blur_levels_px": (1.2,),
+    "track_trial_workers": None,
 }
-NOISE_LEVELS = (1.0, 3.0, 6.0)
-BLUR_LEVELS_PX = (0.6, 1.2)
+#: The trials of section a (options over BASE_SYNTH): the default two cameras, and three at 120 degrees.
+ACCURACY_TRIALS = {"accuracy": {}, "accuracy-3cam": {"n_cameras": 3, "angle_deg": 120.0}}
+TRACK_TRIAL_ROUNDS = (0, 3)  # cameras independent; the default re-anchoring rounds
+GROSS_PX = 2.0  # tracking_accuracy's default gross-error threshold
 
 
 def log(msg: str) -> None:
@@ -314,24 +328,102 @@ def run_csrt(frames, seeds, K, *, half_px: int):
 
 # ----------------------------------------------------------------------------- sections
 
+def trial_cameras(folder: Path) -> tuple[list, list[Path]]:
+    """The true calibration of a synthetic trial (``kinodigit.load_trial_inputs``) and each camera's frames path.
+
+    ``load_trial_inputs`` needs a ``seeds.csv``; a rendered trial has none,
+    so the simulated clicks (those every tracker here gets) are written
+    there first.
+    """
+    if not (folder / "seeds.csv").is_file():
+        truth = load_truth(folder)
+        write_seeds(folder, simulated_clicks(truth.points2d_px, truth.visible, click_sigma_px=CLICK_SIGMA_PX,
+                                             seed=CLICK_SEED), read_trial(folder))
+    inputs = kinodigit.load_trial_inputs(folder)
+    return list(inputs.cameras), [frames_path(folder, src) for src in inputs.spec.cameras]
+
+
+def run_track_trial(folder: Path, truth, *, rounds: int, workers: int | None) -> dict:
+    """``kinodigit.track_trial`` on a trial with the simulated clicks; arrays, wall time and anchor checks.
+
+    Every anchor (a key frame added by the cross-camera re-acquisition) is
+    checked against the truth: ``anchors_wrong`` counts those more than
+    ``GROSS_PX`` from the true point or where the landmark is hidden.
+    """
+    cameras, paths = trial_cameras(folder)
+    K = truth.visible.shape[2]
+    t0 = time.perf_counter()
+    tt = kinodigit.track_trial(paths, cameras, seeds_for(truth), n_landmarks=K, out_dir=folder / "out",
+                               rounds=rounds, workers=workers, resume=False)
+    seconds = time.perf_counter() - t0
+    wrong = []
+    for c, per in enumerate(tt.anchors):
+        for k, rows in per.items():
+            for row in rows:
+                t, x, y = int(row[0]), float(row[1]), float(row[2])
+                err = float(np.hypot(x - truth.points2d_px[c, t, k, 0], y - truth.points2d_px[c, t, k, 1]))
+                hidden = not bool(truth.visible[c, t, k])
+                if hidden or not err <= GROSS_PX:
+                    wrong.append({"camera": truth.cameras[c], "landmark": truth.landmarks[k], "frame": t,
+                                  "x_px": x, "y_px": y, "error_px": err if math.isfinite(err) else None,
+                                  "hidden": hidden})
+    return {"xy": tt.xy_px, "status": tt.status, "sigma": tt.sigma_px, "seconds": seconds,
+            "n_anchors": int(sum(len(v) for a in tt.anchors for v in a.values())),
+            "anchors_wrong": wrong, "n_flagged": int(tt.flagged.sum()), "rounds_run": int(tt.rounds),
+            "timings_s": dict(tt.timings_s), "skipped": list(tt.skipped)}
+
+
+def _extra_rows(cols: dict, rows: list[tuple[str, list[str]]]) -> str:
+    """Rows in the layout of ``kinodigit.accuracy_table`` (label 30 wide, columns ``max(12, len + 2)``)."""
+    width = max(12, *(len(str(n)) + 2 for n in cols))
+    return "\n".join(f"{label:<30}" + "".join(f"{v:>{width}}" for v in values) for label, values in rows)
+
+
+def compare_trackers(name: str, options: dict, cfg: dict) -> dict:
+    """``track_camera`` per camera, ``track_trial(rounds=0)`` and ``track_trial(rounds=3)`` on one trial."""
+    folder, rt = synthetic_trial(name, options)
+    res_cam, truth = track_all(folder)
+    runs = {"track_camera": {**res_cam, "seconds": float(sum(res_cam["seconds"])), "n_anchors": 0,
+                             "anchors_wrong": [], "n_flagged": 0, "rounds_run": 0}}
+    for rounds in TRACK_TRIAL_ROUNDS:
+        log(f"  {name}: track_trial(rounds={rounds}, workers={cfg['track_trial_workers']})")
+        runs[f"track_trial r={rounds}"] = run_track_trial(folder, truth, rounds=rounds,
+                                                          workers=cfg["track_trial_workers"])
+    cols = {m: _accuracy(r["xy"], r["status"], r["sigma"], truth) for m, r in runs.items()}
+    extra = [("wall time (s)", [f"{r['seconds']:.1f}" for r in runs.values()]),
+             ("anchors", [f"{r['n_anchors']:d}" for r in runs.values()]),
+             (f"  > {GROSS_PX:g} px off or hidden", [f"{len(r['anchors_wrong']):d}" for r in runs.values()]),
+             ("flagged by the cross-check", [f"{r['n_flagged']:d}" for r in runs.values()]),
+             ("re-anchoring rounds run", [f"{r['rounds_run']:d}" for r in runs.values()])]
+    r0 = runs[f"track_trial r={TRACK_TRIAL_ROUNDS[0]}"]
+    same = bool(np.array_equal(r0["xy"], res_cam["xy"], equal_nan=True)
+                and np.array_equal(r0["status"], res_cam["status"]))
+    per_cam = {cam: _accuracy(res_cam["xy"][c:c + 1], res_cam["status"][c:c + 1], res_cam["sigma"][c:c + 1],
+                              truth, slice(c, c + 1)).as_dict() for c, cam in enumerate(truth.cameras)}
+    best = runs[f"track_trial r={TRACK_TRIAL_ROUNDS[-1]}"]
+    out = {"trial": str(folder.relative_to(REPO)), "options": options, "render_s": rt,
+           "n_cameras": int(truth.visible.shape[0]), "n_frames": int(truth.visible.shape[1]),
+           "n_landmarks": int(truth.visible.shape[2]), "cameras": list(truth.cameras),
+           "columns": {m: a.as_dict() for m, a in cols.items()},
+           "runs": {m: {k: v for k, v in r.items() if k not in ("xy", "status", "sigma")} for m, r in runs.items()},
+           "track_camera_per_camera": per_cam, "rounds0_identical_to_track_camera": same,
+           "table": accuracy_table(cols) + "\n" + _extra_rows(cols, extra),
+           "worst_landmarks": {"track_camera": worst_landmarks(res_cam, truth), "track_trial": worst_landmarks(best, truth)}}
+    print(f"{name} ({out['n_cameras']} cameras):\n{out['table']}", flush=True)
+    return out
+
+
 def section_accuracy(cfg: dict, report: dict) -> None:
     log("a. accuracy")
-    folder, rt = synthetic_trial("accuracy", {**BASE_SYNTH, "duration_s": cfg["accuracy_duration_s"]})
-    res, truth = track_all(folder)
-    cols = {cam: _accuracy(res["xy"][c:c + 1], res["status"][c:c + 1], res["sigma"][c:c + 1], truth,
-                           slice(c, c + 1)) for c, cam in enumerate(truth.cameras)}
-    cols["all cameras"] = _accuracy(res["xy"], res["status"], res["sigma"], truth)
-    report["accuracy"] = {
-        "trial": str(folder.relative_to(REPO)), "render_s": rt, "track_s": res["seconds"],
-        "n_frames": int(truth.visible.shape[1]), "columns": {k: v.as_dict() for k, v in cols.items()},
-        "table": accuracy_table(cols), "worst_landmarks": worst_landmarks(res, truth),
-    }
-    print(report["accuracy"]["table"], flush=True)
+    report["accuracy"] = {}
+    for name, extra in ACCURACY_TRIALS.items():
+        report["accuracy"][name] = compare_trackers(name, {**BASE_SYNTH, **extra,
+                                                           "duration_s": cfg["accuracy_duration_s"]}, cfg)
 
     sweep = {}
-    for noise in NOISE_LEVELS:
+    for noise in cfg["noise_levels"]:
         sweep[f"noise {noise:g}"] = {**BASE_SYNTH, "noise_sigma": noise}
-    for blur in BLUR_LEVELS_PX:
+    for blur in cfg["blur_levels_px"]:
         sweep[f"blur {blur:g} px"] = {**BASE_SYNTH, "blur_sigma_px": blur}
     cols, meta = {}, {}
     for name, options in sweep.items():
@@ -340,9 +432,10 @@ def section_accuracy(cfg: dict, report: dict) -> None:
         res, truth = track_all(folder)
         cols[name] = _accuracy(res["xy"], res["status"], res["sigma"], truth)
         meta[name] = {"options": opts, "trial": str(folder.relative_to(REPO)), "render_s": rt}
-    report["sweep"] = {"columns": {k: v.as_dict() for k, v in cols.items()}, "trials": meta,
-                       "table": accuracy_table(cols)}
-    print(report["sweep"]["table"], flush=True)
+    if cols:
+        report["sweep"] = {"columns": {k: v.as_dict() for k, v in cols.items()}, "trials": meta,
+                           "table": accuracy_table(cols)}
+        print(report["sweep"]["table"], flush=True)
 
 
 def _timed(fn, *args, **kw):
@@ -418,35 +511,9 @@ def _empty_cams(C, T, K):
     return np.full((C, T, K, 2), np.nan), np.zeros((C, T, K), np.int8), np.full((C, T, K), np.nan)
 
 
-def _track_one_camera(folder: str, c: int, seeds: dict, K: int) -> tuple[float, np.ndarray, np.ndarray]:
-    """Worker of section c: one camera in its own process, one OpenCV thread."""
-    cv2.setNumThreads(1)
-    t0 = time.perf_counter()
-    r = track_camera(camera_frames(Path(folder), c), seeds, n_landmarks=K)
-    return time.perf_counter() - t0, r.xy_px, r.status
-
-
-def _scaling_runs_pool(folder: Path, per_cam: list, K: int):
-    """Sequential and 2-process runs of ``_track_one_camera``: ``run(workers) -> (seconds, [(xy, status)])``."""
-    C = len(per_cam)
-
-    def run(workers: int):
-        t0 = time.perf_counter()
-        if workers == 1:
-            out = [_track_one_camera(str(folder), c, per_cam[c], K) for c in range(C)]
-        else:
-            with concurrent.futures.ProcessPoolExecutor(workers) as pool:
-                out = list(pool.map(_track_one_camera, [str(folder)] * C, range(C), per_cam, [K] * C))
-        return time.perf_counter() - t0, [(o[1], o[2]) for o in out]
-    return run
-
-
 def _scaling_runs_track_trial(folder: Path, per_cam: list, K: int):
     """``kinodigit.track_trial`` with ``rounds=0`` (cameras tracked independently), a fresh ``out_dir`` each run."""
-    spec = read_trial(folder)
-    by_name = {c.name: c for c in read_calibration(folder / "calibration.toml")}
-    cameras = [by_name[n] for n in spec.camera_names]
-    paths = [frames_path(folder, src) for src in spec.cameras]
+    cameras, paths = trial_cameras(folder)
 
     def run(workers: int):
         with tempfile.TemporaryDirectory(dir=CACHE, prefix="track_trial-") as tmp:
@@ -462,21 +529,8 @@ def section_scaling(cfg: dict, report: dict, folder: Path, truth) -> None:
     log("c. scaling to 2 processes")
     per_cam = seeds_for(truth)
     C, T, K = truth.visible.shape
-    note = ""
-    if hasattr(kinodigit, "track_trial"):
-        used = "kinodigit.track_trial(..., rounds=0, resume=False, workers=1 or 2), a fresh out_dir per run"
-        run = _scaling_runs_track_trial(folder, per_cam, K)
-        try:
-            run(1)  # also checks that the call matches track_trial's signature
-        except TypeError as exc:
-            note = f"kinodigit.track_trial could not be called as expected ({exc}); fell back to the process pool"
-            log("  " + note)
-            run = None
-    else:
-        run = None
-    if run is None:
-        used = "concurrent.futures.ProcessPoolExecutor(2), one camera per process, vision.track_camera each"
-        run = _scaling_runs_pool(folder, per_cam, K)
+    used = "kinodigit.track_trial(..., rounds=0, resume=False, workers=1 or 2), a fresh out_dir per run"
+    run = _scaling_runs_track_trial(folder, per_cam, K)
     seq_best, par_best, same = math.inf, math.inf, True
     for _rep in range(cfg["repeats"]):
         seq_s, seq = run(1)
@@ -484,7 +538,7 @@ def section_scaling(cfg: dict, report: dict, folder: Path, truth) -> None:
         seq_best, par_best = min(seq_best, seq_s), min(par_best, par_s)
         same &= all(np.array_equal(a[0], b[0], equal_nan=True) and np.array_equal(a[1], b[1])
                     for a, b in zip(seq, par))
-    report["scaling"] = {"method": used, "note": note, "n_cameras": C, "n_frames": T, "repeats": cfg["repeats"],
+    report["scaling"] = {"method": used, "n_cameras": C, "n_frames": T, "repeats": cfg["repeats"],
                          "sequential_s": seq_best, "parallel_s": par_best,
                          "speedup": seq_best / par_best, "identical_results": bool(same),
                          "parallel_frames_per_s": C * T / par_best, "sequential_frames_per_s": C * T / seq_best}
@@ -601,9 +655,8 @@ def speed_table(speed: dict) -> str:
     return "\n".join(lines)
 
 
-def acceptance(report: dict) -> list[tuple[str, str, bool]]:
-    a = report["accuracy"]["columns"]["all cameras"]
-    rows = [
+def _acceptance_accuracy(a: dict) -> list[tuple[str, str, bool]]:
+    return [
         ("RMS error of (confident) visible samples <= 0.15 px", f"{a['rms_px']:.3f} px", a["rms_px"] <= 0.15),
         ("99th percentile <= 0.5 px", f"{a['p99_px']:.3f} px", a["p99_px"] <= 0.5),
         (">= 98 % of visible samples tracked without a further click", f"{100 * a['confident_fraction']:.2f} %",
@@ -617,16 +670,24 @@ def acceptance(report: dict) -> list[tuple[str, str, bool]]:
          f"{100 * a['axis_within_1sigma']:.1f} / {100 * a['axis_within_2sigma']:.1f} %",
          abs(a["axis_within_1sigma"] - 0.683) <= 0.05 and abs(a["axis_within_2sigma"] - 0.954) <= 0.03),
     ]
+
+
+def acceptance(report: dict) -> list[tuple[str, str, bool, str]]:
+    """(criterion, measured, met, ``track_camera`` alone): accuracy rows of ``track_trial`` (default rounds), default trial."""
+    cols = report["accuracy"]["accuracy"]["columns"]
+    ours = _acceptance_accuracy(cols[f"track_trial r={TRACK_TRIAL_ROUNDS[-1]}"])
+    alone = _acceptance_accuracy(cols["track_camera"])
+    rows = [(c, v, ok, v1) for (c, v, ok), (_, v1, _) in zip(ours, alone)]
     if "speed" in report:
         ours = next(r for r in report["speed"]["rows"] if r["method"].startswith("ours"))
         rows.append(("tracking adds <= 30 % over decoding (one core)", f"{ours['overhead_vs_decode_pct']:+.0f} %",
-                     ours["overhead_vs_decode_pct"] <= 30))
+                     ours["overhead_vs_decode_pct"] <= 30, "(track_camera, section b)"))
     if "memory" in report:
         m = report["memory"]["rows"]
         rows.append(("peak memory does not grow with the number of frames (here: by <= 5 %)",
                      f"{m[0]['peak_rss_kb'] / 1024:.1f} MiB ({m[0]['frames']} fr) vs "
                      f"{m[1]['peak_rss_kb'] / 1024:.1f} MiB ({m[1]['frames']} fr)",
-                     report["memory"]["peak_growth_kb"] <= 0.05 * m[0]["peak_rss_kb"]))
+                     report["memory"]["peak_growth_kb"] <= 0.05 * m[0]["peak_rss_kb"], "(track_camera, section d)"))
     return rows
 
 
@@ -648,20 +709,52 @@ def markdown(report: dict) -> str:
         "`TrackerSettings` (recorded in the JSON). Definitions: `kinodigit/track_eval.py` (confident = seeded, "
         "corrected or tracked; errors over confident visible samples; an occlusion is an invisible run between "
         "visible frames).", "",
-        "## Acceptance (issue 3), default trial, both cameras", "",
-        "| criterion | measured | met |", "|---|---|---|",
+        f"## Acceptance (issue 3): `kinodigit.track_trial` (rounds={TRACK_TRIAL_ROUNDS[-1]}, the default), "
+        "default trial, both cameras", "",
+        "| criterion | measured | met | `track_camera` alone |", "|---|---|---|---|",
     ]
-    out += [f"| {c} | {v} | {'yes' if ok else 'NO'} |" for c, v, ok in acceptance(report)]
-    acc = report["accuracy"]
-    out += ["", f"## a. Accuracy: default trial ({acc['n_frames']} frames, 1024x768, 2 cameras)", "",
-            "```text", acc["table"], "```", "",
-            "Largest errors of confident visible samples, by camera and landmark (p99 order):", "",
-            "| camera | landmark | confident samples | tracked w/o click | RMS px | p99 px | max px |",
-            "|---|---|---|---|---|---|---|"]
-    out += [f"| {r['camera']} | {r['landmark']} | {r['n']} | {100 * r['confident_fraction']:.1f} % | "
-            f"{r['rms_px']:.3f} | {r['p99_px']:.3f} | {r['max_px']:.3f} |" for r in acc["worst_landmarks"]]
-    out += ["", f"### Versus noise (grey levels, blur 0.8 px) and blur (noise 3), {s['sweep_duration_s']} s trials, "
-            "both cameras", "", "```text", report["sweep"]["table"], "```"]
+    out += [f"| {c} | {v} | {'yes' if ok else 'NO'} | {v1} |" for c, v, ok, v1 in acceptance(report)]
+    out += ["", "## a. Accuracy: `track_camera` per camera versus `track_trial`", "",
+            "Same trials, same clicks. `track_camera`: `vision.track_camera` on each camera alone (sequentially; "
+            "wall time summed). `track_trial r=N`: `kinodigit.track_trial(frames_paths, cameras, seeds, "
+            "n_landmarks=K, out_dir=<trial>/out, rounds=N, workers="
+            f"{s['track_trial_workers'] if s['track_trial_workers'] is not None else 'default (min(cameras, CPUs))'}"
+            ", resume=False)` with the trial's true calibration (`kinodigit.load_trial_inputs(folder).cameras`); "
+            "rounds=0 tracks the cameras independently (no anchors, no cross-check), rounds=3 (the default) "
+            "adds the cross-camera re-acquisition rounds and the run-level cross-check (contradicted runs become "
+            "PREDICTED, so they count as flagged here). Anchors: the key frames the re-acquisition added "
+            f"(`sum(len(v) for a in tracks.anchors for v in a.values())`); each is checked against the truth "
+            f"(> {GROSS_PX:g} px from the true point, or placed where the landmark is hidden). Wall time includes "
+            "the frame cache and the machine's other load.", ""]
+    for acc in report["accuracy"].values():
+        out += [f"### {acc['n_cameras']} cameras ({', '.join(acc['cameras'])}), {acc['n_frames']} frames, "
+                f"1024x768, options {json.dumps({k: v for k, v in acc['options'].items() if k != 'duration_s'})}",
+                "", "```text", acc["table"], "```", "",
+                f"`track_trial(rounds=0)` identical to `track_camera` (positions and statuses): "
+                f"{'yes' if acc['rounds0_identical_to_track_camera'] else 'NO'}."]
+        wrong = [w for r in acc["runs"].values() for w in r["anchors_wrong"]]
+        if wrong:
+            out += ["", "Anchors off the truth (camera, landmark, frame, error px, hidden): "
+                    + "; ".join(f"{w['camera']} {w['landmark']} f{w['frame']} "
+                                f"{'-' if w['error_px'] is None else format(w['error_px'], '.2f')}"
+                                f"{' hidden' if w['hidden'] else ''}" for w in wrong[:20])
+                    + (f" (and {len(wrong) - 20} more)" if len(wrong) > 20 else "") + "."]
+        out += ["", f"Largest errors of confident visible samples, `track_trial` rounds={TRACK_TRIAL_ROUNDS[-1]} "
+                "(p99 order):", "",
+                "| camera | landmark | confident samples | tracked w/o click | RMS px | p99 px | max px |",
+                "|---|---|---|---|---|---|---|"]
+        out += [f"| {r['camera']} | {r['landmark']} | {r['n']} | {100 * r['confident_fraction']:.1f} % | "
+                f"{r['rms_px']:.3f} | {r['p99_px']:.3f} | {r['max_px']:.3f} |"
+                for r in acc["worst_landmarks"]["track_trial"]]
+        out += [""]
+    if "sweep" in report:
+        sw = report["sweep"]
+        out += [f"### `track_camera` versus noise (grey levels, blur {BASE_SYNTH['blur_sigma_px']} px) and blur "
+                f"(noise {BASE_SYNTH['noise_sigma']:g}), {s['sweep_duration_s']} s trials, 2 cameras", "",
+                f"Variants: noise {', '.join(f'{v:g}' for v in s['noise_levels'])}; blur "
+                f"{', '.join(f'{v:g} px' for v in s['blur_levels_px'])}."
+                + (f" {report['sweep_note']}" if report.get("sweep_note") else ""), "",
+                "```text", sw["table"], "```"]
     if "speed" in report:
         sp = report["speed"]
         out += ["", f"## b. Speed on one core: {sp['n_cameras']} cameras x {sp['n_landmarks']} landmarks x "
@@ -714,8 +807,8 @@ def main(argv=None) -> int:
     report = {"command": "python benchmarks/bench_tracking.py" + (" --quick" if args.quick else "")
               + (f" --sections {args.sections}" if args.sections != "abcd" else ""),
               "machine": machine_info()}
-    report["settings"] = {**cfg, "base_synth_options": BASE_SYNTH, "noise_levels": NOISE_LEVELS,
-                          "blur_levels_px": BLUR_LEVELS_PX, "click_sigma_px": CLICK_SIGMA_PX,
+    report["settings"] = {**cfg, "base_synth_options": BASE_SYNTH, "accuracy_trials": ACCURACY_TRIALS,
+                          "track_trial_rounds": TRACK_TRIAL_ROUNDS, "click_sigma_px": CLICK_SIGMA_PX,
                           "click_seed": CLICK_SEED, "synth_defaults": dataclasses.asdict(vision.SynthSettings()),
                           "tracker_settings": dataclasses.asdict(TrackerSettings())}
     log(f"machine: {report['machine']}")

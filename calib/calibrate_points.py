@@ -70,6 +70,8 @@ class PointCalibration:
         The points the final fit used (all of them except for PnP-RANSAC).
     point_names : tuple of str
         Names of the points, in order (empty if none were given).
+    rim_residuals_px : (M, 2) float, px or None
+        Residuals of the rim clicks, if the fit used them.
     """
 
     camera: Camera
@@ -77,6 +79,7 @@ class PointCalibration:
     residuals_px: np.ndarray
     inliers: np.ndarray
     point_names: tuple[str, ...] = ()
+    rim_residuals_px: np.ndarray | None = None
 
     @property
     def errors_px(self) -> np.ndarray:
@@ -273,6 +276,9 @@ def calibrate_dlt(
     distortion: str = "none",
     fix_principal_point: bool = False,
     point_names=(),
+    rim_px=None,
+    circle_radius_m: float | None = None,
+    circle_center_m=(0.0, 0.0, 0.0),
 ) -> PointCalibration:
     """A camera from at least 6 non-coplanar control points, by the normalised DLT-11.
 
@@ -297,6 +303,9 @@ def calibrate_dlt(
         and keep it there in the refinement (needs ``refine``): steadier
         focal lengths from few, distant points.
     point_names : sequence of str
+    rim_px, circle_radius_m, circle_center_m
+        Rim clicks of the throwing circle to add to the refinement (see
+        :func:`refine_camera`).
 
     Returns
     -------
@@ -338,15 +347,18 @@ def calibrate_dlt(
             f"camera {name!r}: the DLT puts control points behind the camera (are clicks paired with the right points?)"
         )
     method = "dlt"
+    rim_res = None
     if refine:
         if fix_principal_point:
             cam = _recentre(cam, X, x)
-        cam = refine_camera(cam, X, x, distortion=distortion, fix_principal_point=fix_principal_point).camera
-        method = "dlt+refine"
-    elif distortion != "none" or fix_principal_point:
-        raise CalibrationError("distortion, fix_principal_point: these need refine=True")
+        fit = refine_camera(cam, X, x, distortion=distortion, fix_principal_point=fix_principal_point,
+                            rim_px=rim_px, circle_radius_m=circle_radius_m, circle_center_m=circle_center_m)
+        cam, rim_res = fit.camera, fit.rim_residuals_px
+        method = "dlt+refine" if rim_px is None else "dlt+refine+circle"
+    elif distortion != "none" or fix_principal_point or rim_px is not None:
+        raise CalibrationError("distortion, fix_principal_point, rim_px: these need refine=True")
     res = _residuals(cam, X, x)
-    return PointCalibration(cam, method, res, np.ones(len(X), bool), names)
+    return PointCalibration(cam, method, res, np.ones(len(X), bool), names, rim_res)
 
 
 def _recentre(cam: Camera, X: np.ndarray, x: np.ndarray) -> Camera:
@@ -370,6 +382,9 @@ def refine_camera(
     fix_intrinsics: bool = False,
     fix_principal_point: bool = False,
     point_names=(),
+    rim_px=None,
+    circle_radius_m: float | None = None,
+    circle_center_m=(0.0, 0.0, 0.0),
 ) -> PointCalibration:
     """Refine a camera by least squares on the reprojection error.
 
@@ -389,10 +404,20 @@ def refine_camera(
         Keep all intrinsics (and distortion unless ``distortion`` names some),
         or only the principal point, at the values of ``camera``.
     point_names : sequence of str
+    rim_px : (M, 2) float, px, optional
+        Clicks on a horizontal circle of known radius and centre in the world
+        frame (the throwing circle's rim): each adds its distance from the
+        projected circle (one rim angle per click is estimated too), which
+        stiffens the depth-focal trade-off of distant cameras.
+    circle_radius_m : float, m
+        Needed with ``rim_px`` (1.0675 for shot and hammer).
+    circle_center_m : (3,) float, m
+        Centre of the circle (its plane is horizontal, ``z = circle_center_m[2]``).
 
     Returns
     -------
     PointCalibration
+        ``rim_residuals_px`` holds the rim clicks' residuals when given.
 
     Raises
     ------
@@ -437,14 +462,27 @@ def refine_camera(
         if not fix_principal_point:
             p0 += [0.0, 0.0]
     p0 += list(d0[:n_k])
+    n_cam = len(p0)
+    rim, centre, radius = _rim_inputs(camera, rim_px, circle_radius_m, circle_center_m)
+    if rim is not None:
+        p0 += list(_rim_angles(camera, rim, centre))
     p0 = np.asarray(p0, float)
+
+    def world(p):
+        if rim is None:
+            return X
+        phi = p[n_cam:]
+        ring = centre + radius * np.c_[np.cos(phi), np.sin(phi), np.zeros_like(phi)]
+        return np.vstack([X, ring])
+
+    target = x if rim is None else np.vstack([x, rim])
 
     def fun(p):
         fx, fy, cx, cy, rvec, tvec, d = unpack(p)
         if fx <= 0:
-            return np.full(2 * len(X), 1e6)
+            return np.full(2 * len(target), 1e6)
         R = Rotation.from_rotvec(rvec).as_matrix()
-        pc = X @ R.T + tvec
+        pc = world(p) @ R.T + tvec
         z = np.where(pc[:, 2] > 1e-9, pc[:, 2], 1e-9)
         xy = pc[:, :2] / z[:, None]
         if n_dist:
@@ -452,7 +490,7 @@ def refine_camera(
             dd[: len(d)] = d
             xy = _distort_normalized(xy, dd)
         u = np.c_[fx * xy[:, 0] + cx, fy * xy[:, 1] + cy]
-        return (u - x).ravel()
+        return (u - target).ravel()
 
     sol = least_squares(fun, p0, method="lm", x_scale="jac", max_nfev=200 * (len(p0) + 1))
     if not np.all(np.isfinite(sol.x)):
@@ -464,7 +502,35 @@ def refine_camera(
     if np.any((X @ cam.R.T + cam.t)[:, 2] <= 0):
         raise CalibrationError(f"camera {camera.name!r}: the refinement put control points behind the camera")
     res = _residuals(cam, X, x)
-    return PointCalibration(cam, "refine", res, np.ones(len(X), bool), tuple(point_names))
+    rim_res = None if rim is None else fun(sol.x).reshape(-1, 2)[len(X):]
+    return PointCalibration(cam, "refine", res, np.ones(len(X), bool), tuple(point_names), rim_res)
+
+
+def _rim_inputs(camera, rim_px, radius, centre):
+    if rim_px is None:
+        return None, None, None
+    rim = np.asarray(rim_px, float)
+    if rim.ndim != 2 or rim.shape[1] != 2 or not np.all(np.isfinite(rim)):
+        raise CalibrationError(f"rim_px: expected finite clicks of shape (M, 2), got shape {rim.shape}")
+    if radius is None or not float(radius) > 0:
+        raise CalibrationError(f"circle_radius_m: expected a positive radius with rim_px, got {radius!r}")
+    c = np.asarray(centre, float).ravel()
+    if c.size != 3 or not np.all(np.isfinite(c)):
+        raise CalibrationError(f"circle_center_m: expected a 3-vector in metres, got {centre!r}")
+    return rim, c, float(radius)
+
+
+def _rim_angles(camera: Camera, rim: np.ndarray, centre: np.ndarray) -> np.ndarray:
+    """Starting rim angles: each click's ray met with the circle's plane."""
+    from .camera import pixel_rays
+
+    rays = pixel_rays(rim, camera)
+    o = camera.center_m
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (centre[2] - o[2]) / rays[:, 2]
+    q = o + rays * t[:, None] - centre
+    phi = np.arctan2(q[:, 1], q[:, 0])
+    return np.where(np.isfinite(phi), phi, 0.0)
 
 
 # -- PnP ----------------------------------------------------------------------------------------

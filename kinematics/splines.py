@@ -66,7 +66,7 @@ class _Basis:
         P = D.T @ (D * wq[:, None])
         Q = B.T @ B
         P = 0.5 * (P + P.T)
-        mu, V = linalg.eigh(P, Q + P)
+        mu, V = linalg.eigh(P, Q + P, driver="gvd")
         self.mu = np.clip(mu, 0.0, 1.0)
         self.V = V
         self.U = B @ V  # (n, nb)
@@ -89,10 +89,15 @@ class _Basis:
         return BSpline(self.t, coef, self.k)
 
 
-@functools.lru_cache(maxsize=16)
+@functools.lru_cache(maxsize=128)
 def _cached_basis(n: int, m: int) -> _Basis:
     """A pure function of ``(n, m)``: cached, so repeated fits of one run length share it."""
     return _Basis(n, m)
+
+
+def _basis(n: int, m: int) -> _Basis:
+    """The decomposition for a run of ``n`` frames; cached up to 512 frames (~6 MB each at most)."""
+    return _cached_basis(n, m) if n <= 512 else _Basis(n, m)
 
 
 def _check_order(m) -> int:
@@ -189,7 +194,7 @@ def smoothing_spline(x, *, fps: float, order: int = 2, lam: float | None = None,
 
     def run(block: np.ndarray, cols):
         n = block.shape[0]
-        basis = _cached_basis(n, m)
+        basis = _basis(n, m)
         z = basis.U.T @ block
         lv = np.full(block.shape[1], float(lam)) if lam is not None else _gcv_lambda(basis, z, block, gamma)
         used.extend(lv.tolist())
@@ -253,7 +258,7 @@ def reinsch_spline(x, *, fps: float, s: float, order: int = 2) -> Smoothed:
 
     def run(block: np.ndarray, cols):
         n = block.shape[0]
-        basis = _cached_basis(n, m)
+        basis = _basis(n, m)
         z = basis.U.T @ block
         lv = np.empty(block.shape[1])
         for j in range(block.shape[1]):

@@ -86,7 +86,9 @@ def state_covariance(cov_m2, *, fps: float, method: str, column_params=None, win
         The smoother (see :func:`smoothing_operators`).
     column_params : (K, 3) float, optional
         Its parameter per landmark coordinate (``Smoothed.params
-        ["column_params"]``); not needed for ``"gram"``.
+        ["column_params"]``: for GCV splines the ``lambda`` of the
+        coordinate's longest run, applied to all its runs); not needed for
+        ``"gram"``. Data-driven parameters are treated as fixed.
     window, polyorder : int
         For ``"gram"``.
 

@@ -30,6 +30,7 @@ The work is done by :func:`calibrate_trial` (pure: reads, returns a
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import functools
 import json
 import math
@@ -45,8 +46,10 @@ from calib import (
     CONTROL_POINTS_FILE,
     CalibrationError,
     Camera,
+    Status,
     atomic_write_bytes,
     atomic_write_text,
+    bundle_adjust,
     calibrate_dlt,
     calibrate_pnp,
     calibration_warnings,
@@ -99,8 +102,9 @@ class CameraReport:
     inliers : (N,) bool
     loo_errors_px : (N,) float, px or None
         Leave-one-out prediction error per control point.
-    circle : dict
-        Circle check or circle pose figures (empty without rim clicks).
+    checks : dict
+        Further figures by group: ``"circle"`` (circle check or circle pose),
+        ``"lens"`` (checkerboard), ``"bundle"`` (bundle adjustment).
     """
 
     camera: Camera
@@ -110,7 +114,7 @@ class CameraReport:
     point_errors_px: np.ndarray
     inliers: np.ndarray
     loo_errors_px: np.ndarray | None = None
-    circle: dict = field(default_factory=dict)
+    checks: dict = field(default_factory=dict)
 
     @property
     def worst_point(self) -> str | None:
@@ -146,7 +150,7 @@ class TrialCalibration:
                     for k, (n, e, i) in enumerate(zip(r.point_names, r.point_errors_px, r.inliers))
                 ],
                 "worst_point": r.worst_point,
-                "circle": r.circle,
+                "checks": r.checks,
             }
             cams.append(entry)
         return {"format_version": REPORT_FORMAT_VERSION, "method": self.method, "units": {"length": "m", "image": "px"},
@@ -172,9 +176,10 @@ class TrialCalibration:
                     lines.append(f"  {name:<10} {r.point_errors_px[k]:8.3f}   {loo}{flag}")
                 if r.worst_point is not None:
                     lines.append(f"  worst point (leave-one-out): {r.worst_point}")
-            for key, value in r.circle.items():
-                lines.append(f"  circle {key.replace('_', ' ')}: {value:.4g}" if isinstance(value, float)
-                             else f"  circle {key.replace('_', ' ')}: {value}")
+            for group, figures in r.checks.items():
+                for key, value in figures.items():
+                    text = f"{value:.4g}" if isinstance(value, float) else f"{value}"
+                    lines.append(f"  {group} {key.replace('_', ' ')}: {text}")
             lines.append("")
         lines.append("warnings:" if self.warnings else "warnings: none")
         lines += [f"  - {w}" for w in self.warnings]
@@ -238,6 +243,10 @@ def calibrate_trial(
     checkerboard=None,
     board_inner_corners=(9, 6),
     board_square_m: float = 0.03,
+    bundle: bool = False,
+    bundle_every: int = 5,
+    use_circle: bool = False,
+    circle_center_m=(0.0, 0.0, 0.0),
 ) -> TrialCalibration:
     """Calibrate every camera of a trial from its calibration inputs.
 
@@ -262,6 +271,20 @@ def calibrate_trial(
     board_inner_corners : (int, int)
         Inner corners of the board, ``(cols, rows)``.
     board_square_m : float, m
+    bundle : bool
+        Refine all cameras jointly with the tracked landmarks of
+        ``out/tracks2d.csv`` (seeded, corrected and tracked samples of every
+        ``bundle_every``-th frame) by ``calib.bundle_adjust``, the control
+        points fixing the world frame and scale (``dlt`` also refines focal
+        length and ``k1``).
+    bundle_every : int
+        Frame step of the samples used by the bundle adjustment.
+    use_circle : bool
+        ``dlt``: add the rim clicks to the refinement (the circle, of
+        ``circle_diameter_m``, lies horizontally at ``circle_center_m`` in the
+        control points' frame); the circle check is then no longer
+        independent of the fit.
+    circle_center_m : (3,) float, m
 
     Returns
     -------
@@ -313,20 +336,28 @@ def calibrate_trial(
     if unknown:
         raise TrialError(f"{rim_path}: cameras {', '.join(unknown)} are not in trial.toml")
     if has_points:
-        names3, pts = read_control_points(cp_path)
-        clicks = read_control_clicks(cc_path, points=names3)
-        unknown = sorted(set(clicks) - {c.name for c in spec.cameras})
+        unknown = sorted(set(read_control_clicks(cc_path)) - {c.name for c in spec.cameras})
         if unknown:
             raise TrialError(f"{cc_path}: cameras {', '.join(unknown)} are not in trial.toml")
     cams, reports = [], []
+    names3, pts, clicks = (), np.zeros((0, 3)), {}
+    if has_points:
+        names3, pts = read_control_points(cp_path)
+        clicks = read_control_clicks(cc_path, points=names3)
     for src in spec.cameras:
         name = src.name
         if method in ("dlt", "pnp"):
             if name not in clicks:
                 raise TrialError(f"{cc_path}: camera {name!r} has no control-point clicks")
+            rim_opts = {}
+            if use_circle and method == "dlt":
+                if name not in rims:
+                    raise TrialError(f"{rim_path}: camera {name!r} has no rim clicks (needed by --use-circle)")
+                rim_opts = {"rim_px": rims[name], "circle_radius_m": circle_diameter_m / 2.0,
+                            "circle_center_m": tuple(circle_center_m)}
             report = _wrap(name, cc_path)(_points_camera)(
                 name, method, names3, pts, clicks[name], sizes[name], known.get(name), distortion,
-                fix_principal_point, leave_one_out_check)
+                fix_principal_point, leave_one_out_check, rim_opts)
             if name in rims:
                 report = _with_circle(report, rims[name], circle_diameter_m, rim_path)
         else:
@@ -334,14 +365,17 @@ def calibrate_trial(
                 raise TrialError(f"{rim_path}: camera {name!r} has no rim clicks")
             report = _wrap(name, rim_path)(_circle_camera)(known[name], rims[name], circle_diameter_m)
         if name in lens_notes:
-            report = CameraReport(report.camera, report.method, report.rms_px, report.point_names,
-                                  report.point_errors_px, report.inliers, report.loo_errors_px,
-                                  {**report.circle, **lens_notes[name]})
+            report = dataclasses.replace(report, checks={**report.checks, "lens": lens_notes[name]})
         cams.append(report.camera)
         reports.append(report)
+    if bundle:
+        if method not in ("dlt", "pnp"):
+            raise TrialError("bundle adjustment needs control points (method dlt or pnp) to fix the world frame and scale")
+        cams, reports = _bundle_step(folder, spec, names3, pts, clicks, cams, reports, every=bundle_every,
+                                     refine_intrinsics=method == "dlt")
     warnings = list(calibration_warnings(cams))
     for r in reports:
-        tilt = r.circle.get("tilt_vs_points_deg")
+        tilt = r.checks.get("circle", {}).get("tilt_vs_points_deg")
         if tilt is not None and tilt_scale_error(tilt) > 0.005:
             warnings.append(f"camera {r.camera.name}: the circle's plane is {tilt:.2f} deg off the control points' "
                             "ground (a scale error above 0.5 %); check the survey or the rim clicks")
@@ -349,6 +383,46 @@ def calibrate_trial(
         warnings.append("circle only: each camera's azimuth follows its own optical axis, so the cameras are not "
                         "related to one another; add control points for 3-D reconstruction")
     return TrialCalibration(folder, method, tuple(cams), tuple(reports), tuple(warnings))
+
+
+def _bundle_step(folder, spec, names3, pts, clicks, cams, reports, *, every: int, refine_intrinsics: bool):
+    from vision import open_frames
+
+    from .tracks_io import read_tracks2d
+
+    path = folder / "out" / "tracks2d.csv"
+    if not path.is_file():
+        raise TrialError(f"{path}: no such file (bundle adjustment needs tracks: run kinodigit run first)")
+    if not (isinstance(every, int) and every >= 1):
+        raise TrialError(f"bundle_every: expected a positive number of frames, got {every!r}")
+    n_frames = len(open_frames(frames_path(folder, spec.cameras[0]), camera=spec.cameras[0].name))
+    xy, _, _, status = read_tracks2d(path, spec, n_frames)
+    good = np.isin(status, (int(Status.SEEDED), int(Status.CORRECTED), int(Status.TRACKED)))
+    xy = np.where(good[..., None], xy, np.nan)[:, ::every]
+    obs = xy.reshape(len(cams), -1, 2)
+    index = {n: i for i, n in enumerate(names3)}
+    cp_px = np.full((len(cams), len(names3), 2), np.nan)
+    for c, cam in enumerate(cams):
+        names, px = clicks[cam.name]
+        for n, p in zip(names, px):
+            cp_px[c, index[n]] = p
+    try:
+        res = bundle_adjust(cams, obs, control_points_m=pts, control_px=cp_px, refine_focal=refine_intrinsics,
+                            refine_k1=refine_intrinsics)
+    except CalibrationError as exc:
+        raise TrialError(f"{path}: bundle adjustment: {exc}") from None
+    out = []
+    for c, (r, new) in enumerate(zip(reports, res.cameras)):
+        fig = {"rms_before_px": float(res.rms_before_px[c]), "rms_after_px": float(res.rms_after_px[c]),
+               "observations": int(res.n_observations[c]),
+               "centre_shift_m": float(np.linalg.norm(new.center_m - r.camera.center_m))}
+        names, px = clicks[new.name]
+        err = np.linalg.norm(project(pts[[index[n] for n in names]], new) - px, axis=1)
+        order = [names.index(n) for n in r.point_names]
+        out.append(dataclasses.replace(r, camera=new, method=r.method + "+bundle", point_errors_px=err[order],
+                                       rms_px=float(np.sqrt(np.mean(err[order][r.inliers] ** 2))),
+                                       checks={**r.checks, "bundle": fig}))
+    return tuple(res.cameras), out
 
 
 def _lens_from_folder(folder: Path, camera: str, inner_corners, square_m):
@@ -362,16 +436,16 @@ def _lens_from_folder(folder: Path, camera: str, inner_corners, square_m):
         lens = calibrate_lens_from_images(files, inner_corners=tuple(inner_corners), square_m=square_m, name=camera)
     except CalibrationError as exc:
         raise TrialError(f"{sub}: camera {camera!r}: {exc}") from None
-    notes = {"lens_rms_px": lens.rms_px, "lens_views_used": f"{int(lens.used.sum())} of {len(lens.used)}"}
+    notes = {"rms_px": lens.rms_px, "views_used": f"{int(lens.used.sum())} of {len(lens.used)}"}
     return lens.camera, notes
 
 
-def _points_camera(name, method, names3, pts, clicks, size, known, distortion, fix_pp, loo) -> CameraReport:
+def _points_camera(name, method, names3, pts, clicks, size, known, distortion, fix_pp, loo, rim_opts) -> CameraReport:
     click_names, xy = clicks
     names, X, x = pair_control_points(names3, pts, click_names, xy, camera=name)
     if method == "dlt":
         fit_fn = functools.partial(calibrate_dlt, name=name, image_size=size, distortion=distortion,
-                                   fix_principal_point=fix_pp)
+                                   fix_principal_point=fix_pp, **rim_opts)
     else:
         fit_fn = functools.partial(calibrate_pnp, intrinsics=known)
     fit = fit_fn(X, x)
@@ -386,15 +460,14 @@ def _with_circle(report: CameraReport, rim, diameter_m, rim_path) -> CameraRepor
         fig = _circle_figures(rim, report.camera, diameter_m, pose_camera=report.camera)
     except CalibrationError as exc:
         fig = {"check_failed": f"{rim_path}: {exc}"}
-    return CameraReport(report.camera, report.method, report.rms_px, report.point_names, report.point_errors_px,
-                        report.inliers, report.loo_errors_px, fig)
+    return dataclasses.replace(report, checks={**report.checks, "circle": fig})
 
 
 def _circle_camera(known: Camera, rim, diameter_m) -> CameraReport:
     pose = circle_pose(rim, known, diameter_m=diameter_m)
     fig = _circle_figures(rim, known, diameter_m)
     return CameraReport(pose.camera, "circle", pose.rms_px, (), pose.residuals_px,
-                        np.ones(len(pose.residuals_px), bool), None, fig)
+                        np.ones(len(pose.residuals_px), bool), None, {"circle": fig})
 
 
 def write_calibration_outputs(folder, result: TrialCalibration) -> list[Path]:
@@ -442,6 +515,13 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--board-corners", type=int, nargs=2, metavar=("COLS", "ROWS"), default=(9, 6),
                    help="inner corners of the checkerboard (default 9 6)")
     p.add_argument("--square-m", type=float, default=0.03, help="checkerboard square size in metres (default 0.03)")
+    p.add_argument("--use-circle", action="store_true",
+                   help="dlt: add the rim clicks to the refinement (circle centred at --circle-center-m, z up)")
+    p.add_argument("--circle-center-m", type=float, nargs=3, default=(0.0, 0.0, 0.0), metavar=("X", "Y", "Z"),
+                   help="centre of the throwing circle in the control points' frame (default 0 0 0)")
+    p.add_argument("--bundle", action="store_true",
+                   help="refine all cameras with the tracked landmarks of out/tracks2d.csv (bundle adjustment)")
+    p.add_argument("--bundle-every", type=int, default=5, help="frame step of the samples used by --bundle (default 5)")
     return p
 
 
@@ -450,7 +530,9 @@ def run(args, progress) -> int:
     result = calibrate_trial(args.trial, method=args.method, circle_diameter_m=args.circle_diameter_m,
                              distortion=args.distortion, fix_principal_point=not args.free_principal_point,
                              leave_one_out_check=not args.no_leave_one_out, checkerboard=args.checkerboard,
-                             board_inner_corners=tuple(args.board_corners), board_square_m=args.square_m)
+                             board_inner_corners=tuple(args.board_corners), board_square_m=args.square_m,
+                             bundle=args.bundle, bundle_every=args.bundle_every, use_circle=args.use_circle,
+                             circle_center_m=tuple(args.circle_center_m))
     for path in write_calibration_outputs(args.trial, result):
         print(f"wrote {path}")
     for r in result.reports:

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from calib import (
+    CalibrationError,
     CalibrationFileError,
     Camera,
     Status,
@@ -24,6 +25,7 @@ from calib import (
 )
 from vision import FrameError, open_frames
 
+from .multiview import CONFIDENT_2D
 from .reconstruct import (
     Reconstruction,
     reconstruct,
@@ -47,7 +49,7 @@ __all__ = ["INPUT_ERRORS", "RunResult", "RunSettings", "load_trial_inputs", "rec
 logger = logging.getLogger(__name__)
 
 #: The exceptions that mean "the user's input is wrong" (the CLI exits 2 on them).
-INPUT_ERRORS = (TrialError, FrameError, CalibrationFileError)
+INPUT_ERRORS = (TrialError, FrameError, CalibrationFileError, CalibrationError)
 
 
 @dataclass(frozen=True)
@@ -170,8 +172,10 @@ def run_trial(folder, *, settings: RunSettings | None = None, progress=None, wor
     timings["read inputs"] = time.perf_counter() - t0
     tracks = track_inputs(inputs, settings=settings, workers=workers, resume=resume, progress=progress)
     timings.update(tracks.timings_s)
-    recon = reconstruct(tracks.xy_px, tracks.status, cameras, fps=spec.fps, landmarks=spec.landmarks,
-                        settings=settings, sigma_px=tracks.sigma_px)
+    # flagged (predicted) and lost samples are the tracker's guesses: only vouched-for ones go into 3-D
+    vouched = np.isin(tracks.status, CONFIDENT_2D)
+    recon = reconstruct(np.where(vouched[..., None], tracks.xy_px, np.nan), tracks.status, cameras, fps=spec.fps,
+                        landmarks=spec.landmarks, settings=settings, sigma_px=tracks.sigma_px)
     timings.update(recon.timings_s)
     return RunResult(
         spec=spec,

@@ -24,6 +24,7 @@ from kinematics import (
     com_weights,
     fill_gaps,
     fill_gaps_covariance,
+    joint_angle,
     load_segment_table,
     path_components,
     release_parameters,
@@ -37,7 +38,7 @@ from .outputs import write_kinematics, write_points3d
 from .settings import RunSettings
 from .trial import TrialSpec
 
-__all__ = ["Reconstruction", "reconstruct", "reconstruction_summary", "write_reconstruction"]
+__all__ = ["JOINT_ANGLES", "Reconstruction", "reconstruct", "reconstruction_summary", "write_reconstruction"]
 
 logger = logging.getLogger(__name__)
 
@@ -81,6 +82,19 @@ def _sigma_px(sigma_px, shape, default: float) -> np.ndarray:
     if sig.shape != shape:
         raise ValueError(f"sigma_px: expected shape {shape} (C, T, K), got {sig.shape}")
     return np.where(np.isfinite(sig) & (sig > 0), sig, float(default))
+
+
+def _sigma_scale(chi2, n_used) -> float:
+    """A posteriori variance factor: ``sqrt(median(chi2 / median of chi2(2n - 3)))`` over the points."""
+    from scipy import stats
+
+    chi2 = np.asarray(chi2, dtype=float).ravel()
+    dof = 2 * np.asarray(n_used).ravel() - 3
+    ok = np.isfinite(chi2) & (dof >= 1)
+    if ok.sum() < 20:
+        return 1.0
+    ratio = chi2[ok] / stats.chi2.ppf(0.5, dof[ok])
+    return float(np.sqrt(max(np.median(ratio), 0.0)))
 
 
 def _smoother_options(settings: RunSettings) -> dict:
@@ -160,13 +174,31 @@ def reconstruct(
 
     t0 = time.perf_counter()
     robust = settings.triangulation == "robust"
-    tri = triangulate_robust(tracks.reshape(C, T * K, 2), cameras, sigma_px=sigma.reshape(C, T * K),
-                             alpha=settings.outlier_alpha, reject_outliers=robust, refine=robust)
-    raw = tri.points_m.reshape(T, K, 3)
-    cov = tri.cov_m2.reshape(T, K, 3, 3)
+
+    def tri_with(sig, reject=robust):
+        return triangulate_robust(tracks.reshape(C, T * K, 2), cameras, sigma_px=sig.reshape(C, T * K),
+                                  alpha=settings.outlier_alpha, reject_outliers=reject, refine=robust)
+
+    tri = tri_with(sigma, reject=False)  # every view kept: an unbiased look at the residuals
+    scale = _sigma_scale(tri.chi2, tri.n_used) if settings.check_sigma else 1.0
+    if robust and scale <= 1.5:
+        tri = tri_with(sigma)
+    if scale > 1.5:
+        notes.append(f"triangulation: the reprojection residuals are {scale:.2f}x the pixel sigmas given; "
+                     f"sigma_px was scaled by {scale:.2f} (a posteriori variance factor) and the points re-triangulated")
+        sigma = sigma * scale
+        tri = tri_with(sigma)
+    raw = np.array(tri.points_m.reshape(T, K, 3))
+    cov = np.array(tri.cov_m2.reshape(T, K, 3, 3))
     used = tri.used.reshape(C, T, K)
     rejected = tri.rejected.reshape(C, T, K)
     status3d = combine_status(np.where(used, status2d, np.int8(Status.MISSING)).astype(np.int8), axis=0)
+    inconsistent = np.isfinite(tri.chi2.reshape(T, K)) & ~tri.consistent.reshape(T, K)
+    if settings.drop_inconsistent and robust and inconsistent.any():
+        raw[inconsistent] = np.nan
+        cov[inconsistent] = np.nan
+        notes.append(f"triangulation: {int(inconsistent.sum())} point(s) failed the chi-square test with no view left to "
+                     "reject (two views that disagree) and were dropped (gap filling may bridge them)")
     status3d = np.where(np.isfinite(raw).all(axis=-1), status3d, np.int8(Status.MISSING)).astype(np.int8)
     if rejected.any():
         notes.append(f"triangulation: {int(rejected.sum())} view(s) rejected as outliers (chi-square, alpha={settings.outlier_alpha:g})")
@@ -247,6 +279,15 @@ def reconstruct(
     )
 
 
+#: Joint angles written to ``kinematics.csv`` when the trial has their landmarks: (column, a, vertex, c).
+JOINT_ANGLES = (
+    ("r_elbow_deg", "r_shoulder", "r_elbow", "r_wrist"),
+    ("l_elbow_deg", "l_shoulder", "l_elbow", "l_wrist"),
+    ("r_knee_deg", "r_hip", "r_knee", "r_ankle"),
+    ("l_knee_deg", "l_hip", "l_knee", "l_ankle"),
+)
+
+
 def _sigma(cov, sl) -> np.ndarray:
     """sqrt(trace) of a diagonal block of (..., n, n) covariances."""
     return np.sqrt(np.trace(cov[..., sl, sl], axis1=-2, axis2=-1))
@@ -302,6 +343,17 @@ def write_reconstruction(out, spec: TrialSpec, recon: Reconstruction) -> list[Pa
             "com_an_m_s2": pc.normal_m_s2, "com_sigma_an_m_s2": pc.sigma_normal_m_s2,
             "com_radius_m": pc.radius_m,
         })
+    index = {n: i for i, n in enumerate(spec.landmarks)}
+    for name, a, b, c in JOINT_ANGLES:
+        if {a, b, c} <= set(index):
+            ia, ib, ic = index[a], index[b], index[c]
+            covs = {} if recon.state_cov is None else {
+                "cov_a": recon.state_cov[:, ia, :3, :3], "cov_b": recon.state_cov[:, ib, :3, :3],
+                "cov_c": recon.state_cov[:, ic, :3, :3]}
+            with np.errstate(invalid="ignore"):
+                ang, sig = joint_angle(recon.points_m[:, ia], recon.points_m[:, ib], recon.points_m[:, ic], **covs)
+            columns[name] = ang
+            columns[name.replace("_deg", "_sigma_deg")] = sig
     paths.append(write_kinematics(out / "kinematics.csv", time_s=recon.time_s, columns=columns))
     return paths
 

@@ -55,6 +55,13 @@ class RunSettings:
         False-alarm probability of the chi-square test of a point's views.
     default_sigma_px : float, px
         Pixel sigma where the tracker gives none.
+    check_sigma : bool
+        If the median reprojection chi-square says the pixel sigmas are more
+        than 1.5x too small (an uncalibrated tracker), scale them up by that
+        a posteriori factor and triangulate again (noted in the summary).
+    drop_inconsistent : bool
+        Drop points that fail the chi-square test with no view left to
+        reject (two disagreeing views): NaN, then gap filling may bridge them.
     segment_model : {"deleva", "dempster"}
         Body-segment table (de Leva 1996 or Dempster via Winter).
     release_landmark : str, optional
@@ -78,6 +85,8 @@ class RunSettings:
     triangulation: str = "robust"
     outlier_alpha: float = 1e-3
     default_sigma_px: float = 0.5
+    check_sigma: bool = True
+    drop_inconsistent: bool = True
     segment_model: str = "deleva"
     release_landmark: str | None = None
     tracker: TrackerSettings = field(default_factory=TrackerSettings)

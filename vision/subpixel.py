@@ -281,15 +281,12 @@ _NAN2 = (math.nan, math.nan)
 
 def _window_std(window: np.ndarray, th: int, tw: int) -> np.ndarray:
     """Standard deviation of every (th, tw) sub-window (the valid correlation positions)."""
-    s, sq = cv2.integral2(window, sdepth=cv2.CV_64F, sqdepth=cv2.CV_64F)
-    n = th * tw
-
-    def box(a):
-        return a[th:, tw:] - a[:-th, tw:] - a[th:, :-tw] + a[:-th, :-tw]
-
-    mean = box(s) / n
-    var = box(sq) / n - mean * mean
-    return np.sqrt(np.maximum(var, 0.0))
+    w64 = window.astype(np.float64)
+    hh, hw = th // 2, tw // 2
+    rows, cols = window.shape[0] - th + 1, window.shape[1] - tw + 1
+    mean = cv2.blur(w64, (tw, th), borderType=cv2.BORDER_CONSTANT)[hh : hh + rows, hw : hw + cols]
+    mean_sq = cv2.blur(w64 * w64, (tw, th), borderType=cv2.BORDER_CONSTANT)[hh : hh + rows, hw : hw + cols]
+    return np.sqrt(np.maximum(mean_sq - mean * mean, 0.0))
 
 
 @dataclass(frozen=True, eq=False)

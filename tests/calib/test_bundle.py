@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from calib import CalibrationError, bundle_adjust, calibrate_dlt, look_at_camera, project, triangulate_linear
+from calib import CalibrationError, bundle_adjust, calibrate_pnp, look_at_camera, project, triangulate_linear
 
 
 def _scene():
@@ -27,23 +27,37 @@ def test_triangulate_linear_exact():
     assert np.all(np.isnan(X[10]))
 
 
-def test_bundle_improves_dlt_cameras():
+def test_bundle_improves_pnp_cameras():
     cams, cp, pts, rng = _scene()
     cp_px = np.stack([project(cp, c) for c in cams]) + rng.normal(0, 0.5, (3, len(cp), 2))
     obs = np.stack([project(pts, c) for c in cams]) + rng.normal(0, 0.5, (3, len(pts), 2))
-    start = [calibrate_dlt(cp, cp_px[k], name=c.name, image_size=c.image_size, distortion="k1",
-                           fix_principal_point=True).camera for k, c in enumerate(cams)]
-    res = bundle_adjust(start, obs, control_points_m=cp, control_px=cp_px, refine_focal=True, refine_k1=True)
+    start = [calibrate_pnp(cp, cp_px[k], c.replace(rvec=(0, 0, 0), tvec_m=(0, 0, 1))).camera
+             for k, c in enumerate(cams)]
+    res = bundle_adjust(start, obs, control_points_m=cp, control_px=cp_px)
     before = [np.linalg.norm(s.center_m - c.center_m) for s, c in zip(start, cams)]
     after = [np.linalg.norm(s.center_m - c.center_m) for s, c in zip(res.cameras, cams)]
-    # 150 shared points add the rigidity the 18 control points lack: centres move closer to the truth
-    assert np.mean(after) < 0.5 * np.mean(before)
+    # 150 shared points add rigidity to the 18 control points: the centres move towards the truth
+    # (seeded draw: 15 -> 11 mm mean; Monte Carlo in benchmarks/bench_calibration.py)
+    assert np.mean(after) < 0.9 * np.mean(before)
     assert np.all(res.rms_after_px <= res.rms_before_px + 1e-9)
-    # the residual RMS approaches the click noise (0.5 px per axis -> 0.71 px length)
-    assert np.all(res.rms_after_px < 0.85)
-    X0 = triangulate_linear(obs, start)
-    assert np.sqrt(np.nanmean(np.sum((res.points_m - pts) ** 2, 1))) < np.sqrt(np.nanmean(np.sum((X0 - pts) ** 2, 1)))
-    assert res.n_observations.tolist() == [150 + 18] * 3
+    # 3 of every 6 numbers of a free point are used by its position: length RMS ~ 0.71 * sqrt(1/2) = 0.5 px
+    assert np.all(res.rms_after_px < 0.6)
+    assert res.converged and res.n_observations.tolist() == [150 + 18] * 3
+
+
+def test_bundle_refines_focal_and_k1_exactly():
+    cams, cp, pts, _ = _scene()
+    cp_px = np.stack([project(cp, c) for c in cams])
+    obs = np.stack([project(pts, c) for c in cams])
+    start = [c.replace(fx_px=c.fx_px * 1.01, fy_px=c.fy_px * 1.01, dist=(-1.8, 0, 0, 0, 0),
+                       tvec_m=tuple(np.array(c.tvec_m) + 0.05)) for c in cams]
+    res = bundle_adjust(start, obs, control_points_m=cp, control_px=cp_px, refine_focal=True, refine_k1=True)
+    for r, c in zip(res.cameras, cams):
+        # exact observations: the optimum is the truth (trust-region tolerance ~1e-8 relative)
+        assert_allclose(r.fx_px, c.fx_px, rtol=1e-5)
+        assert_allclose(r.dist[0], -2.0, rtol=1e-4)
+        assert_allclose(r.center_m, c.center_m, atol=1e-3)
+    assert np.all(res.rms_after_px < 1e-4)
 
 
 def test_bundle_needs_control_points():

@@ -49,6 +49,19 @@ def test_dlt_refine_recovers_k1(camera, points):
     assert_allclose(fit.camera.center_m, camera.center_m, atol=1e-4)
 
 
+def test_dlt_with_circle_rim_exact(camera, points):
+    t = np.linspace(0, 2 * np.pi, 20, endpoint=False)
+    rim = project(np.c_[1.0675 * np.cos(t), 1.0675 * np.sin(t), 0 * t], camera)
+    fit = calibrate_dlt(points, project(points, camera), name="A", image_size=camera.image_size, distortion="k1",
+                        fix_principal_point=True, rim_px=rim, circle_radius_m=1.0675)
+    # exact clicks of both kinds: the joint refinement converges to the truth (LM tolerance)
+    assert fit.method == "dlt+refine+circle"
+    assert_allclose(fit.camera.center_m, camera.center_m, atol=1e-4)
+    assert fit.rim_residuals_px.shape == (20, 2) and np.abs(fit.rim_residuals_px).max() < 1e-5
+    with pytest.raises(CalibrationError, match="circle_radius_m"):
+        calibrate_dlt(points, project(points, camera), name="A", image_size=camera.image_size, rim_px=rim)
+
+
 def test_dlt_noise_figures(camera, points):
     rng = np.random.default_rng(7)
     x = project(points, camera) + rng.normal(0, 0.5, (len(points), 2))
@@ -119,7 +132,7 @@ def test_pair_control_points_order():
         (lambda P, x: calibrate_dlt(P, x, name="A", image_size=(0, 768)), "image_size"),
         (lambda P, x: calibrate_dlt(P, x, name="A", image_size=(1024, 768), distortion="k9"), "distortion"),
         (lambda P, x: calibrate_dlt(P, x, name="A", image_size=(1024, 768), refine=False, distortion="k1"),
-         "refine=True"),
+         "need refine=True"),
         (lambda P, x: pair_control_points(["a"], [[0, 0, 0]], ["b"], [[1, 1]], camera="B"), "'b' is not a surveyed"),
         (lambda P, x: pair_control_points(["a"], [[0, 0, 0]], ["a", "a"], [[1, 1], [2, 2]]), "clicked twice"),
         (lambda P, x: calibrate_pnp(P, x, look_at_camera("A", position_m=(0, -20, 1), target_m=(0, 0, 1),

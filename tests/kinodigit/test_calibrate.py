@@ -8,7 +8,7 @@ import pytest
 from calib import read_calibration, read_circle_clicks, read_control_clicks, read_control_points
 from kinodigit.calibrate import calibrate_trial
 from kinodigit.cli import main
-from kinodigit.trial import TrialError
+from kinodigit.trial import TrialError, read_trial
 
 
 def test_synthetic_trial_has_calibration_inputs(small_trial):
@@ -48,7 +48,7 @@ def test_cli_calibrate_dlt(small_trial, capsys):
     assert report["format_version"] == 1 and report["method"] == "dlt"
     cam = report["cameras"][0]
     assert len(cam["points"]) == 18 and cam["worst_point"] in {p["point"] for p in cam["points"]}
-    assert "rim_rms_px" in cam["circle"]
+    assert "rim_rms_px" in cam["checks"]["circle"]
     text = (small_trial / "out" / "calibration_report.txt").read_text()
     assert "camera B (dlt+refine)" in text and "leave-one-out" in text
 
@@ -132,6 +132,47 @@ def test_checkerboard_then_pnp(small_trial, capsys):
     assert code == 0, err
     assert "camera A: pnp" in out
     report = json.loads((small_trial / "out" / "calibration_report.json").read_text())
-    assert report["method"] == "pnp" and "lens_rms_px" in report["cameras"][0]["circle"]
+    assert report["method"] == "pnp" and "rms_px" in report["cameras"][0]["checks"]["lens"]
     with pytest.raises(TrialError, match="no such folder"):
         calibrate_trial(small_trial, checkerboard=small_trial / "nowhere")
+
+
+def test_bundle_with_tracks(small_trial, capsys):
+    from kinodigit import load_truth
+    from kinodigit.tracks_io import write_tracks2d
+
+    truth = load_truth(small_trial)
+    spec = read_trial(small_trial)
+    rng = np.random.default_rng(4)
+    xy = truth.points2d_px + rng.normal(0, 0.3, truth.points2d_px.shape)
+    shape = xy.shape[:3]
+    (small_trial / "out").mkdir(exist_ok=True)
+    write_tracks2d(small_trial / "out" / "tracks2d.csv", spec, xy, np.ones(shape), np.full(shape, 0.3),
+                   np.full(shape, 3, np.int8))
+    res = calibrate_trial(small_trial, method="pnp", bundle=True, bundle_every=10, leave_one_out_check=False)
+    for r in res.reports:
+        b = r.checks["bundle"]
+        assert r.method == "pnp+bundle"
+        assert b["rms_after_px"] <= b["rms_before_px"] + 1e-9  # least squares never worsens its own cost much
+        assert b["observations"] > 18
+    truth_cams = read_calibration(small_trial / "truth" / "cameras.toml")
+    for t, e in zip(truth_cams, res.cameras):
+        # known intrinsics, 50 m: within 0.5 % of the distance (as PnP alone)
+        assert np.linalg.norm(e.center_m - t.center_m) < 0.005 * np.linalg.norm(t.center_m)
+    with pytest.raises(TrialError, match="needs control points"):
+        calibrate_trial(small_trial, method="circle", bundle=True)
+    (small_trial / "out" / "tracks2d.csv").unlink()
+    with pytest.raises(TrialError, match="run kinodigit run first"):
+        calibrate_trial(small_trial, method="pnp", bundle=True)
+
+
+def test_use_circle_in_dlt(small_trial, capsys):
+    code = main(["-q", "calibrate", str(small_trial), "--use-circle", "--no-leave-one-out"])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    assert "camera A: dlt+refine+circle" in out
+    truth = read_calibration(small_trial / "truth" / "cameras.toml")
+    est = read_calibration(small_trial / "calibration.toml")
+    for t, e in zip(truth, est):
+        # as test_cli_calibrate_dlt, with 20 rim clicks more
+        assert np.linalg.norm(e.center_m - t.center_m) < 0.1 * np.linalg.norm(t.center_m)

@@ -98,7 +98,14 @@ def test_files_and_summary(scene, tmp_path):
     r = next(r for r in rows if r["frame"] == "12" and r["landmark"] == LANDMARKS[2])
     assert r["status"] == "interpolated" and float(r["sigma_m"]) > 0
     kin = list(csv.DictReader(paths[1].read_text().splitlines()))
-    assert {"com_sigma_m", "com_at_m_s2", "com_an_m_s2", "com_radius_m"} <= set(kin[0])
+    assert {"com_sigma_m", "com_at_m_s2", "com_an_m_s2", "com_radius_m", "r_knee_deg", "r_knee_sigma_deg"} <= set(kin[0])
+    from kinematics import joint_angle
+    k = [LANDMARKS.index(n) for n in ("r_hip", "r_knee", "r_ankle")]
+    true_knee = joint_angle(X[:, k[0]], X[:, k[1]], X[:, k[2]])[0]
+    got = np.array([float(r["r_knee_deg"]) for r in kin])
+    sig = np.array([float(r["r_knee_sigma_deg"]) for r in kin])
+    # 0.2 px noise: the knee angle within a degree, and its propagated sigma of that order
+    assert np.nanmax(np.abs(got - true_knee)[5:-5]) < 1.0 and 0.0 < np.median(sig) < 1.0
     summary = json.loads(json.dumps(reconstruction_summary(rec)))
     assert summary["smoother"]["method"] == "quintic spline"
     assert "r_forearm" in summary["segment_lengths"] and summary["release"]["frame"] >= 0
@@ -109,3 +116,30 @@ def test_bad_sigma_shape(scene):
         _run(scene, scene[4], sigma_px=np.ones((2, 3)))
     with pytest.raises(ValueError, match="release_landmark"):
         _run(scene, scene[4], settings=RunSettings(release_landmark="javelin"))
+
+
+def test_two_disagreeing_views_are_dropped_and_bridged(scene):
+    cams, X, _, _, px = scene
+    tracks = px.copy()
+    tracks[2, 8:13, 6] = np.nan  # landmark 6 seen by two cameras in frames 8-12
+    tracks[1, 10, 6] += (0.0, 6.0)  # and wrong in one of them at frame 10 (across the epipolar line:
+    # the cameras are level, so a horizontal error would be undetectable with two views)
+    rec = _run(scene, tracks, sigma_px=np.full(px.shape[:-1], 0.2), settings=RunSettings(max_gap=3))
+    assert rec.status3d[10, 6] == Status.INTERPOLATED and rec.interpolated[10, 6]
+    assert_allclose(rec.raw_m[10, 6], X[10, 6], atol=1e-3)  # the cubic bridge of a smooth 10 ms gap
+    kept = _run(scene, tracks, sigma_px=np.full(px.shape[:-1], 0.2), settings=RunSettings(drop_inconsistent=False))
+    assert not kept.consistent[10, 6] and np.linalg.norm(kept.raw_m[10, 6] - X[10, 6]) > 0.01
+
+
+def test_underestimated_sigma_is_found_and_rescaled(scene):
+    cams, X, _, _, px = scene
+    rng = np.random.default_rng(4)
+    tracks = px + rng.normal(0, 0.6, px.shape)
+    claimed = np.full(px.shape[:-1], 0.2)  # 3x too small
+    rec = _run(scene, tracks, sigma_px=claimed, settings=RunSettings(max_gap=0))
+    assert any("scaled by" in n for n in rec.notes)
+    assert rec.rejected.sum() < 0.01 * rec.rejected[0].size  # not a flood of false rejections
+    s3 = np.sqrt(np.trace(rec.raw_cov_m2, axis1=-2, axis2=-1))
+    err = np.linalg.norm(rec.raw_m - X, axis=-1)
+    # the rescaled covariance describes the real error again (within 25 %)
+    assert 0.75 < np.sqrt(np.nanmean(err**2)) / np.sqrt(np.nanmean(s3**2)) < 1.25

@@ -133,7 +133,7 @@ class SynthSettings:
     click_sigma_px : float, px, default 0.5
         Standard deviation per axis of the simulated operator's calibration
         clicks (``control_clicks.csv``, ``circle_clicks.csv``), in ``[0, 20]``.
-    rim_clicks : int, default 16
+    rim_clicks : int, default 20
         Clicks on the throwing circle's rim per camera (evenly spaced around
         it from a random start; those outside the image are dropped), in
         ``[5, 360]``.
@@ -164,7 +164,7 @@ class SynthSettings:
     seed: int = 0
     camera_names: tuple[str, ...] = ()
     click_sigma_px: float = 0.5
-    rim_clicks: int = 16
+    rim_clicks: int = 20
 
     def __post_init__(self):
         n = _integer(self.n_cameras, "n_cameras")
