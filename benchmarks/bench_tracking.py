@@ -120,6 +120,7 @@ QUICK = {
 ACCURACY_TRIALS = {"accuracy": {}, "accuracy-3cam": {"n_cameras": 3, "angle_deg": 120.0}}
 TRACK_TRIAL_ROUNDS = (0, 3)  # cameras independent; the default re-anchoring rounds
 GROSS_PX = 2.0  # tracking_accuracy's default gross-error threshold
+RENDERED: list[tuple[str, float]] = []  # (trial folder, seconds) rendered by this run (the others were cached)
 
 
 def log(msg: str) -> None:
@@ -155,7 +156,9 @@ def synthetic_trial(name: str, options: dict) -> tuple[Path, float]:
         f"{settings.image_size[0]}x{settings.image_size[1]} -> {folder.relative_to(REPO)}")
     t0 = time.perf_counter()
     make_synthetic_trial(folder, settings=settings, replace=True)
-    return folder, time.perf_counter() - t0
+    seconds = time.perf_counter() - t0
+    RENDERED.append((folder.name, seconds))
+    return folder, seconds
 
 
 def seeds_for(truth) -> list[dict]:
@@ -396,8 +399,10 @@ def compare_trackers(name: str, options: dict, cfg: dict) -> dict:
              ("flagged by the cross-check", [f"{r['n_flagged']:d}" for r in runs.values()]),
              ("re-anchoring rounds run", [f"{r['rounds_run']:d}" for r in runs.values()])]
     r0 = runs[f"track_trial r={TRACK_TRIAL_ROUNDS[0]}"]
-    same = bool(np.array_equal(r0["xy"], res_cam["xy"], equal_nan=True)
-                and np.array_equal(r0["status"], res_cam["status"]))
+    same_status = bool(np.array_equal(r0["status"], res_cam["status"]))
+    same_nan = bool(np.array_equal(np.isnan(r0["xy"]), np.isnan(res_cam["xy"])))
+    both = np.isfinite(r0["xy"]) & np.isfinite(res_cam["xy"])
+    max_dxy = float(np.max(np.abs(r0["xy"] - res_cam["xy"])[both])) if both.any() else 0.0
     per_cam = {cam: _accuracy(res_cam["xy"][c:c + 1], res_cam["status"][c:c + 1], res_cam["sigma"][c:c + 1],
                               truth, slice(c, c + 1)).as_dict() for c, cam in enumerate(truth.cameras)}
     best = runs[f"track_trial r={TRACK_TRIAL_ROUNDS[-1]}"]
@@ -406,7 +411,7 @@ def compare_trackers(name: str, options: dict, cfg: dict) -> dict:
            "n_landmarks": int(truth.visible.shape[2]), "cameras": list(truth.cameras),
            "columns": {m: a.as_dict() for m, a in cols.items()},
            "runs": {m: {k: v for k, v in r.items() if k not in ("xy", "status", "sigma")} for m, r in runs.items()},
-           "track_camera_per_camera": per_cam, "rounds0_identical_to_track_camera": same,
+           "track_camera_per_camera": per_cam, "rounds0_vs_track_camera": {"same_status": same_status, "same_missing": same_nan, "max_abs_dxy_px": max_dxy},
            "table": accuracy_table(cols) + "\n" + _extra_rows(cols, extra),
            "worst_landmarks": {"track_camera": worst_landmarks(res_cam, truth), "track_trial": worst_landmarks(best, truth)}}
     print(f"{name} ({out['n_cameras']} cameras):\n{out['table']}", flush=True)
@@ -705,8 +710,11 @@ def markdown(report: dict) -> str:
         f"Trials: `kinodigit.make_synthetic_trial` with {json.dumps(BASE_SYNTH)} and the default motion "
         "(limb occlusions included), other fields default (`vision.SynthSettings`); seeds: one simulated click per "
         f"landmark per camera at its first visible frame, truth + N(0, {CLICK_SIGMA_PX} px) per axis "
-        f"(`kinodigit.simulated_clicks`, seed {CLICK_SEED}). Tracker: `vision.track_camera` with the default "
-        "`TrackerSettings` (recorded in the JSON). Definitions: `kinodigit/track_eval.py` (confident = seeded, "
+        f"(`kinodigit.simulated_clicks`, seed {CLICK_SEED}). Trackers: `vision.track_camera` and `kinodigit.track_trial` "
+        "with the default `TrackerSettings` and `MultiviewSettings` (recorded in the JSON). "
+        f"Trials rendered during this run: {len(report['rendered'])} ({sum(r[1] for r in report['rendered']):.0f} s); "
+        "the others were reused from `benchmarks/.cache/` (rendered earlier with the same settings and renderer "
+        "source), so the run time excludes their rendering. Definitions: `kinodigit/track_eval.py` (confident = seeded, "
         "corrected or tracked; errors over confident visible samples; an occlusion is an invisible run between "
         "visible frames).", "",
         f"## Acceptance (issue 3): `kinodigit.track_trial` (rounds={TRACK_TRIAL_ROUNDS[-1]}, the default), "
@@ -730,8 +738,10 @@ def markdown(report: dict) -> str:
         out += [f"### {acc['n_cameras']} cameras ({', '.join(acc['cameras'])}), {acc['n_frames']} frames, "
                 f"1024x768, options {json.dumps({k: v for k, v in acc['options'].items() if k != 'duration_s'})}",
                 "", "```text", acc["table"], "```", "",
-                f"`track_trial(rounds=0)` identical to `track_camera` (positions and statuses): "
-                f"{'yes' if acc['rounds0_identical_to_track_camera'] else 'NO'}."]
+                "`track_trial(rounds=0)` against `track_camera` (it tracks `vision.CachedFrames`: 16-bit cache, the same grey values up to float32 rounding): "
+                f"statuses {'identical' if acc['rounds0_vs_track_camera']['same_status'] else 'DIFFERENT'}, missing "
+                f"samples {'identical' if acc['rounds0_vs_track_camera']['same_missing'] else 'DIFFERENT'}, positions "
+                f"within {acc['rounds0_vs_track_camera']['max_abs_dxy_px']:.1e} px."]
         wrong = [w for r in acc["runs"].values() for w in r["anchors_wrong"]]
         if wrong:
             out += ["", "Anchors off the truth (camera, landmark, frame, error px, hidden): "
@@ -752,8 +762,7 @@ def markdown(report: dict) -> str:
         out += [f"### `track_camera` versus noise (grey levels, blur {BASE_SYNTH['blur_sigma_px']} px) and blur "
                 f"(noise {BASE_SYNTH['noise_sigma']:g}), {s['sweep_duration_s']} s trials, 2 cameras", "",
                 f"Variants: noise {', '.join(f'{v:g}' for v in s['noise_levels'])}; blur "
-                f"{', '.join(f'{v:g} px' for v in s['blur_levels_px'])}."
-                + (f" {report['sweep_note']}" if report.get("sweep_note") else ""), "",
+                f"{', '.join(f'{v:g} px' for v in s['blur_levels_px'])}.", "",
                 "```text", sw["table"], "```"]
     if "speed" in report:
         sp = report["speed"]
@@ -810,7 +819,8 @@ def main(argv=None) -> int:
     report["settings"] = {**cfg, "base_synth_options": BASE_SYNTH, "accuracy_trials": ACCURACY_TRIALS,
                           "track_trial_rounds": TRACK_TRIAL_ROUNDS, "click_sigma_px": CLICK_SIGMA_PX,
                           "click_seed": CLICK_SEED, "synth_defaults": dataclasses.asdict(vision.SynthSettings()),
-                          "tracker_settings": dataclasses.asdict(TrackerSettings())}
+                          "tracker_settings": dataclasses.asdict(TrackerSettings()),
+                          "multiview_settings": dataclasses.asdict(kinodigit.MultiviewSettings())}
     log(f"machine: {report['machine']}")
     if "a" in args.sections:
         section_accuracy(cfg, report)
@@ -825,6 +835,7 @@ def main(argv=None) -> int:
     if "d" in args.sections:
         section_memory(cfg, report)
     report["run_time_s"] = time.perf_counter() - t_start
+    report["rendered"] = list(RENDERED)
     report["load_average_end"] = list(os.getloadavg())
     out_dir.mkdir(parents=True, exist_ok=True)
     if "accuracy" in report:

@@ -35,6 +35,7 @@ from .control_files import (
     write_control_points,
 )
 from .ellipse import Ellipse, ellipse_conic, ellipse_points, fit_ellipse
+from .rim_edges import RimEdges, find_rim_edges
 from .calibfile import CalibrationFileError, calibration_to_toml, read_calibration, write_calibration
 from .camera import Camera, distort_points, look_at_camera, pixel_rays, project, undistort_points
 from .dlt import (
@@ -122,6 +123,8 @@ __all__ = [
     "fit_ellipse",
     "ellipse_conic",
     "ellipse_points",
+    "RimEdges",
+    "find_rim_edges",
     "CIRCLE_DIAMETERS_M",
     "CirclePose",
     "circle_pose",

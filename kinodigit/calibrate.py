@@ -54,6 +54,7 @@ from calib import (
     calibrate_pnp,
     calibration_warnings,
     circle_pose,
+    find_rim_edges,
     ground_tilt_deg,
     leave_one_out,
     pair_control_points,
@@ -247,6 +248,7 @@ def calibrate_trial(
     bundle_every: int = 5,
     use_circle: bool = False,
     circle_center_m=(0.0, 0.0, 0.0),
+    rim_image: str = "auto",
 ) -> TrialCalibration:
     """Calibrate every camera of a trial from its calibration inputs.
 
@@ -285,6 +287,12 @@ def calibrate_trial(
         control points' frame); the circle check is then no longer
         independent of the fit.
     circle_center_m : (3,) float, m
+    rim_image : str
+        Where to find the rim in the image near the rim clicks
+        (``calib.find_rim_edges``): ``"auto"`` -- the camera's
+        ``calibration_images/<camera>.png`` if the trial has it, else the
+        clicks alone; ``"frame0"`` -- the camera's first frame; ``"none"`` --
+        the clicks alone; any other value -- a folder holding ``<camera>.png``.
 
     Returns
     -------
@@ -339,6 +347,8 @@ def calibrate_trial(
         unknown = sorted(set(read_control_clicks(cc_path)) - {c.name for c in spec.cameras})
         if unknown:
             raise TrialError(f"{cc_path}: cameras {', '.join(unknown)} are not in trial.toml")
+    if not isinstance(rim_image, str) or not rim_image:
+        raise TrialError(f"rim_image: expected auto, frame0, none or a folder, got {rim_image!r}")
     cams, reports = [], []
     names3, pts, clicks = (), np.zeros((0, 3)), {}
     if has_points:
@@ -349,21 +359,29 @@ def calibrate_trial(
         if method in ("dlt", "pnp"):
             if name not in clicks:
                 raise TrialError(f"{cc_path}: camera {name!r} has no control-point clicks")
-            rim_opts = {}
-            if use_circle and method == "dlt":
-                if name not in rims:
-                    raise TrialError(f"{rim_path}: camera {name!r} has no rim clicks (needed by --use-circle)")
-                rim_opts = {"rim_px": rims[name], "circle_radius_m": circle_diameter_m / 2.0,
-                            "circle_center_m": tuple(circle_center_m)}
+            rim_opts, rim_info = {}, None
             report = _wrap(name, cc_path)(_points_camera)(
                 name, method, names3, pts, clicks[name], sizes[name], known.get(name), distortion,
                 fix_principal_point, leave_one_out_check, rim_opts)
+            if use_circle and method == "dlt":
+                if name not in rims:
+                    raise TrialError(f"{rim_path}: camera {name!r} has no rim clicks (needed by --use-circle)")
+                # the rim found in the image needs the lens: that of the fit without the circle
+                rim_pts, rim_info = _rim_points(folder, src, rims[name], report.camera, rim_image, rim_path)
+                rim_opts = {"rim_px": rim_pts, "circle_radius_m": circle_diameter_m / 2.0,
+                            "circle_center_m": tuple(circle_center_m)}
+                report = _wrap(name, cc_path)(_points_camera)(
+                    name, method, names3, pts, clicks[name], sizes[name], known.get(name), distortion,
+                    fix_principal_point, leave_one_out_check, rim_opts)
             if name in rims:
-                report = _with_circle(report, rims[name], circle_diameter_m, rim_path)
+                if rim_info is None:
+                    rim_pts, rim_info = _rim_points(folder, src, rims[name], report.camera, rim_image, rim_path)
+                report = _with_circle(report, rim_pts, circle_diameter_m, rim_path, rim_info)
         else:
             if name not in rims:
                 raise TrialError(f"{rim_path}: camera {name!r} has no rim clicks")
-            report = _wrap(name, rim_path)(_circle_camera)(known[name], rims[name], circle_diameter_m)
+            rim_pts, rim_info = _rim_points(folder, src, rims[name], known[name], rim_image, rim_path)
+            report = _wrap(name, rim_path)(_circle_camera)(known[name], rim_pts, circle_diameter_m, rim_info)
         if name in lens_notes:
             report = dataclasses.replace(report, checks={**report.checks, "lens": lens_notes[name]})
         cams.append(report.camera)
@@ -455,17 +473,48 @@ def _points_camera(name, method, names3, pts, clicks, size, known, distortion, f
     return CameraReport(fit.camera, fit.method, fit.rms_px, names, fit.errors_px, fit.inliers, loo_err)
 
 
-def _with_circle(report: CameraReport, rim, diameter_m, rim_path) -> CameraReport:
+def _rim_points(folder: Path, src, clicks_px, camera: Camera, rim_image: str, rim_path: Path):
+    """The rim points for a camera: found in its image near the clicks, or the clicks; and a note."""
+    import cv2
+
+    if rim_image == "none":
+        return clicks_px, {"rim_source": "clicks"}
+    if rim_image == "frame0":
+        from vision import open_frames
+
+        where = frames_path(folder, src)
+        image = open_frames(where, camera=src.name)[0]
+        where = f"{where} frame 0"
+    else:
+        base = folder / "calibration_images" if rim_image == "auto" else Path(rim_image)
+        path = base / f"{src.name}.png"
+        if not path.is_file():
+            if rim_image == "auto":
+                return clicks_px, {"rim_source": "clicks"}
+            raise TrialError(f"{path}: no such file (--rim-image {rim_image}: expected the image of camera {src.name!r})")
+        image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+        if image is None:
+            raise TrialError(f"{path}: not a readable image (camera {src.name!r})")
+        where = str(path)
     try:
-        fig = _circle_figures(rim, report.camera, diameter_m, pose_camera=report.camera)
+        edges = find_rim_edges(image, clicks_px, camera)
+    except CalibrationError as exc:
+        raise TrialError(f"{rim_path}: camera {src.name!r}: rim in {where}: {exc}") from None
+    return edges.points_px, {"rim_source": f"image {where}", "rim_points_found": edges.n_points,
+                             "rim_samples": edges.n_samples, "rim_edge_rms_px": edges.rms_px}
+
+
+def _with_circle(report: CameraReport, rim, diameter_m, rim_path, rim_info) -> CameraReport:
+    try:
+        fig = {**rim_info, **_circle_figures(rim, report.camera, diameter_m, pose_camera=report.camera)}
     except CalibrationError as exc:
         fig = {"check_failed": f"{rim_path}: {exc}"}
     return dataclasses.replace(report, checks={**report.checks, "circle": fig})
 
 
-def _circle_camera(known: Camera, rim, diameter_m) -> CameraReport:
+def _circle_camera(known: Camera, rim, diameter_m, rim_info) -> CameraReport:
     pose = circle_pose(rim, known, diameter_m=diameter_m)
-    fig = _circle_figures(rim, known, diameter_m)
+    fig = {**rim_info, **_circle_figures(rim, known, diameter_m)}
     return CameraReport(pose.camera, "circle", pose.rms_px, (), pose.residuals_px,
                         np.ones(len(pose.residuals_px), bool), None, {"circle": fig})
 
@@ -519,6 +568,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="dlt: add the rim clicks to the refinement (circle centred at --circle-center-m, z up)")
     p.add_argument("--circle-center-m", type=float, nargs=3, default=(0.0, 0.0, 0.0), metavar=("X", "Y", "Z"),
                    help="centre of the throwing circle in the control points' frame (default 0 0 0)")
+    p.add_argument("--rim-image", default="auto", metavar="auto|frame0|none|DIR",
+                   help="find the rim in an image near the rim clicks: auto = calibration_images/<camera>.png "
+                        "if present; frame0 = the first frame; none = the clicks only; DIR = DIR/<camera>.png")
     p.add_argument("--bundle", action="store_true",
                    help="refine all cameras with the tracked landmarks of out/tracks2d.csv (bundle adjustment)")
     p.add_argument("--bundle-every", type=int, default=5, help="frame step of the samples used by --bundle (default 5)")
@@ -532,7 +584,7 @@ def run(args, progress) -> int:
                              leave_one_out_check=not args.no_leave_one_out, checkerboard=args.checkerboard,
                              board_inner_corners=tuple(args.board_corners), board_square_m=args.square_m,
                              bundle=args.bundle, bundle_every=args.bundle_every, use_circle=args.use_circle,
-                             circle_center_m=tuple(args.circle_center_m))
+                             circle_center_m=tuple(args.circle_center_m), rim_image=args.rim_image)
     for path in write_calibration_outputs(args.trial, result):
         print(f"wrote {path}")
     for r in result.reports:

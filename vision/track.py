@@ -398,6 +398,7 @@ def _refine(frames, arr: _Arrays, keys, s: TrackerSettings, shape, skipped: list
         tracked &= mask[:, None]
         clicked &= mask[:, None]
     halves = {}
+    refined = np.zeros((T, K), dtype=bool)
     busy = (tracked | clicked).any(axis=1)
     for t in range(T) if s.refine_symmetric else ():
         if tick is not None:
@@ -411,9 +412,18 @@ def _refine(frames, arr: _Arrays, keys, s: TrackerSettings, shape, skipped: list
                     halves[k] = max(3, round(1.5 * blob_scale(frame, arr.xy[t, k])))
                 centre, sg = _symmetric(frame, tuple(arr.xy[t, k]), halves[k], s)
                 if centre is not None:
+                    refined[t, k] = True
                     arr.xy[t, k] = centre
                     arr.sigma[t, k] = sg if tracked[t, k] else math.hypot(s.sigma_scale * sg, s.sigma_floor_px)
     arr.sigma[tracked] = np.hypot(s.sigma_scale * arr.sigma[tracked], s.sigma_floor_px)
+    if s.refine_symmetric and s.flag_asymmetric:
+        # a marker (most of its samples symmetric) that is not symmetric in a frame is partly hidden there:
+        # its template match is pulled towards the visible part, so the sample is doubtful
+        tried = tracked | clicked
+        n_tried = tried.sum(axis=0)
+        marker = (n_tried > 0) & (refined.sum(axis=0) >= 0.5 * np.maximum(n_tried, 1))
+        doubtful = tracked & ~refined & marker[None, :]
+        arr.status[doubtful] = int(Status.PREDICTED)
 
 
 def _symmetric(frame, xy, half: int, s: TrackerSettings):

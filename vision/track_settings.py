@@ -116,6 +116,11 @@ class TrackerSettings:
         template match is biased by wherever the template was cut; the
         centre of symmetry is not. Natural landmarks (not symmetric) keep
         the template match.
+    flag_asymmetric : bool
+        With ``refine_symmetric``: a landmark that is a marker (at least half
+        of its samples are point-symmetric) is flagged ``PREDICTED`` in the
+        frames where it is not: partly hidden, its template match is pulled
+        towards the visible part.
     sigma_scale : float
         Factor on the peak-shape uncertainty (:mod:`vision.subpixel`) in
         the reported ``sigma_px``, >= 0.
@@ -164,6 +169,7 @@ class TrackerSettings:
     snap_min_symmetry: float = 0.8
     fb_tolerance_px: float = 1.0
     refine_symmetric: bool = True
+    flag_asymmetric: bool = True
     sigma_scale: float = 0.45
     sigma_floor_px: float = 0.01
 
@@ -225,7 +231,8 @@ class TrackerSettings:
         real("snap_seeds_px", 0.0, math.inf)
         real("snap_min_symmetry", -1.0, 1.0)
         real("fb_tolerance_px", 0.0, math.inf, open_low=True)
-        if not isinstance(self.refine_symmetric, bool):
-            raise ValueError(f"refine_symmetric: expected True or False, got {self.refine_symmetric!r}")
+        for name in ("refine_symmetric", "flag_asymmetric"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name}: expected True or False, got {getattr(self, name)!r}")
         real("sigma_scale", 0.0, math.inf)
         real("sigma_floor_px", 0.0, math.inf)

@@ -547,3 +547,22 @@ def test_template_sizes_follow_the_size_of_the_seeded_feature():
     assert _rms_px(res.xy_px[:, 0], truth) < 0.2
     fixed = track_camera(frames, {0: [(0, *truth[0])]}, n_landmarks=1, settings=TrackerSettings(template_scale=0.0))
     assert_array_equal(fixed.status[1:, 0], Status.LOST)
+
+
+def test_a_partly_hidden_marker_is_flagged_not_trusted():
+    truth = _curve(16)
+    frames = _render(truth, seed=21, radius_px=6.0)
+    for t in (8, 9, 10):  # a flat occluder covers the right part of the marker (about a third of it)
+        x, y = np.round(truth[t]).astype(int)
+        frames[t, y - 10 : y + 11, x + 3 : x + 14] = 0.4
+    plain = track_camera(frames, {0: [(0, *truth[0])]}, n_landmarks=1,
+                         settings=TrackerSettings(flag_asymmetric=False))
+    # without the check all three are trusted, about 1 px off (measured 1.15, 1.16, 1.00 px)
+    assert (plain.status[8:11, 0] == Status.TRACKED).all()
+    assert np.hypot(*(plain.xy_px[8:11, 0] - truth[8:11]).T).min() > 0.8
+    res = track_camera(frames, {0: [(0, *truth[0])]}, n_landmarks=1)
+    st = res.status[:, 0]
+    assert (st[1:8] == Status.TRACKED).all() and (st[11:] == Status.TRACKED).all()
+    assert (st[8:11] != Status.TRACKED).sum() >= 2  # not symmetric there: flagged
+    ok = st == Status.TRACKED
+    assert np.hypot(*(res.xy_px[ok, 0] - truth[ok]).T).max() < 1.5  # measured: the one kept is frame 8
