@@ -28,6 +28,7 @@ from calib import (
     calibrate_lens_from_images,
     calibrate_pnp,
     circle_pose,
+    find_rim_edges,
     project,
     read_anipose_calibration,
     read_dlt_coefficients,
@@ -47,6 +48,8 @@ from vision.synth import (
     circle_rim_points_m,
     control_points_m,
     frame_times_s,
+    render_background,
+    render_calibration_image,
     render_checkerboards,
     simulated_calibration_clicks,
 )
@@ -126,6 +129,40 @@ def bench_circle(n_mc: int):
                     wrong += t > 5
             rows.append(f"| {distance_m:g} | {n_rim} | {_stats(scale)} | {_stats(tilt)} | {wrong} of {len(tilt)} |")
     head = ("| distance m | rim clicks | scale err % rms / p95 / max | tilt deg rms / p95 / max | wrong branch |\n"
+            "|---|---|---|---|---|")
+    return head + "\n" + "\n".join(rows)
+
+
+def bench_rim_image(n_mc: int):
+    """Circle-only pose from 16 clicks vs from the rim found in the calibration image near those clicks."""
+    rows = []
+    for distance_m in (20.0, 50.0):
+        s, cams = _scene(distance_m=distance_m)
+        backgrounds = [render_background(cam, s) for cam in cams]
+        acc = {k: {"scale": [], "tilt": []} for k in ("clicks", "image")}
+        kept, secs = [], []
+        for seed in range(n_mc):
+            rng = np.random.default_rng([seed, 17])
+            for c, cam in enumerate(cams):
+                img, _ = render_calibration_image(cam, s.replace(seed=seed), background=backgrounds[c],
+                                                  camera_index=c)
+                rim = project(circle_rim_points_m(16, phase_rad=rng.uniform(0, 2 * np.pi)), cam)
+                rim = rim + rng.normal(0, SIGMA, rim.shape)
+                intr = cam.replace(rvec=(0, 0, 0), tvec_m=(0, 0, 0))
+                t0 = time.perf_counter()
+                edges = find_rim_edges(img, rim, intr)
+                secs.append(time.perf_counter() - t0)
+                kept.append(edges.n_points)
+                for key, pts in (("clicks", rim), ("image", edges.points_px)):
+                    pose = circle_pose(pts, intr)
+                    acc[key]["scale"].append(100 * (pose.distance_m / np.linalg.norm(cam.t) - 1))
+                    acc[key]["tilt"].append(math.degrees(math.acos(min(1.0, float(pose.normal_cam @ cam.R[:, 2])))))
+        for key, label in (("clicks", "16 clicks"), ("image", f"rim in the image near the 16 clicks "
+                                                                f"({np.mean(kept):.0f} points, {np.mean(secs):.2f} s)")):
+            e = acc[key]
+            rows.append(f"| {distance_m:g} | {label} | {_stats(e['scale'])} | {np.mean(e['scale']):+.3f} | "
+                        f"{_stats(e['tilt'])} |")
+    head = ("| distance m | rim points | scale err % rms / p95 / max | scale err % mean | tilt deg rms / p95 / max |\n"
             "|---|---|---|---|---|")
     return head + "\n" + "\n".join(rows)
 
@@ -287,6 +324,15 @@ def main(argv=None) -> int:
         "vertical hint chose the other solution of the two-fold ambiguity (tilt > 5 deg).",
         "",
         bench_circle(max(n // 2, 10)),
+        "",
+        "### Rim found in the image (`calib.find_rim_edges`, `kinodigit calibrate --rim-image`)",
+        "",
+        "The same cameras' calibration images (`vision.synth.render_calibration_image`: the rim is a 5 cm "
+        "white band outside the circle's inner edge, 0.6 px blur, 2 grey levels noise, a new noise realisation "
+        f"per seed); 16 clicks at 0.5 px give the first ellipse, the edge is then measured every 2 deg along "
+        f"its normals (gradient maximum, parabola-refined, outliers rejected). {max(n // 20, 3)} seeds x 3 cameras.",
+        "",
+        bench_rim_image(max(n // 20, 3)),
         "",
         "## Lens from a synthetic checkerboard set",
         "",

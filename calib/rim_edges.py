@@ -44,6 +44,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from scipy.ndimage import map_coordinates
 
 from .calibrate_points import CalibrationError
 from .camera import Camera, distort_points, undistort_points
@@ -121,9 +122,9 @@ def _search(img, ellipse, camera, phi, *, search_px, step_px, smooth_px, sign):
     s = np.arange(-search_px, search_px + 0.5 * step_px, step_px)
     n_in = len(s)
     ideal = centre[:, None, :] + s[None, :, None] * normal[:, None, :]
-    px = distort_points(ideal, camera).astype(np.float32)
-    inside = np.all((px >= 0) & (px <= np.array([w - 1, h - 1], np.float32)), axis=(1, 2))
-    prof = cv2.remap(img, px[..., 0], px[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    px = distort_points(ideal, camera)
+    inside = np.all((px >= 0) & (px <= np.array([w - 1, h - 1])), axis=(1, 2))
+    prof = map_coordinates(img, [px[..., 1].ravel(), px[..., 0].ravel()], order=3, mode="nearest").reshape(px.shape[:2])
     if smooth_px > 0:
         sig = smooth_px / step_px
         half = int(np.ceil(3 * sig))

@@ -83,6 +83,19 @@ def _synth_settings(args):
     return synth_settings_from_options(options)
 
 
+def _count(low: int):
+    """An argparse type: an integer >= ``low``."""
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer >= {low}, got {text!r}") from None
+        if v < low:
+            raise argparse.ArgumentTypeError(f"expected an integer >= {low}, got {v}")
+        return v
+    return parse
+
+
 def _run_arguments(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("processing")
     g.add_argument("--cutoff-hz", type=float, default=10.0, help="Butterworth low-pass cut-off (default 10 Hz)")
@@ -96,6 +109,13 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--triangulation", choices=("robust", "linear"), default="robust",
                    help="robust: ML refinement and sigma-scaled outlier-view rejection (default); linear: DLT only")
     g.add_argument("--release-landmark", default=None, help="landmark whose release parameters go into summary.json")
+    g = p.add_argument_group("tracking")
+    g.add_argument("--rounds", type=_count(0), default=3,
+                   help="cross-camera re-acquisition rounds after tracking (0: cameras independent; default 3)")
+    g.add_argument("--workers", type=_count(1), default=None,
+                   help="processes tracking cameras at once (default: one per camera, up to the CPUs)")
+    g.add_argument("--no-resume", action="store_true",
+                   help="track again even where results saved in out/.tracking/ are still valid")
 
 
 #: Subcommands kept in modules of their own (``kinodigit.<name>``), one line each. Each module has
@@ -154,7 +174,8 @@ def _run_settings(args):
 
     return RunSettings(cutoff_hz=args.cutoff_hz, max_gap=args.max_gap, sex=args.sex, smoother=args.smoother,
                        smooth_space=args.smooth_space, segment_model=args.segment_model,
-                       triangulation=args.triangulation, release_landmark=args.release_landmark)
+                       triangulation=args.triangulation, release_landmark=args.release_landmark,
+                       multiview_rounds=args.rounds)
 
 
 def main(argv=None) -> int:
@@ -184,7 +205,8 @@ def main(argv=None) -> int:
         elif args.command == "run":
             from .pipeline import run_trial, write_outputs
 
-            result = run_trial(args.trial, settings=settings, progress=progress)
+            result = run_trial(args.trial, settings=settings, progress=progress, workers=args.workers,
+                               resume=not args.no_resume)
             paths = write_outputs(args.trial, result)
             progress.close()
             for path in paths:

@@ -19,19 +19,9 @@ __all__ = ["COMMAND", "add_parser", "run", "format_track_summary"]
 COMMAND = "track"
 
 
-def _count(low: int):
-    def parse(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected an integer >= {low}, got {text!r}") from None
-        if v < low:
-            raise argparse.ArgumentTypeError(f"expected an integer >= {low}, got {v}")
-        return v
-    return parse
-
-
 def add_parser(subparsers) -> argparse.ArgumentParser:
+    from .cli import _count
+
     p = subparsers.add_parser(
         COMMAND, help="track the seeded landmarks of every camera; write out/tracks2d.csv and a summary",
         description="Track the landmarks seeded in seeds.csv through every camera's frames (one process per "
