@@ -9,15 +9,17 @@ the image), each to a fraction of a pixel:
    :func:`calib.fit_ellipse` (ideal pixels).
 2. At each sample the grey-level profile is read along the ellipse's
    outward normal (ideal pixels, mapped through the lens distortion to the
-   image and sampled bilinearly, ``cv2.remap``), ``search_px`` either side,
-   in steps of ``step_px``.
+   image and sampled by a cubic spline, ``scipy.ndimage.map_coordinates``),
+   ``search_px`` either side, in steps of ``step_px``. (Bilinear sampling
+   would not do: its derivative is constant between pixel borders and pulls
+   the gradient maximum towards them, by up to 0.2 px.)
 3. The profile's derivative (central differences of the profile smoothed by
    a Gaussian of ``smooth_px``) is largest where the edge is; its sign is the
    edge's polarity (``"rising"``: brighter outwards, as the white band
    outside a darker circle's inner edge). A parabola through the largest
    sample and its two neighbours places the maximum to a fraction of a step.
 4. Samples whose edge is weak (a peak below ``min_contrast`` of the median
-   peak), lies at the end of the window, or falls outside the image are
+   peak, or below 0.1 % of the image's grey range per pixel), lies at the end of the window, or falls outside the image are
    dropped; an ellipse is fitted to the rest, and samples further from it
    than ``outlier_sigma`` robust standard deviations (at least
    ``min_outlier_px``) are dropped and the ellipse refitted, until nothing
@@ -44,7 +46,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy.ndimage import map_coordinates
+from scipy.ndimage import map_coordinates, spline_filter
 
 from .calibrate_points import CalibrationError
 from .camera import Camera, distort_points, undistort_points
@@ -124,7 +126,8 @@ def _search(img, ellipse, camera, phi, *, search_px, step_px, smooth_px, sign):
     ideal = centre[:, None, :] + s[None, :, None] * normal[:, None, :]
     px = distort_points(ideal, camera)
     inside = np.all((px >= 0) & (px <= np.array([w - 1, h - 1])), axis=(1, 2))
-    prof = map_coordinates(img, [px[..., 1].ravel(), px[..., 0].ravel()], order=3, mode="nearest").reshape(px.shape[:2])
+    prof = map_coordinates(img, [px[..., 1].ravel(), px[..., 0].ravel()], order=3, mode="nearest",
+                           prefilter=False).reshape(px.shape[:2])
     if smooth_px > 0:
         sig = smooth_px / step_px
         half = int(np.ceil(3 * sig))
@@ -239,6 +242,8 @@ def find_rim_edges(
     if not (isinstance(passes, int) and passes >= 1):
         raise CalibrationError(f"passes: expected a positive int, got {passes!r}")
     sign = _POLARITIES[polarity]
+    floor = 1e-3 * float(np.ptp(img)) or np.inf  # an edge rises by >= 0.1 % of the grey range per px
+    img = spline_filter(img, order=3, mode="nearest")  # the cubic-spline coefficients, once
     ellipse = fit_ellipse(undistort_points(np.asarray(rim_px, float), camera))
     phi = np.deg2rad(np.arange(0.0, 360.0, float(step_deg)))
     for _ in range(passes):
@@ -247,7 +252,7 @@ def find_rim_edges(
         offset, strength, pts = _search(img, ellipse, camera, phi, search_px=window, step_px=float(step_px),
                                         smooth_px=float(smooth_px), sign=sign)
         n_samples = int(np.sum(np.isfinite(strength)))
-        ok = np.isfinite(offset)
+        ok = np.isfinite(offset) & (strength > floor)
         if ok.any():
             ok &= strength >= min_contrast * np.median(strength[ok])
         if ok.sum() < max(min_points, 5):

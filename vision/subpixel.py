@@ -181,29 +181,31 @@ def subpixel_peak(scores, at=None) -> tuple[float, float, np.ndarray] | None:
         i, j = (int(a) for a in at)
     if not (0 < i < r.shape[0] - 1 and 0 < j < r.shape[1] - 1):
         return None
-    p = r[i - 1 : i + 2, j - 1 : j + 2]
-    if not np.all(np.isfinite(p)):
+    (p00, p01, p02), (p10, p11, p12), (p20, p21, p22) = r[i - 1 : i + 2, j - 1 : j + 2].tolist()
+    if not all(math.isfinite(v) for v in (p00, p01, p02, p10, p11, p12, p20, p21, p22)):
         return None
-    cols = p.sum(axis=0)  # sums over v for u = -1, 0, 1
-    rows = p.sum(axis=1)  # sums over u for v = -1, 0, 1
-    b = (cols[2] - cols[0]) / 6.0
-    c = (rows[2] - rows[0]) / 6.0
-    d = (cols[0] - 2.0 * cols[1] + cols[2]) / 6.0
-    g = (rows[0] - 2.0 * rows[1] + rows[2]) / 6.0
-    e = (p[0, 0] - p[0, 2] - p[2, 0] + p[2, 2]) / 4.0
-    hess = np.array([[2.0 * d, e], [e, 2.0 * g]])
-    det = hess[0, 0] * hess[1, 1] - e * e
+    c0, c1, c2 = p00 + p10 + p20, p01 + p11 + p21, p02 + p12 + p22  # sums over v for u = -1, 0, 1
+    r0, r1, r2 = p00 + p01 + p02, p10 + p11 + p12, p20 + p21 + p22  # sums over u for v = -1, 0, 1
+    b = (c2 - c0) / 6.0
+    c = (r2 - r0) / 6.0
+    d = (c0 - 2.0 * c1 + c2) / 6.0
+    g = (r0 - 2.0 * r1 + r2) / 6.0
+    e = (p00 - p02 - p20 + p22) / 4.0
+    hxx, hyy = 2.0 * d, 2.0 * g
+    hess = np.array([[hxx, e], [e, hyy]])
+    det = hxx * hyy - e * e
     delta = None
-    if hess[0, 0] < 0 and det > 0:
-        delta = -np.linalg.solve(hess, [b, c])
-        if np.any(np.abs(delta) > 1.0):
-            delta = None
+    if hxx < 0 and det > 0:
+        du = -(hyy * b - e * c) / det  # -H^-1 (b, c), Cramer's rule
+        dv = -(hxx * c - e * b) / det
+        if abs(du) <= 1.0 and abs(dv) <= 1.0:
+            delta = (du, dv)
     if delta is None:  # separable three-point parabolas through the centre
-        delta = np.zeros(2)
-        for axis, (lo, mid, hi) in enumerate(((p[1, 0], p[1, 1], p[1, 2]), (p[0, 1], p[1, 1], p[2, 1]))):
+        delta = [0.0, 0.0]
+        for axis, (lo, mid, hi) in enumerate(((p10, p11, p12), (p01, p11, p21))):
             curv = lo - 2.0 * mid + hi
             if curv < 0:
-                delta[axis] = np.clip(0.5 * (lo - hi) / curv, -0.5, 0.5)
+                delta[axis] = min(max(0.5 * (lo - hi) / curv, -0.5), 0.5)
     return float(j + delta[0]), float(i + delta[1]), hess
 
 

@@ -59,13 +59,35 @@ def test_pnp_and_circle_with_true_intrinsics(small_trial):
     for t, e in zip(truth, res.cameras):
         # known intrinsics: PnP centre within 0.5 % of 50 m
         assert np.linalg.norm(e.center_m - t.center_m) < 0.005 * np.linalg.norm(t.center_m)
-    res = calibrate_trial(small_trial, method="circle")
-    for t, e in zip(truth, res.cameras):
+    res = calibrate_trial(small_trial, method="circle", rim_image="none")
+    for t, e, r in zip(truth, res.cameras, res.reports):
         # the circle fixes height and distance (not the azimuth); at 50 m in a 512 px image the
         # ellipse is 270 x 8 px, so 16 clicks at 0.5 px leave ~1 % scale error (RMS)
         assert abs(np.linalg.norm(e.center_m) / np.linalg.norm(t.center_m) - 1) < 0.05
         assert abs(e.center_m[2] - t.center_m[2]) < 0.2
+        assert r.checks["circle"]["rim_source"] == "clicks"
     assert any("circle only" in w for w in res.warnings)
+
+
+def test_circle_with_rim_found_in_the_image(small_trial):
+    truth = read_calibration(small_trial / "truth" / "cameras.toml")
+    clicks = calibrate_trial(small_trial, method="circle", rim_image="none")
+    auto = calibrate_trial(small_trial, method="circle")  # calibration_images/<camera>.png are there
+    frame0 = calibrate_trial(small_trial, method="circle", rim_image="frame0")
+    for k, t in enumerate(truth):
+        fig = auto.reports[k].checks["circle"]
+        assert fig["rim_source"].endswith(f"calibration_images/{t.name}.png")
+        assert fig["rim_points_found"] > 100 and fig["rim_edge_rms_px"] < 0.5
+        assert frame0.reports[k].checks["circle"]["rim_source"].endswith("frame 0")
+        err = [abs(np.linalg.norm(r.cameras[k].center_m) / np.linalg.norm(t.center_m) - 1)
+               for r in (clicks, auto, frame0)]
+        # the 8 px tall ellipse: ~150 edge points instead of 16 clicks; measured 0.6-0.7 % against 0.8-1.1 %
+        # from the clicks (the benchmark's Monte Carlo at 20 and 50 m: benchmarks/results/calibration.md)
+        assert err[1] < 0.01 and err[2] < 0.015
+    text = auto.report_text()
+    assert "circle rim points found" in text
+    with pytest.raises(TrialError, match="nowhere/A.png: no such file"):
+        calibrate_trial(small_trial, method="circle", rim_image=str(small_trial / "nowhere"))
 
 
 def _append(path, line):
