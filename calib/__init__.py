@@ -36,6 +36,7 @@ from .control_files import (
 )
 from .ellipse import Ellipse, ellipse_conic, ellipse_points, fit_ellipse
 from .rim_edges import RimEdges, find_rim_edges
+from .circle_rig import CircleRig, circle_rig
 from .calibfile import CalibrationFileError, calibration_to_toml, read_calibration, write_calibration
 from .camera import Camera, distort_points, look_at_camera, pixel_rays, project, undistort_points
 from .dlt import (
@@ -125,6 +126,8 @@ __all__ = [
     "ellipse_points",
     "RimEdges",
     "find_rim_edges",
+    "CircleRig",
+    "circle_rig",
     "CIRCLE_DIAMETERS_M",
     "CirclePose",
     "circle_pose",

@@ -80,6 +80,9 @@ class CirclePose:
         Angle between ``up_hint`` and the chosen and the rejected normal.
     alternative : Camera
         The camera of the rejected solution.
+    branch : int
+        Which closed-form solution this is (0 or 1, the order of
+        :func:`circle_pose_candidates`).
     """
 
     camera: Camera
@@ -90,6 +93,7 @@ class CirclePose:
     center_cam_m: np.ndarray
     hint_deviation_deg: np.ndarray
     alternative: Camera
+    branch: int = 0
 
     @property
     def rms_px(self) -> float:
@@ -223,6 +227,7 @@ def circle_pose(
     rod_px=None,
     rod_length_m: float | None = None,
     refine: bool = True,
+    branch: int | None = None,
 ) -> CirclePose:
     """The pose of a camera with known intrinsics from clicks on the rim of a throwing circle.
 
@@ -246,6 +251,10 @@ def circle_pose(
     rod_length_m : float, m, optional
     refine : bool
         Polish the closed-form pose by least squares on the distorted clicks.
+    branch : {0, 1}, optional
+        Take this one of the two closed-form solutions (in the order of
+        :func:`circle_pose_candidates`) instead of letting ``up_hint`` or the
+        rod choose; :func:`calib.circle_rig` tries both with a second camera.
 
     Returns
     -------
@@ -292,6 +301,10 @@ def circle_pose(
             raise CalibrationError(f"rod_length_m: expected a positive length with rod_px, got {rod_length_m!r}")
         err = [abs(ground_length_m(rod_px, cam) - float(rod_length_m)) for cam in cams]
         order = list(np.argsort(err))
+    if branch is not None:
+        if branch not in (0, 1):
+            raise CalibrationError(f"branch: expected 0, 1 or None, got {branch!r}")
+        order = [int(branch), 1 - int(branch)]
     best, other = order[0], order[1]
     n, c = cands[best]
     res = None
@@ -303,7 +316,7 @@ def circle_pose(
     cam = _world_camera(camera, n, c, xd)
     if res is None:
         res = _rim_distances(rim, cam, radius)
-    return CirclePose(cam, ellipse, res, float(diameter_m), n, c, dev[[best, other]], cams[other])
+    return CirclePose(cam, ellipse, res, float(diameter_m), n, c, dev[[best, other]], cams[other], int(best))
 
 
 def _rim_distances(rim_px, cam: Camera, radius_m: float) -> np.ndarray:

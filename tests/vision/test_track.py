@@ -566,3 +566,33 @@ def test_a_partly_hidden_marker_is_flagged_not_trusted():
     assert (st[8:11] != Status.TRACKED).sum() >= 2  # not symmetric there: flagged
     ok = st == Status.TRACKED
     assert np.hypot(*(res.xy_px[ok, 0] - truth[ok]).T).max() < 1.5  # measured: the one kept is frame 8
+
+
+def test_retrack_changes_only_the_corrected_landmark_between_its_stops():
+    truth = np.stack([_curve(30, 30, 30), _curve(30, 40, 70)], axis=1)  # (T, 2, 2)
+    frames = _render(truth, seed=22)
+    seeds = {0: [(0, *truth[0, 0]), (25, *truth[25, 0])], 1: [(0, *truth[0, 1])]}
+    res = track_camera(frames, seeds, n_landmarks=2)
+    # spoil landmark 0 from frame 10 to 20 (as a wrong track would be), then correct it at frame 12
+    bad_xy = res.xy_px.copy()
+    bad_xy[10:21, 0] += (6.0, 0.0)
+    bad = TrackResult(bad_xy, res.score, res.sigma_px, res.status, res.fb_gap_px)
+    new = retrack_camera(frames, bad, seeds, landmark=0, frame=12, xy_px=truth[12, 0])
+    assert new.status[12, 0] == Status.CORRECTED
+    assert_allclose(new.xy_px[12, 0], truth[12, 0], rtol=0, atol=0)  # a correction is stored as given
+    # forwards it re-tracks 13..20 (the old track disagrees), then agrees at 21 and 22 and stops there
+    assert _rms_px(new.xy_px[10:21, 0], truth[10:21, 0]) < 0.2
+    assert_array_equal(new.xy_px[23:, 0], bad.xy_px[23:, 0])  # beyond the agreement: untouched
+    assert_array_equal(new.xy_px[:, 1], bad.xy_px[:, 1])  # the other landmark: untouched
+    assert_array_equal(new.status[:, 1], bad.status[:, 1])
+    assert_array_equal(bad.xy_px, bad_xy)  # the input is not modified
+
+
+def test_retrack_refuses_a_correction_outside_the_image():
+    truth = _curve(5)
+    frames = _render(truth, seed=23)
+    res = track_camera(frames, {0: [(0, *truth[0])]}, n_landmarks=1)
+    with pytest.raises(ValueError, match=r"xy_px: the correction \(500, 10\) px at frame 2 is outside"):
+        retrack_camera(frames, res, {0: [(0, *truth[0])]}, landmark=0, frame=2, xy_px=(500.0, 10.0))
+    with pytest.raises(ValueError, match=r"landmark: expected an index 0\.\.0, got 3"):
+        retrack_camera(frames, res, {0: [(0, *truth[0])]}, landmark=3, frame=2, xy_px=(50.0, 10.0))
