@@ -317,6 +317,9 @@ def _run_pass(frames, keys, *, start: int, step: int, shape, settings: TrackerSe
         for k, (x, y, code) in seeded.items():
             tracks[k].seed(frame, t, (x, y))
             out.store(t, k, code, (x, y), 1.0, s.seed_sigma_px)
+            if tracks[k].core.flat:
+                skipped.append(f"landmark {k}, frame {t}: seed ({x:g}, {y:g}) px is on a flat patch (no texture "
+                               "to match): not tracked from there")
         taken = {int(k): tuple(out.xy[t, k]) for k in np.flatnonzero(np.isin(out.status[t], CONFIDENT + (2,)))}
         if other is not None:
             for k in np.flatnonzero(np.isin(other.status[t], CONFIDENT + (2,))):

@@ -596,3 +596,11 @@ def test_retrack_refuses_a_correction_outside_the_image():
         retrack_camera(frames, res, {0: [(0, *truth[0])]}, landmark=0, frame=2, xy_px=(500.0, 10.0))
     with pytest.raises(ValueError, match=r"landmark: expected an index 0\.\.0, got 3"):
         retrack_camera(frames, res, {0: [(0, *truth[0])]}, landmark=3, frame=2, xy_px=(50.0, 10.0))
+
+
+def test_a_seed_on_a_flat_patch_is_reported():
+    frames = np.full((4, 60, 80), 0.5, np.float32)
+    res = track_camera(frames, {0: [(0, 40.0, 30.0)]}, n_landmarks=1)
+    assert res.skipped == ("landmark 0, frame 0: seed (40, 30) px is on a flat patch (no texture to match): "
+                           "not tracked from there",)
+    assert res.status[0, 0] == Status.SEEDED and (res.status[1:, 0] == Status.LOST).all()
