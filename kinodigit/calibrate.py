@@ -15,9 +15,14 @@ Methods (``--method``):
 * ``pnp`` -- the pose only, with the intrinsics and distortion of the
   present ``calibration.toml`` (RANSAC against mis-clicks).
 * ``circle`` -- the pose of each camera from the rim of the throwing circle
-  (intrinsics from ``calibration.toml``): ground plane, origin and scale;
-  the azimuth follows the camera's optical axis, so several cameras are not
-  related to one another by the circle alone (the report says so).
+  (intrinsics from ``calibration.toml``): ground plane, origin and scale.
+  With several cameras and points seen in common (``control_clicks.csv``
+  without surveyed positions, or ``out/tracks2d.csv``), ``calib.circle_rig``
+  resolves each camera's two-fold ambiguity and relates the cameras by their
+  azimuths; without them the azimuth follows each camera's optical axis and
+  the cameras are not related (the report says so).
+* The rim points are found in the camera's calibration image near the rim
+  clicks (``--rim-image``, ``calib.find_rim_edges``) when the trial has one.
 * ``auto`` (default) -- ``dlt`` when control points and clicks are there,
   else ``circle``. Whenever rim clicks are present they also check the
   cameras found from control points (RMS distance of the clicks from the
@@ -54,7 +59,6 @@ from calib import (
     calibrate_pnp,
     calibration_warnings,
     circle_pose,
-    find_rim_edges,
     ground_tilt_deg,
     leave_one_out,
     pair_control_points,
@@ -67,6 +71,7 @@ from calib import (
     write_calibration,
 )
 
+from .calibrate_rim import circle_rig_step, rim_points as _rim_points
 from .trial import TrialError, frames_path, read_trial
 
 __all__ = [
@@ -349,7 +354,7 @@ def calibrate_trial(
             raise TrialError(f"{cc_path}: cameras {', '.join(unknown)} are not in trial.toml")
     if not isinstance(rim_image, str) or not rim_image:
         raise TrialError(f"rim_image: expected auto, frame0, none or a folder, got {rim_image!r}")
-    cams, reports = [], []
+    cams, reports, rim_used = [], [], {}
     names3, pts, clicks = (), np.zeros((0, 3)), {}
     if has_points:
         names3, pts = read_control_points(cp_path)
@@ -381,6 +386,7 @@ def calibrate_trial(
             if name not in rims:
                 raise TrialError(f"{rim_path}: camera {name!r} has no rim clicks")
             rim_pts, rim_info = _rim_points(folder, src, rims[name], known[name], rim_image, rim_path)
+            rim_used[name] = rim_pts
             report = _wrap(name, rim_path)(_circle_camera)(known[name], rim_pts, circle_diameter_m, rim_info)
         if name in lens_notes:
             report = dataclasses.replace(report, checks={**report.checks, "lens": lens_notes[name]})
@@ -398,8 +404,14 @@ def calibrate_trial(
             warnings.append(f"camera {r.camera.name}: the circle's plane is {tilt:.2f} deg off the control points' "
                             "ground (a scale error above 0.5 %); check the survey or the rim clicks")
     if method == "circle" and len(cams) > 1:
-        warnings.append("circle only: each camera's azimuth follows its own optical axis, so the cameras are not "
-                        "related to one another; add control points for 3-D reconstruction")
+        joint = circle_rig_step(folder, spec, known, rim_used, reports, circle_diameter_m)
+        if joint is None:
+            warnings.append("circle only: each camera's azimuth follows its own optical axis, so the cameras are not "
+                            "related to one another; click common points in control_clicks.csv (or track "
+                            "landmarks) to relate them, or add control points")
+        else:
+            cams, reports, note = joint
+            warnings += note
     return TrialCalibration(folder, method, tuple(cams), tuple(reports), tuple(warnings))
 
 
@@ -471,37 +483,6 @@ def _points_camera(name, method, names3, pts, clicks, size, known, distortion, f
     if loo and len(X) >= 7:
         loo_err = leave_one_out(X, x, fit_fn, point_names=names).errors_px
     return CameraReport(fit.camera, fit.method, fit.rms_px, names, fit.errors_px, fit.inliers, loo_err)
-
-
-def _rim_points(folder: Path, src, clicks_px, camera: Camera, rim_image: str, rim_path: Path):
-    """The rim points for a camera: found in its image near the clicks, or the clicks; and a note."""
-    import cv2
-
-    if rim_image == "none":
-        return clicks_px, {"rim_source": "clicks"}
-    if rim_image == "frame0":
-        from vision import open_frames
-
-        where = frames_path(folder, src)
-        image = open_frames(where, camera=src.name)[0]
-        where = f"{where} frame 0"
-    else:
-        base = folder / "calibration_images" if rim_image == "auto" else Path(rim_image)
-        path = base / f"{src.name}.png"
-        if not path.is_file():
-            if rim_image == "auto":
-                return clicks_px, {"rim_source": "clicks"}
-            raise TrialError(f"{path}: no such file (--rim-image {rim_image}: expected the image of camera {src.name!r})")
-        image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-        if image is None:
-            raise TrialError(f"{path}: not a readable image (camera {src.name!r})")
-        where = str(path)
-    try:
-        edges = find_rim_edges(image, clicks_px, camera)
-    except CalibrationError as exc:
-        raise TrialError(f"{rim_path}: camera {src.name!r}: rim in {where}: {exc}") from None
-    return edges.points_px, {"rim_source": f"image {where}", "rim_points_found": edges.n_points,
-                             "rim_samples": edges.n_samples, "rim_edge_rms_px": edges.rms_px}
 
 
 def _with_circle(report: CameraReport, rim, diameter_m, rim_path, rim_info) -> CameraReport:

@@ -110,12 +110,17 @@ def _load(path: Path, key: str) -> TrackResult | None:
         return None
 
 
-def _camera_job(frames_path, camera: str, cache_path, seeds_c, n_landmarks: int, settings: TrackerSettings):
-    """Track one camera (runs in a worker process): (TrackResult, seconds, frames decoded)."""
+def _camera_job(frames_path, camera: str, cache_path, seeds_c, n_landmarks: int, settings: TrackerSettings,
+                previous: TrackResult | None = None, landmarks=None):
+    """Track one camera (runs in a worker process): (TrackResult, seconds, frames decoded).
+
+    With ``previous`` and ``landmarks`` only those landmarks are tracked again.
+    """
     t0 = time.perf_counter()
     frames = CachedFrames(open_frames(frames_path, camera=camera), cache_path=cache_path)
     try:
-        res = track_camera(frames, seeds_c, n_landmarks=n_landmarks, settings=settings)
+        res = track_camera(frames, seeds_c, n_landmarks=n_landmarks, settings=settings, previous=previous,
+                           landmarks=landmarks)
         decoded = frames.decoded
     finally:
         frames.close()
@@ -178,9 +183,14 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, sett
         results[c] = res
         logger.info("camera %s tracked in %.1f s", names[c], sec)
 
-    def run_round(round_no: int, todo: list[int]) -> None:
+    def run_round(round_no: int, todo: list[int], changed: dict | None = None) -> None:
         t0 = time.perf_counter()
         stage = f"track round {round_no}"
+        def _partial(c):  # re-track only the landmarks that got new key frames
+            if changed is None or results[c] is None:
+                return None, None
+            return results[c], sorted(changed[c])
+
         jobs = {}
         for c in todo:
             key = _job_key(frames_paths[c], keys[c], n_landmarks, s)
@@ -196,8 +206,8 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, sett
             progress(stage, n_done, len(todo))
         if workers > 1 and len(jobs) > 1:
             with concurrent.futures.ProcessPoolExecutor(max_workers=min(workers, len(jobs))) as pool:
-                futures = {pool.submit(_camera_job, frames_paths[c], names[c], caches[c], keys[c], n_landmarks, s): c
-                           for c in jobs}
+                futures = {pool.submit(_camera_job, frames_paths[c], names[c], caches[c], keys[c], n_landmarks, s,
+                                       *_partial(c)): c for c in jobs}
                 for fut in concurrent.futures.as_completed(futures):
                     c = futures[fut]
                     res, sec, _ = fut.result()
@@ -207,7 +217,7 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, sett
                         progress(stage, n_done, len(todo))
         else:
             for c in jobs:
-                res, sec, _ = _camera_job(frames_paths[c], names[c], caches[c], keys[c], n_landmarks, s)
+                res, sec, _ = _camera_job(frames_paths[c], names[c], caches[c], keys[c], n_landmarks, s, *_partial(c))
                 finish(c, *jobs[c], res, sec)
                 n_done += 1
                 if progress is not None:
@@ -249,7 +259,7 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, sett
                         anchors[c].setdefault(k, []).extend(rows)
                 for f in frames:  # hand the decoded frames to the workers
                     f.close()
-                run_round(r, todo)
+                run_round(r, todo, {c: set(new[c]) for c in todo})
                 frames = [CachedFrames(open_frames(p, camera=n), cache_path=cp)
                           for p, n, cp in zip(frames_paths, names, caches)]
                 done_rounds = r

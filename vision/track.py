@@ -477,7 +477,8 @@ def _result(arr: _Arrays, gap, skipped) -> TrackResult:
 
 
 def track_camera(frames, seeds, *, n_landmarks: int, settings: TrackerSettings | None = None,
-                 progress: Callable[[int, int], object] | None = None) -> TrackResult:
+                 progress: Callable[[int, int], object] | None = None, previous: TrackResult | None = None,
+                 landmarks=None) -> TrackResult:
     """Track the seeded landmarks of one camera through all its frames.
 
     See the module docstring for the passes, the reconciliation, the
@@ -501,6 +502,13 @@ def track_camera(frames, seeds, *, n_landmarks: int, settings: TrackerSettings |
     progress : callable (done, total) -> None, optional
         Called after each processed frame with the frames done so far and
         the total over all passes.
+    previous : TrackResult, optional
+        With ``landmarks``: an earlier result of these frames. Only the
+        given landmarks are tracked again (from their keys in ``seeds``);
+        every other landmark's samples are copied from ``previous`` and its
+        confident positions are places taken, as if it were tracked too.
+    landmarks : iterable of int, optional
+        The landmarks to track again (requires ``previous``).
 
     Returns
     -------
@@ -531,6 +539,18 @@ def track_camera(frames, seeds, *, n_landmarks: int, settings: TrackerSettings |
     shape = (size[1], size[0])
     skipped: list[str] = []
     keys = _parse_seeds(seeds, int(n_landmarks), n_frames, size, skipped)
+    subset = None
+    if landmarks is not None or previous is not None:
+        if landmarks is None or not isinstance(previous, TrackResult):
+            raise TypeError("previous, landmarks: expected both (a TrackResult and landmark indices) or neither")
+        if previous.status.shape != (n_frames, int(n_landmarks)):
+            raise ValueError(f"previous: expected a result of shape {(n_frames, int(n_landmarks))}, "
+                             f"got {previous.status.shape}")
+        subset = sorted({operator.index(k) for k in landmarks})
+        keys = {k: v for k, v in keys.items() if k in subset}
+        skipped = []  # the other landmarks' messages are in previous.skipped
+        if not keys:
+            return previous
     for msg in skipped:
         logger.warning("%s", msg)
     if not keys:
@@ -549,14 +569,31 @@ def track_camera(frames, seeds, *, n_landmarks: int, settings: TrackerSettings |
 
     tic = time.perf_counter()
     base = _Arrays.empty(n_frames, int(n_landmarks))
+    if subset is not None:  # the other landmarks, as they were
+        base = _Arrays(previous.xy_px.copy(), previous.score.copy(), previous.sigma_px.copy(),
+                       previous.status.copy())
+        base.status[:, list(keys)] = int(Status.MISSING)
     fwd = _run_pass(frames, keys, start=first, step=1, shape=shape, settings=s, other=base, tick=tick,
                     skipped=skipped)
     bwd = None
     if last > 0:
-        bwd = _run_pass(frames, keys, start=last, step=-1, shape=shape, settings=s, other=fwd, tick=tick,
+        other = fwd
+        if subset is not None:
+            other = _Arrays(base.xy.copy(), base.score.copy(), base.sigma.copy(), base.status.copy())
+            cols = list(keys)
+            other.xy[:, cols], other.status[:, cols] = fwd.xy[:, cols], fwd.status[:, cols]
+        bwd = _run_pass(frames, keys, start=last, step=-1, shape=shape, settings=s, other=other, tick=tick,
                         skipped=skipped)
     arr, gap = _reconcile(fwd, bwd, keys, s)
     _refine(frames, arr, keys, s, shape, skipped, tick=tick)
+    if subset is not None:
+        out = _Arrays(previous.xy_px.copy(), previous.score.copy(), previous.sigma_px.copy(), previous.status.copy())
+        full_gap = previous.fb_gap_px.copy()
+        for k in subset:
+            out.xy[:, k], out.score[:, k], out.sigma[:, k], out.status[:, k] = (
+                arr.xy[:, k], arr.score[:, k], arr.sigma[:, k], arr.status[:, k])
+            full_gap[:, k] = gap[:, k]
+        return _result(out, full_gap, [*previous.skipped, *skipped])
     elapsed = time.perf_counter() - tic
     logger.info("track_camera: %d frames, %d landmarks in %.1f s", n_frames, len(keys), elapsed)
     return _result(arr, gap, skipped)

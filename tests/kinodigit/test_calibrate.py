@@ -66,7 +66,15 @@ def test_pnp_and_circle_with_true_intrinsics(small_trial):
         assert abs(np.linalg.norm(e.center_m) / np.linalg.norm(t.center_m) - 1) < 0.05
         assert abs(e.center_m[2] - t.center_m[2]) < 0.2
         assert r.checks["circle"]["rim_source"] == "clicks"
-    assert any("circle only" in w for w in res.warnings)
+        assert r.method == "circle+common"  # control_clicks.csv relates the cameras
+    # the two cameras related by the control clicks (positions unused): their distance apart as in truth,
+    # within the circle's scale error (~1 % at 50 m with 16 clicks, see above)
+    gap = np.linalg.norm(res.cameras[0].center_m - res.cameras[1].center_m)
+    assert abs(gap / np.linalg.norm(truth[0].center_m - truth[1].center_m) - 1) < 0.05
+    assert not any("circle only" in w for w in res.warnings)
+    (small_trial / "control_clicks.csv").unlink()
+    res = calibrate_trial(small_trial, method="circle", rim_image="none")
+    assert any("circle only" in w for w in res.warnings) and res.reports[0].method == "circle"
 
 
 def test_circle_with_rim_found_in_the_image(small_trial):

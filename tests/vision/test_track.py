@@ -604,3 +604,18 @@ def test_a_seed_on_a_flat_patch_is_reported():
     assert res.skipped == ("landmark 0, frame 0: seed (40, 30) px is on a flat patch (no texture to match): "
                            "not tracked from there",)
     assert res.status[0, 0] == Status.SEEDED and (res.status[1:, 0] == Status.LOST).all()
+
+
+def test_tracking_again_only_some_landmarks_keeps_the_others():
+    truth = np.stack([_curve(20, 30, 30), _curve(20, 40, 70)], axis=1)
+    frames = _render(truth, seed=24)
+    seeds = {0: [(0, *truth[0, 0])], 1: [(0, *truth[0, 1])]}
+    first = track_camera(frames, seeds, n_landmarks=2)
+    more = {0: [(0, *truth[0, 0]), (12, *truth[12, 0], int(Status.TRACKED))], 1: seeds[1]}  # a new key for 0
+    again = track_camera(frames, more, n_landmarks=2, previous=first, landmarks=[0])
+    for name in ("xy_px", "score", "sigma_px", "status"):
+        assert_array_equal(getattr(again, name)[:, 1], getattr(first, name)[:, 1])  # landmark 1: copied
+    assert again.status[12, 0] == Status.TRACKED and again.status[0, 0] == Status.SEEDED
+    assert _rms_px(again.xy_px[:, 0], truth[:, 0]) < 0.2
+    with pytest.raises(TypeError, match=r"previous, landmarks: expected both"):
+        track_camera(frames, seeds, n_landmarks=2, landmarks=[0])
