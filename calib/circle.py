@@ -189,7 +189,13 @@ def _polish(rim_px, camera: Camera, n0, c0, radius_m):
         return (project(X, cam0) - rim_px).ravel()
 
     p0 = np.r_[0.0, 0.0, c0 / scale, phi0]
-    sol = least_squares(fun, p0, method="lm", max_nfev=100 * len(p0))
+    # each click's two residuals depend on the 5 pose parameters and its own rim angle only
+    n = len(rim_px)
+    J = np.zeros((2 * n, 5 + n), bool)
+    J[:, :5] = True
+    J[np.arange(2 * n), 5 + np.arange(2 * n) // 2] = True
+    sol = least_squares(fun, p0, method="trf", jac_sparsity=J, x_scale="jac",
+                        max_nfev=100 * len(p0))
     n, u, v, c = unpack(sol.x)
     res = np.linalg.norm(fun(sol.x).reshape(-1, 2), axis=1)
     return n, c, res

@@ -6,7 +6,7 @@ Flusser, on points normalised to zero mean and unit mean distance (the
 constraint ``4AC - B^2 = 1`` keeps the conic an ellipse). It then minimises
 the sum of squared *orthogonal* distances of the points to the ellipse
 (centre, semi-axes, angle and one foot-point angle per point, Levenberg-
-Marquardt), which removes the algebraic fit's bias on short, noisy arcs, and
+Marquardt-like trust region with the sparse Jacobian of that structure), which removes the algebraic fit's bias on short, noisy arcs, and
 rejects points further than ``outlier_sigma`` robust standard deviations
 (at least ``min_outlier_px``) before a final fit.
 """
@@ -152,7 +152,13 @@ def _geometric_fit(xy: np.ndarray, center, axes, angle):
         pts = ellipse_points(p[:2] * scale, np.exp(p[2:4]), p[4], p[5:])
         return (pts - xy).ravel()
 
-    sol = least_squares(fun, p0, method="lm", max_nfev=100 * len(p0))
+    # each point's two residuals depend on the 5 ellipse parameters and its own foot-point angle only
+    n = len(xy)
+    J = np.zeros((2 * n, 5 + n), bool)
+    J[:, :5] = True
+    J[np.arange(2 * n), 5 + np.arange(2 * n) // 2] = True
+    sol = least_squares(fun, p0, method="trf", jac_sparsity=J, x_scale="jac",
+                        max_nfev=100 * len(p0))
     p = sol.x
     return p[:2] * scale, np.exp(p[2:4]), float(p[4]), p[5:]
 

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from calib import Status
 from kinematics import body_com, load_segment_table
 
 __all__ = ["ErrorStats", "Truth", "error_stats", "evaluate_run", "format_table", "load_truth"]
@@ -91,9 +92,13 @@ def evaluate_run(result, truth: Truth, *, trim_frames: int = 0) -> dict:
     Returns
     -------
     dict
-        ``rows``: name -> ErrorStats (2-D px, 3-D mm, CoM mm, velocity m/s,
-        acceleration m/s²); ``lost_fraction``: the fraction of truly visible
-        2-D samples that the tracker lost or never had; ``com_frames``: the
+        ``rows``: name -> ErrorStats (2-D px of the samples the tracker
+        vouches for (seeded, corrected, tracked) and of those it flagged
+        (predicted); 3-D mm, CoM mm, velocity m/s, acceleration m/s²);
+        ``lost_fraction``: the fraction of truly visible 2-D samples without
+        a vouched-for position; ``unflagged_gross``: vouched-for visible
+        samples more than 2 px off (every gross error should be flagged);
+        ``com_frames``: the
         number of frames (of ``n_frames``) with every landmark the segment
         table needs, hence a centre of mass.
     """
@@ -101,8 +106,10 @@ def evaluate_run(result, truth: Truth, *, trim_frames: int = 0) -> dict:
         raise ValueError("truth: landmarks differ from the run's trial.toml")
     visible = truth.visible
     err2d = _norm(result.tracks_px, truth.points2d_px)
-    found = np.isfinite(err2d)
-    lost_fraction = float(1.0 - (found & visible).sum() / max(int(visible.sum()), 1))
+    vouched = np.isin(result.status2d, (Status.SEEDED, Status.CORRECTED, Status.TRACKED)) & np.isfinite(err2d)
+    flagged = (result.status2d == Status.PREDICTED) & np.isfinite(err2d)
+    lost_fraction = float(1.0 - (vouched & visible).sum() / max(int(visible.sum()), 1))
+    unflagged_gross = int((vouched & visible & (err2d > 2.0)).sum())
 
     table = load_segment_table(sex=result.settings.sex)
     lm = truth.landmarks
@@ -111,7 +118,8 @@ def evaluate_run(result, truth: Truth, *, trim_frames: int = 0) -> dict:
     com_a_true = body_com(truth.accelerations_m_s2, lm, table)
     sl = slice(trim_frames, len(truth.time_s) - trim_frames)
     rows = {
-        "2-D position (px)": error_stats(np.where(visible, err2d, np.nan)),
+        "2-D vouched-for (px)": error_stats(np.where(visible & vouched, err2d, np.nan)),
+        "2-D flagged (px)": error_stats(np.where(visible & flagged, err2d, np.nan)),
         "3-D unsmoothed (mm)": error_stats(1000 * _norm(result.recon.raw_m, truth.positions_m)),
         "3-D smoothed (mm)": error_stats(1000 * _norm(result.recon.points_m, truth.positions_m)),
         "3-D propagated sigma (mm)": error_stats(
@@ -125,7 +133,8 @@ def evaluate_run(result, truth: Truth, *, trim_frames: int = 0) -> dict:
         "CoM acceleration (m/s^2)": error_stats(_norm(result.recon.com_acceleration_m_s2, com_a_true)[sl]),
     }
     com_frames = int(np.isfinite(result.recon.com_m).all(axis=-1).sum())
-    return {"rows": rows, "lost_fraction": lost_fraction, "com_frames": com_frames, "n_frames": len(truth.time_s)}
+    return {"rows": rows, "lost_fraction": lost_fraction, "unflagged_gross": unflagged_gross,
+            "com_frames": com_frames, "n_frames": len(truth.time_s)}
 
 
 def format_table(evaluation: dict, timings_s: dict) -> str:
@@ -134,6 +143,8 @@ def format_table(evaluation: dict, timings_s: dict) -> str:
     for name, st in evaluation["rows"].items():
         lines.append(f"{name:<28}{st.rms:>10.3f}{st.p95:>10.3f}{st.max:>10.3f}{st.n:>8d}")
     lines.append(f"{'lost 2-D samples (fraction)':<28}{evaluation['lost_fraction']:>10.4f}")
+    if "unflagged_gross" in evaluation:
+        lines.append(f"{'unflagged 2-D errors > 2 px':<28}{evaluation['unflagged_gross']:>10d}")
     lines.append(f"{'frames with a CoM':<28}{evaluation['com_frames']:>10d} of {evaluation['n_frames']}")
     lines.append("")
     lines.append(f"{'stage':<28}{'wall time (s)':>14}")

@@ -8,6 +8,7 @@ import cv2
 import numpy as np
 import pytest
 
+from calib import Status
 from kinodigit.cli import main
 
 
@@ -170,7 +171,7 @@ def test_demo_prints_measured_table(tmp_path, capsys):
     code, out, err = run_cli(["-q", "demo", str(tmp_path / "demo"), "--image-size", "384", "288",
                               "--duration-s", "0.15", "--review-rounds", "1"], capsys)
     assert code == 0, err
-    for row in ("2-D position (px)", "3-D smoothed (mm)", "CoM (mm)", "velocity (m/s)", "acceleration (m/s^2)",
+    for row in ("2-D vouched-for (px)", "2-D flagged (px)", "unflagged 2-D errors > 2 px", "3-D smoothed (mm)", "CoM (mm)", "velocity (m/s)", "acceleration (m/s^2)",
                 "lost 2-D samples (fraction)", "track round 0", "render synthetic trial", "clicks:"):
         assert row in out
     assert (tmp_path / "demo" / "out" / "kinematics.csv").is_file()
@@ -179,8 +180,10 @@ def test_demo_prints_measured_table(tmp_path, capsys):
 
     from kinodigit import load_truth, read_tracks2d, read_trial
 
-    rms = float(re.search(r"2-D position \(px\)\s+([0-9.]+)", out).group(1))
+    rms = float(re.search(r"2-D vouched-for \(px\)\s+([0-9.]+)", out).group(1))
     truth = load_truth(tmp_path / "demo")
-    xy = read_tracks2d(tmp_path / "demo" / "out" / "tracks2d.csv", read_trial(tmp_path / "demo"), len(truth.time_s))[0]
-    err = np.linalg.norm(xy - truth.points2d_px, axis=-1)[truth.visible]
+    xy, _, _, status = read_tracks2d(tmp_path / "demo" / "out" / "tracks2d.csv", read_trial(tmp_path / "demo"),
+                                     len(truth.time_s))
+    vouched = np.isin(status, [Status.SEEDED, Status.CORRECTED, Status.TRACKED])
+    err = np.linalg.norm(xy - truth.points2d_px, axis=-1)[truth.visible & vouched]
     assert abs(rms - np.sqrt(np.nanmean(err**2))) <= 0.0005  # printed with 3 decimals
