@@ -323,13 +323,41 @@ def _decode_image_file(path: Path, *, camera: str | None, index: int | None) -> 
     return to_grey_float32(img, name=where)
 
 
+def _frame_slots(files: list[Path]):
+    """Frame index -> file (None for a number missing from an evenly numbered sequence), and the missing numbers.
+
+    The numbering step is the most common difference between consecutive
+    numbers; a gap that is a whole multiple of it is a dropped frame: its
+    index is kept (reading it raises :class:`FrameError`), so the cameras of
+    a trial stay in step. Any other spacing keeps the files as they are.
+    """
+    numbers = [int(re.findall(r"\d+", f.stem)[-1]) for f in files]
+    if len(numbers) < 3:
+        return list(files), {}
+    diffs = np.diff(numbers)
+    step = int(np.bincount(diffs).argmax()) if diffs.min() > 0 else 0
+    if step <= 0 or np.any(diffs % step):
+        return list(files), {}
+    slots: list[Path | None] = []
+    missing: dict[int, int] = {}
+    for f, n, nxt in zip(files, numbers, numbers[1:] + [None]):
+        slots.append(f)
+        if nxt is not None:
+            for m in range(n + step, nxt, step):
+                missing[len(slots)] = m
+                slots.append(None)
+    return slots, missing
+
+
 class ImageFolderFrames(FrameSource):
     """Frames stored as numbered image files in one folder.
 
     Every access decodes one file (no caching), so ``source[i]`` costs the
     same in any order. Frame 0 is decoded when the source is created, to
     know the image size; any later frame of another size raises
-    :class:`FrameError`.
+    :class:`FrameError`. A number missing from an evenly numbered sequence
+    (a dropped frame) keeps its frame index, and reading it raises
+    :class:`FrameError` naming it, so the cameras stay in step.
 
     Parameters
     ----------
@@ -341,17 +369,23 @@ class ImageFolderFrames(FrameSource):
 
     def __init__(self, folder, *, camera: str | None = None):
         self.camera = camera
-        self.files: tuple[Path, ...] = tuple(list_frame_files(folder, camera=camera))
+        files = list_frame_files(folder, camera=camera)
         self.path = Path(os.fspath(folder))
+        self.slots, self.missing = _frame_slots(files)
+        self.files: tuple[Path, ...] = tuple(f for f in self.slots if f is not None)
         first = _decode_image_file(self.files[0], camera=camera, index=0)
         self.image_size = (int(first.shape[1]), int(first.shape[0]))
 
     def __len__(self) -> int:
-        return len(self.files)
+        return len(self.slots)
 
     def _read(self, index: int) -> np.ndarray:
-        frame = _decode_image_file(self.files[index], camera=self.camera, index=index)
-        self._check_size(frame, index, str(self.files[index]))
+        path = self.slots[index]
+        if path is None:
+            raise FrameError(f"{_prefix(self.camera)}{self.path}: frame {index} is missing (no file numbered "
+                             f"{self.missing[index]} between its neighbours; expected one file per frame)")
+        frame = _decode_image_file(path, camera=self.camera, index=index)
+        self._check_size(frame, index, str(path))
         return frame
 
 

@@ -105,7 +105,12 @@ BREAKS = [
     _break_missing_key, _break_seed_camera, _break_seed_landmark, _break_empty_folder,
     _break_non_image, _break_unreadable_video, _break_frame_count, _break_calibration,
 ]
-SKIPS = [_break_seed_outside, _break_damaged_frame, _break_frame_size]
+def _break_missing_frame_file(trial):
+    (trial / "frames" / "B" / "frame_00004.png").unlink()
+    return r"camera 'B': frame 4 skipped: .*frame 4 is missing \(no file numbered 4"
+
+
+SKIPS = [_break_seed_outside, _break_damaged_frame, _break_frame_size, _break_missing_frame_file]
 
 
 @pytest.mark.parametrize("breaker", SKIPS, ids=[b.__name__[7:] for b in SKIPS])

@@ -363,3 +363,22 @@ def test_truncated_video_counts_decodable_frames(tmp_path):
     # the frame count comes from decoding, not from the (now wrong) header
     assert 0 < len(src) < 30
     assert [i for i, _ in src.iter_frames()] == list(range(len(src)))
+
+
+def test_a_dropped_frame_keeps_its_index_and_names_itself(tmp_path):
+    images = _grey_frames(6)
+    folder = _write_folder(tmp_path / "A", images)  # frame_001 .. frame_006
+    (folder / "frame_004.png").unlink()  # frame index 3 dropped
+    src = ImageFolderFrames(folder, camera="A")
+    assert len(src) == 6  # the later frames stay at their instants
+    assert_array_equal(np.round(src[4] * 255).astype(np.uint8), images[4])
+    with pytest.raises(FrameError, match=r"camera A: .*: frame 3 is missing \(no file numbered 4"):
+        src[3]
+
+
+def test_numbering_without_a_common_step_is_kept_as_it_is(tmp_path):
+    folder = tmp_path / "B"
+    folder.mkdir()
+    for n, img in zip((0, 2, 5), _grey_frames(3)):  # steps 2 and 3: no dropped-frame pattern
+        cv2.imwrite(str(folder / f"f{n}.png"), img)
+    assert len(ImageFolderFrames(folder)) == 3
