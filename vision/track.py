@@ -16,7 +16,8 @@ from both ends and the passes are *reconciled*: where both are confident
 they must agree within ``fb_tolerance_px`` (or three of their combined
 sigmas), and their mean is kept; where they disagree one of them drifted and
 the sample is flagged ``PREDICTED`` at the position of the pass that started
-nearer; where only one is confident it is kept. Before the first key frame
+nearer; where only one is confident it is kept, unless the other doubted
+(``PREDICTED``) and put the landmark elsewhere: then it is flagged too. Before the first key frame
 only the backward pass, after the last only the forward pass, has a sample.
 Frames are read through :class:`vision.CachedFrames` by the callers that
 track a camera more than once, so each frame is decoded once.
@@ -379,8 +380,13 @@ def _reconcile(fwd: _Arrays, bwd: _Arrays | None, keys, s: TrackerSettings):
                 else:
                     out.store(t, k, Status.PREDICTED, near.xy[t, k], near.score[t, k], max(d, near.sigma[t, k]))
             elif sf in conf_codes or sb in conf_codes:
-                one = fwd if sf in conf_codes else bwd
-                out.store(t, k, Status.TRACKED, one.xy[t, k], one.score[t, k], one.sigma[t, k])
+                one, other = (fwd, bwd) if sf in conf_codes else (bwd, fwd)
+                d = float(np.hypot(*(one.xy[t, k] - other.xy[t, k])))  # NaN unless the other predicted a place
+                if d > max(s.fb_tolerance_px, 3.0 * math.hypot(one.sigma[t, k], other.sigma[t, k])):
+                    gap[t, k] = d  # the other pass doubted, and put it elsewhere: flag
+                    out.store(t, k, Status.PREDICTED, one.xy[t, k], one.score[t, k], d)
+                else:
+                    out.store(t, k, Status.TRACKED, one.xy[t, k], one.score[t, k], one.sigma[t, k])
             elif Status.PREDICTED in (sf, sb):
                 one = near if int(near.status[t, k]) == Status.PREDICTED else far
                 out.store(t, k, Status.PREDICTED, one.xy[t, k], one.score[t, k], one.sigma[t, k])

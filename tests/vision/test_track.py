@@ -619,3 +619,17 @@ def test_tracking_again_only_some_landmarks_keeps_the_others():
     assert _rms_px(again.xy_px[:, 0], truth[:, 0]) < 0.2
     with pytest.raises(TypeError, match=r"previous, landmarks: expected both"):
         track_camera(frames, seeds, n_landmarks=2, landmarks=[0])
+
+
+def test_reconciliation_flags_a_confident_sample_the_other_pass_doubted_elsewhere():
+    from vision.track import _Arrays, _reconcile
+
+    fwd, bwd = _Arrays.empty(3, 1), _Arrays.empty(3, 1)
+    for arr, t, st, xy in ((fwd, 0, Status.SEEDED, (10, 10)), (bwd, 0, Status.SEEDED, (10, 10)),
+                           (fwd, 1, Status.PREDICTED, (11, 10)), (bwd, 1, Status.TRACKED, (30, 40)),
+                           (fwd, 2, Status.TRACKED, (12, 10)), (bwd, 2, Status.PREDICTED, (12.2, 10))):
+        arr.store(t, 0, st, xy, 0.9, 0.1)
+    out, gap = _reconcile(fwd, bwd, {0: {0: (10, 10, int(Status.SEEDED))}}, TrackerSettings())
+    assert out.status[1, 0] == Status.PREDICTED  # 36 px from where the forward pass expected it: flagged
+    assert_allclose(gap[1, 0], np.hypot(19, 30))  # the disagreement is recorded
+    assert out.status[2, 0] == Status.TRACKED  # the doubting pass agrees within 1 px: kept
