@@ -12,7 +12,6 @@ the true projections plus Gaussian noise of 0.5 px per axis, drawn as
 from __future__ import annotations
 
 import argparse
-import functools
 import math
 import platform
 import tempfile
@@ -20,6 +19,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from calib import (
     Camera,
@@ -28,6 +28,7 @@ from calib import (
     calibrate_lens_from_images,
     calibrate_pnp,
     circle_pose,
+    circle_rig,
     find_rim_edges,
     project,
     read_anipose_calibration,
@@ -133,6 +134,70 @@ def bench_circle(n_mc: int):
     return head + "\n" + "\n".join(rows)
 
 
+def _crlb_points(cam, X):
+    """Cramer-Rao bound of the refinement (pose, f, k1; principal point fixed) from clicks of X at SIGMA."""
+    from scipy.spatial.transform import Rotation
+
+    p0 = np.r_[cam.rvec, cam.tvec_m, cam.fx_px, cam.dist12[0]]
+
+    def build(p):
+        d = list(cam.dist) if cam.dist else [0.0] * 5
+        d[0] = p[7]
+        return cam.replace(rvec=tuple(p[:3]), tvec_m=tuple(p[3:6]), fx_px=p[6], fy_px=p[6], dist=tuple(d))
+
+    def centre(p):
+        return -Rotation.from_rotvec(p[:3]).as_matrix().T @ p[3:6]
+
+    h = np.r_[1e-6 * np.ones(6), 1e-3, 1e-5]
+    J = np.stack([(project(X, build(p0 + e)) - project(X, build(p0 - e))).ravel() / (2 * e[k])
+                  for k, e in enumerate(np.diag(h))], axis=1)
+    G = np.stack([(centre(p0 + e) - centre(p0 - e)) / (2 * e[k]) for k, e in enumerate(np.diag(h))], axis=1)
+    cov = SIGMA**2 * np.linalg.inv(J.T @ J)
+    d = float(np.linalg.norm(cam.center_m))
+    return 100 * math.sqrt(np.trace(G @ cov @ G.T)) / d, 100 * math.sqrt(cov[6, 6]) / cam.fx_px
+
+
+def bench_dlt_rim(n_mc: int):
+    """DLT + refinement with rim points: clicks, the rim found in the image, and unbiased points (what-if)."""
+    s, cams = _scene()
+    backgrounds = [render_background(cam, s) for cam in cams]
+    kinds = ("none", "clicks", "image", "ideal")
+    acc = {(c.name, k): [] for c in cams for k in kinds}
+    crlb = {}
+    for seed in range(n_mc):
+        X, control, rims = _clicks(cams, s, seed)
+        rng = np.random.default_rng([seed, 19])
+        for c, cam in enumerate(cams):
+            names, xy = control[cam.name]
+            idx = [int(n[1:]) for n in names][:N_POINTS]
+            crlb.setdefault(cam.name, _crlb_points(cam, X[idx]))
+            kw = dict(name=cam.name, image_size=cam.image_size, distortion="k1", fix_principal_point=True)
+            fit = calibrate_dlt(X[idx], xy[:N_POINTS], **kw)
+            img, _ = render_calibration_image(cam, s.replace(seed=seed), background=backgrounds[c], camera_index=c)
+            edges = find_rim_edges(img, rims[cam.name], fit.camera)
+            ideal = project(circle_rim_points_m(edges.n_points), cam)
+            rim = {"clicks": rims[cam.name], "image": edges.points_px,
+                   "ideal": ideal + rng.normal(0, 0.1, ideal.shape)}
+            for k in kinds:
+                f = fit if k == "none" else calibrate_dlt(X[idx], xy[:N_POINTS], rim_px=rim[k],
+                                                         circle_radius_m=2.135 / 2, **kw)
+                acc[(cam.name, k)].append((100 * np.linalg.norm(f.camera.center_m - cam.center_m)
+                                           / np.linalg.norm(cam.center_m), 100 * (f.camera.fx_px / cam.fx_px - 1)))
+    labels = {"none": "control points only", "clicks": "+ 20 rim clicks (`--use-circle`)",
+              "image": "+ rim found in the image (~180 points)",
+              "ideal": "+ ~180 unbiased rim points at 0.1 px (what-if, not an estimator)"}
+    rows = []
+    for cam in cams:
+        for k in kinds:
+            v = np.array(acc[(cam.name, k)])
+            rows.append(f"| {cam.name} | {labels[k]} | {_stats(v[:, 0])} | {_stats(v[:, 1])} |")
+        rows.append(f"| {cam.name} | Cramer-Rao bound, control points only | {crlb[cam.name][0]:.3f} | "
+                    f"{crlb[cam.name][1]:.3f} |")
+    head = ("| camera | refinement uses | centre err % rms / p95 / max | focal err % rms / p95 / max |\n"
+            "|---|---|---|---|")
+    return head + "\n" + "\n".join(rows)
+
+
 def bench_rim_image(n_mc: int):
     """Circle-only pose from 16 clicks vs from the rim found in the calibration image near those clicks."""
     rows = []
@@ -164,6 +229,42 @@ def bench_rim_image(n_mc: int):
                         f"{_stats(e['tilt'])} |")
     head = ("| distance m | rim points | scale err % rms / p95 / max | scale err % mean | tilt deg rms / p95 / max |\n"
             "|---|---|---|---|---|")
+    return head + "\n" + "\n".join(rows)
+
+
+def bench_circle_rig(n_mc: int):
+    """Two-fold ambiguity: the vertical hint vs common points (calib.circle_rig) for level, rolled and flipped cameras."""
+    rows = []
+    for label, roll in (("level (roll 0)", 0.0), ("rolled 90 deg", 90.0), ("upside down (roll 180)", 180.0)):
+        s = SynthSettings(distance_m=20.0, n_cameras=3, angle_deg=120.0, k1=-2.0)
+        cams = []
+        for c in build_cameras(s):  # turned about the optical axis, the centre kept
+            rot = Rotation.from_rotvec([0, 0, math.radians(roll)]) * Rotation.from_rotvec(c.rvec)
+            cams.append(c.replace(rvec=tuple(rot.as_rotvec()), tvec_m=tuple(-rot.as_matrix() @ c.center_m)))
+        wrong_hint = wrong_rig = 0
+        tilts, az, secs = [], [], []
+        for seed in range(n_mc):
+            Xc, control, rims = _clicks(cams, s, seed)
+            intr = [c.replace(rvec=(0, 0, 0), tvec_m=(0, 0, 0)) for c in cams]
+            common = np.full((len(cams), len(Xc), 2), np.nan)
+            for k, cam in enumerate(cams):
+                names, xy = control[cam.name]
+                common[k, [int(n[1:]) for n in names]] = xy
+                pose = circle_pose(rims[cam.name], intr[k])
+                wrong_hint += math.degrees(math.acos(min(1.0, float(pose.normal_cam @ cam.R[:, 2])))) > 5
+            t0 = time.perf_counter()
+            rig = circle_rig([rims[c.name] for c in cams], intr, common)
+            secs.append(time.perf_counter() - t0)
+            for est, cam in zip(rig.cameras, cams):
+                t = math.degrees(math.acos(min(1.0, float(est.R[:, 2] @ cam.R[:, 2]))))
+                wrong_rig += t > 5
+                tilts.append(t)
+            az.extend(np.abs(np.abs(rig.azimuth_deg[1:]) - 120.0))
+        n = n_mc * len(cams)
+        rows.append(f"| {label} | {wrong_hint} of {n} | {wrong_rig} of {n} | {_stats(tilts)} | {_stats(az)} | "
+                    f"{np.mean(secs):.2f} |")
+    head = ("| cameras | wrong branch, vertical hint | wrong branch, common points | tilt deg rms / p95 / max "
+            "(common points) | azimuth err deg rms / p95 / max | s per rig |\n|---|---|---|---|---|---|")
     return head + "\n" + "\n".join(rows)
 
 
@@ -252,7 +353,8 @@ def bench_bundle(n_mc: int):
     settings = RunSettings()
     rows = []
     for start_kind in ("dlt", "pnp"):
-        acc = {"before": [], "after": [], "c_before": [], "c_after": [], "e_true": [], "e_start": [], "e_ba": []}
+        acc = {e: {"before": [], "after": [], "c_before": [], "c_after": [], "e_true": [], "e_start": [], "e_ba": [],
+                   "s": []} for e in ("scipy", "pycolmap")}
         for seed in range(n_mc):
             rng = np.random.default_rng([seed, 13])
             tracks = true2d + rng.normal(0, SIGMA, true2d.shape)
@@ -269,26 +371,35 @@ def bench_bundle(n_mc: int):
                     start.append(calibrate_pnp(Xc[idx], xy[:N_POINTS],
                                                cam.replace(rvec=(0, 0, 0), tvec_m=(0, 0, 1))).camera)
             obs = tracks[:, sub].reshape(len(cams), -1, 2)
-            res = bundle_adjust(start, obs, control_points_m=Xc, control_px=cp_px,
-                                refine_focal=start_kind == "dlt", refine_k1=start_kind == "dlt")
-            acc["before"].append(res.rms_before_px)
-            acc["after"].append(res.rms_after_px)
-            d = np.array([np.linalg.norm(c.center_m) for c in cams])
-            acc["c_before"].append([100 * np.linalg.norm(a.center_m - b.center_m) for a, b in zip(start, cams)] / d)
-            acc["c_after"].append([100 * np.linalg.norm(a.center_m - b.center_m) for a, b in zip(res.cameras, cams)] / d)
             status = np.full(tracks.shape[:3], 3, np.int8)
-            for key, cset in (("e_true", cams), ("e_start", start), ("e_ba", res.cameras)):
-                rec = reconstruct(tracks, status, cset, fps=s.fps, landmarks=LANDMARKS, settings=settings)
-                acc[key].append(1000 * float(np.sqrt(np.nanmean(np.sum((rec.raw_m - X) ** 2, axis=-1)))))
-        b, a = np.mean(acc["before"], axis=0), np.mean(acc["after"], axis=0)
-        cb = np.sqrt(np.mean(np.square(acc["c_before"]), axis=0))
-        ca = np.sqrt(np.mean(np.square(acc["c_after"]), axis=0))
-        for c, cam in enumerate(cams):
-            rows.append(f"| {start_kind} | {cam.name} | {b[c]:.3f} | {a[c]:.3f} | {cb[c]:.3f} | {ca[c]:.3f} |")
-        rows.append(f"| {start_kind} | 3-D error mm: true {np.mean(acc['e_true']):.2f}, start "
-                    f"{np.mean(acc['e_start']):.2f}, after BA {np.mean(acc['e_ba']):.2f} | | | | |")
-    head = ("| start | camera | RMS before px | RMS after px | centre err % before (rms) | centre err % after (rms) |\n"
-            "|---|---|---|---|---|---|")
+            d = np.array([np.linalg.norm(c.center_m) for c in cams])
+            for engine, a in acc.items():
+                t0 = time.perf_counter()
+                res = bundle_adjust(start, obs, control_points_m=Xc, control_px=cp_px, engine=engine,
+                                    refine_focal=start_kind == "dlt", refine_k1=start_kind == "dlt")
+                a["s"].append(time.perf_counter() - t0)
+                a["before"].append(res.rms_before_px)
+                a["after"].append(res.rms_after_px)
+                a["c_before"].append([100 * np.linalg.norm(p.center_m - q.center_m) for p, q in zip(start, cams)] / d)
+                a["c_after"].append([100 * np.linalg.norm(p.center_m - q.center_m)
+                                     for p, q in zip(res.cameras, cams)] / d)
+                sets = (("e_ba", res.cameras),) if engine == "pycolmap" else (
+                    ("e_true", cams), ("e_start", start), ("e_ba", res.cameras))
+                for key, cset in sets:
+                    rec = reconstruct(tracks, status, cset, fps=s.fps, landmarks=LANDMARKS, settings=settings)
+                    a[key].append(1000 * float(np.sqrt(np.nanmean(np.sum((rec.raw_m - X) ** 2, axis=-1)))))
+        for engine, a in acc.items():
+            b, af = np.mean(a["before"], axis=0), np.mean(a["after"], axis=0)
+            cb = np.sqrt(np.mean(np.square(a["c_before"]), axis=0))
+            ca = np.sqrt(np.mean(np.square(a["c_after"]), axis=0))
+            for c, cam in enumerate(cams):
+                rows.append(f"| {start_kind} | {engine} | {cam.name} | {b[c]:.3f} | {af[c]:.3f} | {cb[c]:.3f} | "
+                            f"{ca[c]:.3f} | {np.mean(a['s']):.2f} |")
+            true_e = np.mean(acc["scipy"]["e_true"])
+            rows.append(f"| {start_kind} | {engine} | 3-D error mm: true {true_e:.2f}, start "
+                        f"{np.mean(acc['scipy']['e_start']):.2f}, after BA {np.mean(a['e_ba']):.2f} | | | | | |")
+    head = ("| start | engine | camera | RMS before px | RMS after px | centre err % before (rms) | "
+            "centre err % after (rms) | s per adjustment |\n|---|---|---|---|---|---|---|---|")
     return head + "\n" + "\n".join(rows)
 
 
@@ -317,6 +428,17 @@ def main(argv=None) -> int:
         "",
         bench_points(n),
         "",
+        "### What more the refinement can use (DLT-11 + refinement, k1, principal point at the centre)",
+        "",
+        "The same 16 clicks per camera; the refinement also fits rim points of the circle (horizontal, centred "
+        "at the control points' origin, 2.135 m). Rows: no rim; the trial's 20 rim clicks; the rim found in the "
+        "calibration image near those clicks (`calib.find_rim_edges`); and, as a what-if, the same number of "
+        "rim points without the edge finder's bias (true projections + 0.1 px noise). The Cramer-Rao bound "
+        "(sqrt of the trace of the centre's covariance, sigma^2 (J^T J)^-1 at the truth) is what any unbiased "
+        f"estimator from these 16 clicks can reach. {max(n // 20, 3)} seeds.",
+        "",
+        bench_dlt_rim(max(n // 20, 3)),
+        "",
         "## Throwing circle alone (known intrinsics, 2.135 m)",
         "",
         "Acceptance: scale <= 0.2 %, tilt <= 0.2 deg. Scale error: estimated over true camera-to-centre "
@@ -333,6 +455,16 @@ def main(argv=None) -> int:
         f"its normals (gradient maximum, parabola-refined, outliers rejected). {max(n // 20, 3)} seeds x 3 cameras.",
         "",
         bench_rim_image(max(n // 20, 3)),
+        "",
+        "### Two-fold ambiguity with a second camera (`calib.circle_rig`)",
+        "",
+        "The three cameras, turned about their optical axes (so that the image's up is no longer the "
+        "ground's up), 20 rim clicks each; the common points are the trial's control-point clicks (all 18, "
+        "0.5 px; their surveyed positions are not used). Vertical hint: `circle_pose` alone; common points: "
+        "the branch pair whose triangulation of the common points agrees, and the azimuth (true +-120 deg). "
+        f"{max(n // 20, 3)} seeds x 3 cameras.",
+        "",
+        bench_circle_rig(max(n // 20, 3)),
         "",
         "## Lens from a synthetic checkerboard set",
         "",
@@ -356,11 +488,12 @@ def main(argv=None) -> int:
         "| cameras | 3-D RMS error mm |\n|---|---|",
         bench_end_to_end(max(n // 20, 3)),
         "",
-        "## Bundle adjustment (calib.bundle_adjust, scipy least_squares with a sparse Jacobian)",
+        "## Bundle adjustment (calib.bundle_adjust: scipy least_squares with a sparse Jacobian, or pycolmap)",
         "",
         "Starting cameras from the same 16 control clicks (DLT: focal and k1 refined too; PnP: pose only), "
         "free points = the 23 landmarks in every 10th frame (299 points, tracks = truth + 0.5 px), the control "
-        "points fixed (the gauge). RMS = per-camera reprojection error (length) over free and control points, "
+        "points fixed (the gauge; pycolmap: constant 3-D points). Both engines minimise soft-l1 with a 2 px scale "
+        "(scipy per coordinate, Ceres per 2-D residual). RMS = per-camera reprojection error (length) over free and control points, "
         f"mean over {max(n // 40, 2)} seeds; the 3-D error is over all 121 frames with `kinodigit.reconstruct`.",
         "",
         bench_bundle(max(n // 40, 2)),

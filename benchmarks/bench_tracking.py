@@ -7,8 +7,9 @@ Run from the repository root::
     python benchmarks/bench_tracking.py --quick   # about 4 min when it renders its trials, less once they
                                                   # are cached; writes benchmarks/.cache/results-quick/
 
-The full run took 21 min on the shared 2-CPU machine (OpenCV CSRT alone
-about 9 min: it is timed once).
+The full run took 14 min on the shared 2-CPU machine with its trials already
+rendered in ``benchmarks/.cache/`` (rendering them all takes about 6 min
+more); OpenCV CSRT alone takes 5-9 min: it is timed once.
 
 Synthetic trials are rendered by ``kinodigit.make_synthetic_trial`` into
 ``benchmarks/.cache/`` (git-ignored) and reused while their settings and the

@@ -11,9 +11,9 @@ over every camera's pose and, optionally, its focal length and ``k1``. The
 engine is ``scipy.optimize.least_squares`` (trust-region reflective) with a
 sparse Jacobian pattern (each residual depends on one camera and at most one
 point) and a robust loss (``soft_l1`` with ``f_scale_px``) against tracking
-blunders. (pycolmap's bundle adjuster needs its reconstruction objects built
-image by image; the scipy engine keeps the control points as fixed 3-D
-constraints directly.) Free points start from a linear N-view triangulation
+blunders. ``engine="pycolmap"`` hands the same problem to COLMAP's Ceres
+bundle adjuster (``calib.bundle_colmap``: one image per camera, the
+control points as constant 3-D points, which fix the gauge). Free points start from a linear N-view triangulation
 with the starting cameras unless given.
 """
 
@@ -115,6 +115,7 @@ def bundle_adjust(
     refine_k1: bool = False,
     f_scale_px: float = 2.0,
     max_nfev: int = 200,
+    engine: str = "scipy",
 ) -> BundleResult:
     """Refine all cameras and the free points on their reprojection error.
 
@@ -137,6 +138,13 @@ def bundle_adjust(
     f_scale_px : float, px
         Soft-l1 loss scale: residuals beyond it weigh as their absolute value.
     max_nfev : int
+        Most residual evaluations (scipy) or iterations (pycolmap).
+    engine : {"scipy", "pycolmap"}
+        ``scipy.optimize.least_squares`` (trust-region reflective, sparse
+        Jacobian), or COLMAP's Ceres bundle adjuster through pycolmap with
+        the control points as constant 3-D points (``calib.bundle_colmap``;
+        ``refine_k1`` then refines all distortion parameters of the COLMAP
+        model, ``k`` alone for square-pixel ``k1`` cameras).
 
     Returns
     -------
@@ -148,6 +156,8 @@ def bundle_adjust(
         Shapes that do not match, or a camera with fewer than 3 control points
         (the gauge would float).
     """
+    if engine not in ("scipy", "pycolmap"):
+        raise CalibrationError(f"engine: expected 'scipy' or 'pycolmap', got {engine!r}")
     cams = tuple(cameras)
     if not cams or not all(isinstance(c, Camera) for c in cams):
         raise TypeError("cameras: expected a non-empty sequence of calib.Camera")
@@ -184,7 +194,9 @@ def bundle_adjust(
         return cs, p[C * ncp:].reshape(-1, 3)
 
     def residuals(p):
-        cs, X = unpack(p)
+        return _residuals_of(*unpack(p))
+
+    def _residuals_of(cs, X):
         r1 = np.empty((len(obs_c), 2))
         r2 = np.empty((len(cp_c), 2))
         for c in range(C):
@@ -208,6 +220,9 @@ def bundle_adjust(
 
     def per_camera_rms(p):
         r = residuals(p)
+        return _rms_split(r)
+
+    def _rms_split(r):
         e1 = np.hypot(r[0:base:2], r[1:base:2])
         e2 = np.hypot(r[base::2], r[base + 1::2])
         out = np.empty(C)
@@ -217,10 +232,19 @@ def bundle_adjust(
         return out
 
     before = per_camera_rms(p0)
+    n_obs = np.array([int((obs_c == c).sum() + (cp_c == c).sum()) for c in range(C)])
+    if engine == "pycolmap":
+        from .bundle_colmap import colmap_bundle
+
+        cs, X, ok = colmap_bundle(cams, np.where(seen[..., None], obs, np.nan), X0, free, Xc,
+                                  np.where(seen_cp[..., None], cpx, np.nan), refine_focal=refine_focal,
+                                  refine_k1=refine_k1, f_scale_px=float(f_scale_px), max_iterations=max_nfev)
+        pts = np.full((M, 3), np.nan)
+        pts[free] = X
+        return BundleResult(tuple(cs), pts, before, _rms_split(_residuals_of(cs, X)), n_obs, ok)
     sol = least_squares(residuals, p0, jac_sparsity=J.tocsr(), method="trf", loss="soft_l1",
                         f_scale=float(f_scale_px), x_scale="jac", max_nfev=max_nfev)
     cs, X = unpack(sol.x)
     pts = np.full((M, 3), np.nan)
     pts[free] = X
-    n_obs = np.array([int((obs_c == c).sum() + (cp_c == c).sum()) for c in range(C)])
     return BundleResult(tuple(cs), pts, before, per_camera_rms(sol.x), n_obs, bool(sol.success))

@@ -492,7 +492,14 @@ def refine_camera(
         u = np.c_[fx * xy[:, 0] + cx, fy * xy[:, 1] + cy]
         return (u - target).ravel()
 
-    sol = least_squares(fun, p0, method="lm", x_scale="jac", max_nfev=200 * (len(p0) + 1))
+    if rim is None:
+        sol = least_squares(fun, p0, method="lm", x_scale="jac", max_nfev=200 * (len(p0) + 1))
+    else:  # each rim click depends on the camera and its own rim angle only: a sparse Jacobian
+        n_x, n_r = len(X), len(rim)
+        J = np.zeros((2 * (n_x + n_r), len(p0)), bool)
+        J[:, :n_cam] = True
+        J[2 * n_x + np.arange(2 * n_r), n_cam + np.arange(2 * n_r) // 2] = True
+        sol = least_squares(fun, p0, method="trf", jac_sparsity=J, x_scale="jac", max_nfev=200 * (len(p0) + 1))
     if not np.all(np.isfinite(sol.x)):
         raise CalibrationError(f"camera {camera.name!r}: the refinement diverged (check the clicks)")
     try:

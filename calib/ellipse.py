@@ -20,7 +20,7 @@ from scipy.optimize import least_squares
 
 from .calibrate_points import CalibrationError
 
-__all__ = ["Ellipse", "fit_ellipse", "ellipse_conic", "ellipse_points"]
+__all__ = ["Ellipse", "ellipse_conic", "ellipse_points", "fit_ellipse"]
 
 
 @dataclass(frozen=True)

@@ -87,7 +87,7 @@ class RimEdges:
     @property
     def n_points(self) -> int:
         """int: number of rim points kept."""
-        return int(len(self.points_px))
+        return len(self.points_px)
 
     @property
     def rms_px(self) -> float:
@@ -246,9 +246,10 @@ def find_rim_edges(
     img = spline_filter(img, order=3, mode="nearest")  # the cubic-spline coefficients, once
     ellipse = fit_ellipse(undistort_points(np.asarray(rim_px, float), camera))
     phi = np.deg2rad(np.arange(0.0, 360.0, float(step_deg)))
+    window = float(search_px)
     for _ in range(passes):
         # never reach across to the opposite side of a thin ellipse
-        window = min(window if _ else float(search_px), 0.4 * float(ellipse.semi_axes_px[1]))
+        window = min(window, 0.4 * float(ellipse.semi_axes_px[1]))
         offset, strength, pts = _search(img, ellipse, camera, phi, search_px=window, step_px=float(step_px),
                                         smooth_px=float(smooth_px), sign=sign)
         n_samples = int(np.sum(np.isfinite(strength)))

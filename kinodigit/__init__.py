@@ -13,8 +13,9 @@ from .evaluate import (
     format_table,
     load_truth,
 )
-from .outputs import write_kinematics, write_points3d
+from .gapclose3d import GapCloseSettings, close_gaps_3d
 from .multiview import MultiviewSettings, crosscheck, find_anchors, verify_runs
+from .outputs import write_kinematics, write_points3d
 from .pipeline import (
     INPUT_ERRORS,
     RunResult,
@@ -23,7 +24,7 @@ from .pipeline import (
     track_inputs,
     write_outputs,
 )
-from .reacquire3d import find_anchors_3d
+from .reacquire3d import find_anchors_3d, rigid_check, rigid_pairs
 from .reconstruct import (
     Reconstruction,
     reconstruct,
@@ -54,6 +55,10 @@ __all__ = [
     "verify_runs",
     "find_anchors",
     "find_anchors_3d",
+    "rigid_check",
+    "rigid_pairs",
+    "GapCloseSettings",
+    "close_gaps_3d",
     "track_inputs",
     "TrialTracks",
     "track_trial",

@@ -71,7 +71,8 @@ from calib import (
     write_calibration,
 )
 
-from .calibrate_rim import circle_rig_step, rim_points as _rim_points
+from .calibrate_rim import circle_rig_step
+from .calibrate_rim import rim_points as _rim_points
 from .trial import TrialError, frames_path, read_trial
 
 __all__ = [
@@ -79,10 +80,10 @@ __all__ = [
     "METHODS",
     "CameraReport",
     "TrialCalibration",
-    "calibrate_trial",
-    "write_calibration_outputs",
     "add_parser",
+    "calibrate_trial",
     "run",
+    "write_calibration_outputs",
 ]
 
 COMMAND = "calibrate"
@@ -224,7 +225,7 @@ def _circle_figures(rim_px, camera: Camera, diameter_m: float, *, pose_camera: C
     curve = project(np.c_[r * np.cos(phi), r * np.sin(phi), 0 * phi], ref)
     dist = np.linalg.norm(np.asarray(rim_px)[:, None] - curve[None], axis=-1).min(axis=1)
     out = {
-        "clicks": int(len(rim_px)),
+        "clicks": len(rim_px),
         "diameter_m": float(diameter_m),
         "rim_rms_px": float(np.sqrt(np.mean(dist**2))),
         "distance_m": pose.distance_m,
@@ -254,6 +255,7 @@ def calibrate_trial(
     use_circle: bool = False,
     circle_center_m=(0.0, 0.0, 0.0),
     rim_image: str = "auto",
+    bundle_engine: str = "scipy",
 ) -> TrialCalibration:
     """Calibrate every camera of a trial from its calibration inputs.
 
@@ -286,6 +288,8 @@ def calibrate_trial(
         length and ``k1``).
     bundle_every : int
         Frame step of the samples used by the bundle adjustment.
+    bundle_engine : {"scipy", "pycolmap"}
+        The solver of ``calib.bundle_adjust``.
     use_circle : bool
         ``dlt``: add the rim clicks to the refinement (the circle, of
         ``circle_diameter_m``, lies horizontally at ``circle_center_m`` in the
@@ -364,23 +368,19 @@ def calibrate_trial(
         if method in ("dlt", "pnp"):
             if name not in clicks:
                 raise TrialError(f"{cc_path}: camera {name!r} has no control-point clicks")
-            rim_opts, rim_info = {}, None
-            report = _wrap(name, cc_path)(_points_camera)(
-                name, method, names3, pts, clicks[name], sizes[name], known.get(name), distortion,
-                fix_principal_point, leave_one_out_check, rim_opts)
+            rim_opts = {}
             if use_circle and method == "dlt":
                 if name not in rims:
                     raise TrialError(f"{rim_path}: camera {name!r} has no rim clicks (needed by --use-circle)")
-                # the rim found in the image needs the lens: that of the fit without the circle
-                rim_pts, rim_info = _rim_points(folder, src, rims[name], report.camera, rim_image, rim_path)
-                rim_opts = {"rim_px": rim_pts, "circle_radius_m": circle_diameter_m / 2.0,
+                # the clicks, not the rim found in the image: its edge points sit ~0.2 px inside the rim where
+                # the band is seen edge-on, which spoils the depth-focal balance (docs/calibration.md)
+                rim_opts = {"rim_px": rims[name], "circle_radius_m": circle_diameter_m / 2.0,
                             "circle_center_m": tuple(circle_center_m)}
-                report = _wrap(name, cc_path)(_points_camera)(
-                    name, method, names3, pts, clicks[name], sizes[name], known.get(name), distortion,
-                    fix_principal_point, leave_one_out_check, rim_opts)
+            report = _wrap(name, cc_path)(_points_camera)(
+                name, method, names3, pts, clicks[name], sizes[name], known.get(name), distortion,
+                fix_principal_point, leave_one_out_check, rim_opts)
             if name in rims:
-                if rim_info is None:
-                    rim_pts, rim_info = _rim_points(folder, src, rims[name], report.camera, rim_image, rim_path)
+                rim_pts, rim_info = _rim_points(folder, src, rims[name], report.camera, rim_image, rim_path)
                 report = _with_circle(report, rim_pts, circle_diameter_m, rim_path, rim_info)
         else:
             if name not in rims:
@@ -396,7 +396,7 @@ def calibrate_trial(
         if method not in ("dlt", "pnp"):
             raise TrialError("bundle adjustment needs control points (method dlt or pnp) to fix the world frame and scale")
         cams, reports = _bundle_step(folder, spec, names3, pts, clicks, cams, reports, every=bundle_every,
-                                     refine_intrinsics=method == "dlt")
+                                     refine_intrinsics=method == "dlt", engine=bundle_engine)
     warnings = list(calibration_warnings(cams))
     for r in reports:
         tilt = r.checks.get("circle", {}).get("tilt_vs_points_deg")
@@ -404,18 +404,19 @@ def calibrate_trial(
             warnings.append(f"camera {r.camera.name}: the circle's plane is {tilt:.2f} deg off the control points' "
                             "ground (a scale error above 0.5 %); check the survey or the rim clicks")
     if method == "circle" and len(cams) > 1:
-        joint = circle_rig_step(folder, spec, known, rim_used, reports, circle_diameter_m)
-        if joint is None:
+        joint_cams, joint_reports, notes = circle_rig_step(folder, spec, known, rim_used, reports, circle_diameter_m)
+        warnings += notes
+        if joint_cams is None:
             warnings.append("circle only: each camera's azimuth follows its own optical axis, so the cameras are not "
                             "related to one another; click common points in control_clicks.csv (or track "
                             "landmarks) to relate them, or add control points")
         else:
-            cams, reports, note = joint
-            warnings += note
+            cams, reports = list(joint_cams), joint_reports
     return TrialCalibration(folder, method, tuple(cams), tuple(reports), tuple(warnings))
 
 
-def _bundle_step(folder, spec, names3, pts, clicks, cams, reports, *, every: int, refine_intrinsics: bool):
+def _bundle_step(folder, spec, names3, pts, clicks, cams, reports, *, every: int, refine_intrinsics: bool,
+                 engine: str):
     from vision import open_frames
 
     from .tracks_io import read_tracks2d
@@ -438,12 +439,13 @@ def _bundle_step(folder, spec, names3, pts, clicks, cams, reports, *, every: int
             cp_px[c, index[n]] = p
     try:
         res = bundle_adjust(cams, obs, control_points_m=pts, control_px=cp_px, refine_focal=refine_intrinsics,
-                            refine_k1=refine_intrinsics)
+                            refine_k1=refine_intrinsics, engine=engine)
     except CalibrationError as exc:
         raise TrialError(f"{path}: bundle adjustment: {exc}") from None
     out = []
     for c, (r, new) in enumerate(zip(reports, res.cameras)):
-        fig = {"rms_before_px": float(res.rms_before_px[c]), "rms_after_px": float(res.rms_after_px[c]),
+        fig = {"engine": engine, "rms_before_px": float(res.rms_before_px[c]),
+               "rms_after_px": float(res.rms_after_px[c]),
                "observations": int(res.n_observations[c]),
                "centre_shift_m": float(np.linalg.norm(new.center_m - r.camera.center_m))}
         names, px = clicks[new.name]
@@ -554,6 +556,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                         "if present; frame0 = the first frame; none = the clicks only; DIR = DIR/<camera>.png")
     p.add_argument("--bundle", action="store_true",
                    help="refine all cameras with the tracked landmarks of out/tracks2d.csv (bundle adjustment)")
+    p.add_argument("--bundle-engine", choices=("scipy", "pycolmap"), default="scipy",
+                   help="solver of the bundle adjustment (default scipy)")
     p.add_argument("--bundle-every", type=int, default=5, help="frame step of the samples used by --bundle (default 5)")
     return p
 
@@ -565,7 +569,8 @@ def run(args, progress) -> int:
                              leave_one_out_check=not args.no_leave_one_out, checkerboard=args.checkerboard,
                              board_inner_corners=tuple(args.board_corners), board_square_m=args.square_m,
                              bundle=args.bundle, bundle_every=args.bundle_every, use_circle=args.use_circle,
-                             circle_center_m=tuple(args.circle_center_m), rim_image=args.rim_image)
+                             circle_center_m=tuple(args.circle_center_m), rim_image=args.rim_image,
+                             bundle_engine=args.bundle_engine)
     for path in write_calibration_outputs(args.trial, result):
         print(f"wrote {path}")
     for r in result.reports:

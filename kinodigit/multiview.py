@@ -71,6 +71,11 @@ class MultiviewSettings:
         Also place anchors from a single other camera's ray (a 1-D
         constraint: on a synthetic two-camera trial it re-acquired more but
         let through wrong identities, so it is off by default).
+    unconfirmed_runs, min_confirmations : bool, int
+        Flag a tracked run that neither starts nor ends at a click and that
+        other cameras see (and agree with) in fewer than
+        ``min_confirmations`` of its frames: a re-acquisition that nothing
+        confirms (:func:`verify_runs`).
     accel_reach_m_per_frame2, max_reach_m : float
         Re-acquisition from the landmark's own 3-D motion
         (:mod:`kinodigit.reacquire3d`): the search sphere's radius grows by
@@ -100,6 +105,8 @@ class MultiviewSettings:
     single_ray: bool = False
     max_contradictions: int = 2
     contradicted_fraction: float = 0.2
+    unconfirmed_runs: bool = True
+    min_confirmations: int = 3
     accel_reach_m_per_frame2: float = 0.0025
     max_reach_m: float = 0.5
 
@@ -215,7 +222,10 @@ def verify_runs(xy_px, status, sigma_px, cameras, *, settings: MultiviewSettings
     contradiction. Where two cameras contradict each other the blame goes
     to the sample in the shorter run (the newer identity). A run with more
     than ``max(max_contradictions, contradicted_fraction * votes)`` blamed
-    frames is flagged entirely; single blamed frames are flagged too.
+    frames is flagged entirely; single blamed frames are flagged too. A run
+    that neither starts nor ends at a click and that another camera
+    agrees with in fewer than ``min_confirmations`` frames is flagged as well
+    (``unconfirmed_runs``): nothing vouches for its identity.
 
     Parameters and returns as :func:`crosscheck`.
     """
@@ -245,10 +255,17 @@ def verify_runs(xy_px, status, sigma_px, cameras, *, settings: MultiviewSettings
         blamed[a] |= blame_a
         blamed[b] |= blame_b
     flagged = blamed & tracked
+    clicked = np.isin(st, (int(Status.SEEDED), int(Status.CORRECTED)))
     for i, (c, k, a, b) in enumerate(runs):
         votes = int(seen[c, a:b, k].sum())
         bad = int(blamed[c, a:b, k].sum())
+        agreed = int((seen & agree)[c, a:b, k].sum())
         if bad > max(s.max_contradictions, s.contradicted_fraction * votes):
+            flagged[c, a:b, k] = True
+        # a run that no click starts or ends, and that no other camera ever sees, has an identity
+        # nobody vouches for (a re-acquisition within one camera): flag it
+        from_click = (a > 0 and clicked[c, a - 1, k]) or (b < T and clicked[c, b, k])
+        if s.unconfirmed_runs and agreed < s.min_confirmations and not from_click:
             flagged[c, a:b, k] = True
     return flagged
 

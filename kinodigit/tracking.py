@@ -40,8 +40,9 @@ import numpy as np
 from calib import Status, atomic_write_bytes
 from vision import CachedFrames, TrackerSettings, TrackResult, open_frames, track_camera
 
+from .gapclose3d import GapCloseSettings, close_gaps_3d
 from .multiview import MultiviewSettings, find_anchors, seed_templates, verify_runs
-from .reacquire3d import find_anchors_3d
+from .reacquire3d import find_anchors_3d, rigid_check
 
 __all__ = ["TrialTracks", "track_trial", "track_summary"]
 
@@ -129,7 +130,8 @@ def _camera_job(frames_path, camera: str, cache_path, seeds_c, n_landmarks: int,
 
 def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, settings: TrackerSettings | None = None,
                 multiview: MultiviewSettings | None = None, rounds: int = 3, workers: int | None = None,
-                resume: bool = True, keep_cache: bool = False, progress=None) -> TrialTracks:
+                resume: bool = True, keep_cache: bool = False, gap_closing: GapCloseSettings | None = None,
+                progress=None) -> TrialTracks:
     """Track every camera of a trial, re-anchor lost landmarks across cameras, cross-check.
 
     Parameters
@@ -151,6 +153,10 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, sett
         Processes tracking cameras at once (default: ``min(C, CPUs)``; 1 runs in this process).
     resume : bool
         Load the results saved by an earlier, interrupted run with the same inputs.
+    gap_closing : kinodigit.gapclose3d.GapCloseSettings, optional
+        Also link 3-D tracklets of unexplained markers to landmarks lost by
+        every camera (:func:`kinodigit.gapclose3d.close_gaps_3d`); off by
+        default (see its module docstring for what it measured).
     keep_cache : bool
         Keep the decoded frames (``out/.cache/``, 2 bytes per pixel per
         frame) for later re-tracking; by default they are deleted at the end.
@@ -237,6 +243,7 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, sett
                 t0 = time.perf_counter()
                 xy, st = _stack(results, "xy_px"), _stack(results, "status").copy()
                 st[verify_runs(xy, st, _stack(results, "sigma_px"), cameras, settings=mv)] = int(Status.PREDICTED)
+                st[rigid_check(xy, st, cameras)] = int(Status.PREDICTED)
                 key_frames = [{k: {int(row[0]) for row in v} for k, v in keys[c].items()} for c in range(C)]
                 new = find_anchors(frames, xy, st, cameras, key_frames, templates=templates, settings=mv)
                 for c in range(C):  # the landmark's own 3-D motion, where no two cameras see it
@@ -246,6 +253,13 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, sett
                 for c in range(C):
                     for k, rows in more[c].items():
                         new[c].setdefault(k, []).extend(rows)
+                        key_frames[c].setdefault(k, set()).update(r[0] for r in rows)
+                if gap_closing is not None:  # 3-D tracklets of unexplained markers, linked across the gap
+                    closed = close_gaps_3d(frames, xy, st, cameras, key_frames, templates=templates,
+                                           settings=gap_closing)
+                    for c in range(C):
+                        for k, rows in closed[c].items():
+                            new[c].setdefault(k, []).extend(rows)
                 timings[f"find anchors {r}"] = time.perf_counter() - t0
                 todo = [c for c in range(C) if new[c]]
                 n_new = sum(len(v) for a in new for v in a.values())
@@ -275,6 +289,8 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, sett
     flagged = np.zeros(st.shape, dtype=bool)
     if C >= 2 and rounds > 0:
         flagged = verify_runs(xy, st, sigma, cameras, settings=mv)  # clicks are never overruled
+        st[flagged] = int(Status.PREDICTED)
+        flagged |= rigid_check(xy, st, cameras)  # two cameras on one wrong marker agree; the body does not
         st[flagged] = int(Status.PREDICTED)
     skipped = tuple(f"camera {names[c]!r}: {msg}" for c in range(C) for msg in results[c].skipped)
     return TrialTracks(xy, _stack(results, "score"), sigma, st, _stack(results, "fb_gap_px"), flagged,

@@ -5,7 +5,12 @@ import json
 import numpy as np
 import pytest
 
-from calib import read_calibration, read_circle_clicks, read_control_clicks, read_control_points
+from calib import (
+    read_calibration,
+    read_circle_clicks,
+    read_control_clicks,
+    read_control_points,
+)
 from kinodigit.calibrate import calibrate_trial
 from kinodigit.cli import main
 from kinodigit.trial import TrialError, read_trial
@@ -72,6 +77,13 @@ def test_pnp_and_circle_with_true_intrinsics(small_trial):
     gap = np.linalg.norm(res.cameras[0].center_m - res.cameras[1].center_m)
     assert abs(gap / np.linalg.norm(truth[0].center_m - truth[1].center_m) - 1) < 0.05
     assert not any("circle only" in w for w in res.warnings)
+    lines = (small_trial / "control_clicks.csv").read_text().splitlines()
+    (small_trial / "control_clicks.csv").write_text("\n".join(lines[:1] + [x for x in lines[1:] if x.startswith("A,")]
+                                                               + [x for x in lines[1:] if x.startswith("B,")][:2]) + "\n")
+    res = calibrate_trial(small_trial, method="circle", rim_image="none")
+    # too few common points: each camera posed alone, and the report says why
+    assert any("2 points in common with camera 'A', need 4" in w for w in res.warnings)
+    assert any("circle only" in w for w in res.warnings) and res.reports[0].method == "circle"
     (small_trial / "control_clicks.csv").unlink()
     res = calibrate_trial(small_trial, method="circle", rim_image="none")
     assert any("circle only" in w for w in res.warnings) and res.reports[0].method == "circle"
@@ -79,7 +91,6 @@ def test_pnp_and_circle_with_true_intrinsics(small_trial):
 
 def test_circle_with_rim_found_in_the_image(small_trial):
     truth = read_calibration(small_trial / "truth" / "cameras.toml")
-    clicks = calibrate_trial(small_trial, method="circle", rim_image="none")
     auto = calibrate_trial(small_trial, method="circle")  # calibration_images/<camera>.png are there
     frame0 = calibrate_trial(small_trial, method="circle", rim_image="frame0")
     for k, t in enumerate(truth):
@@ -87,11 +98,10 @@ def test_circle_with_rim_found_in_the_image(small_trial):
         assert fig["rim_source"].endswith(f"calibration_images/{t.name}.png")
         assert fig["rim_points_found"] > 100 and fig["rim_edge_rms_px"] < 0.5
         assert frame0.reports[k].checks["circle"]["rim_source"].endswith("frame 0")
-        err = [abs(np.linalg.norm(r.cameras[k].center_m) / np.linalg.norm(t.center_m) - 1)
-               for r in (clicks, auto, frame0)]
+        err = [abs(np.linalg.norm(r.cameras[k].center_m) / np.linalg.norm(t.center_m) - 1) for r in (auto, frame0)]
         # the 8 px tall ellipse: ~150 edge points instead of 16 clicks; measured 0.6-0.7 % against 0.8-1.1 %
         # from the clicks (the benchmark's Monte Carlo at 20 and 50 m: benchmarks/results/calibration.md)
-        assert err[1] < 0.01 and err[2] < 0.015
+        assert err[0] < 0.01 and err[1] < 0.015
     text = auto.report_text()
     assert "circle rim points found" in text
     with pytest.raises(TrialError, match="nowhere/A.png: no such file"):
@@ -189,6 +199,11 @@ def test_bundle_with_tracks(small_trial, capsys):
     for t, e in zip(truth_cams, res.cameras):
         # known intrinsics, 50 m: within 0.5 % of the distance (as PnP alone)
         assert np.linalg.norm(e.center_m - t.center_m) < 0.005 * np.linalg.norm(t.center_m)
+    colmap = calibrate_trial(small_trial, method="pnp", bundle=True, bundle_every=10, leave_one_out_check=False,
+                             bundle_engine="pycolmap")
+    for t, e, r in zip(truth_cams, colmap.cameras, colmap.reports):
+        assert r.checks["bundle"]["engine"] == "pycolmap"
+        assert np.linalg.norm(e.center_m - t.center_m) < 0.005 * np.linalg.norm(t.center_m)  # as scipy's
     with pytest.raises(TrialError, match="needs control points"):
         calibrate_trial(small_trial, method="circle", bundle=True)
     (small_trial / "out" / "tracks2d.csv").unlink()
