@@ -2,8 +2,8 @@
 
 The simulated operator clicks each landmark once per camera (truth plus
 0.5 px noise at its first visible frame), lets the tracker run, then, like a
-person stepping through the flagged gaps, clicks again where the tracker lost
-a landmark that is in view, and re-runs. The table reports the errors of the
+person stepping through the flagged gaps, clicks again where a landmark in
+view has no sample the tracker vouches for (lost or flagged), and re-runs. The table reports the errors of the
 last run and how many clicks it took, against the number a fully manual
 digitization of every visible sample would need.
 """
@@ -15,6 +15,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from calib import Status
 
 from .evaluate import evaluate_run, format_table, load_truth
 from .pipeline import run_trial, write_outputs
@@ -179,8 +181,10 @@ def run_demo(out, *, synth_settings=None, run_settings: RunSettings | None = Non
             timings[stage] = timings.get(stage, 0.0) + seconds
         if round_ == review_rounds:
             break
-        more = operator_reclicks(result.tracks_px, truth.points2d_px, truth.visible,
-                                 click_sigma_px=click_sigma_px, seed=seed + 1 + round_)
+        # the operator steps through what the tracker does not vouch for: lost and flagged samples
+        vouched = np.isin(result.status2d, (Status.SEEDED, Status.CORRECTED, Status.TRACKED))
+        more = operator_reclicks(np.where(vouched[..., None], result.tracks_px, np.nan), truth.points2d_px,
+                                 truth.visible, click_sigma_px=click_sigma_px, seed=seed + 1 + round_)
         if not more:
             break
         seeds = seeds + more

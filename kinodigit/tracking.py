@@ -243,7 +243,8 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, sett
                 t0 = time.perf_counter()
                 xy, st = _stack(results, "xy_px"), _stack(results, "status").copy()
                 st[verify_runs(xy, st, _stack(results, "sigma_px"), cameras, settings=mv)] = int(Status.PREDICTED)
-                st[rigid_check(xy, st, cameras)] = int(Status.PREDICTED)
+                if mv.rigid_check:
+                    st[rigid_check(xy, st, cameras)] = int(Status.PREDICTED)
                 key_frames = [{k: {int(row[0]) for row in v} for k, v in keys[c].items()} for c in range(C)]
                 new = find_anchors(frames, xy, st, cameras, key_frames, templates=templates, settings=mv)
                 for c in range(C):  # the landmark's own 3-D motion, where no two cameras see it
@@ -290,7 +291,8 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, sett
     if C >= 2 and rounds > 0:
         flagged = verify_runs(xy, st, sigma, cameras, settings=mv)  # clicks are never overruled
         st[flagged] = int(Status.PREDICTED)
-        flagged |= rigid_check(xy, st, cameras)  # two cameras on one wrong marker agree; the body does not
+        if mv.rigid_check:  # two cameras on one wrong marker agree; the body does not
+            flagged |= rigid_check(xy, st, cameras)
         st[flagged] = int(Status.PREDICTED)
     skipped = tuple(f"camera {names[c]!r}: {msg}" for c in range(C) for msg in results[c].skipped)
     return TrialTracks(xy, _stack(results, "score"), sigma, st, _stack(results, "fb_gap_px"), flagged,
