@@ -134,7 +134,7 @@ import numpy as np
 
 from calib.provenance import Status
 from vision.frames import FrameError, FrameSource
-from vision.subpixel import blob_scale, extract_template, match_template
+from vision.track_refine import _refine
 from vision.track_settings import TrackerSettings
 from vision.track_state import (
     CONFIDENT,
@@ -393,65 +393,6 @@ def _reconcile(fwd: _Arrays, bwd: _Arrays | None, keys, s: TrackerSettings):
             else:
                 out.store(t, k, Status.LOST, (math.nan, math.nan), near.score[t, k], math.nan)
     return out, gap
-
-
-def _refine(frames, arr: _Arrays, keys, s: TrackerSettings, shape, skipped: list, *, frames_to_do=None,
-            tick=None) -> None:
-    """Centre of symmetry of confident samples, and the reported sigma (:mod:`vision.track`); in place."""
-    T, K = arr.status.shape
-    tracked = arr.status == Status.TRACKED
-    clicked = arr.status == Status.SEEDED  # a click on a marker is moved to its centre too (status kept)
-    if frames_to_do is not None:
-        mask = np.zeros(T, bool)
-        mask[list(frames_to_do)] = True
-        tracked &= mask[:, None]
-        clicked &= mask[:, None]
-    halves = {}
-    refined = np.zeros((T, K), dtype=bool)
-    busy = (tracked | clicked).any(axis=1)
-    for t in range(T) if s.refine_symmetric else ():
-        if tick is not None:
-            tick()
-        if not busy[t]:
-            continue
-        for _, frame in _frames_in(frames, t, t + 1, 1, shape, []):
-            for k in np.flatnonzero(tracked[t] | clicked[t]):
-                k = int(k)
-                if k not in halves:  # the feature's size, at its first tracked sample
-                    halves[k] = max(3, round(1.5 * blob_scale(frame, arr.xy[t, k])))
-                centre, sg = _symmetric(frame, tuple(arr.xy[t, k]), halves[k], s)
-                if centre is not None:
-                    refined[t, k] = True
-                    arr.xy[t, k] = centre
-                    arr.sigma[t, k] = sg if tracked[t, k] else math.hypot(s.sigma_scale * sg, s.sigma_floor_px)
-    arr.sigma[tracked] = np.hypot(s.sigma_scale * arr.sigma[tracked], s.sigma_floor_px)
-    if s.refine_symmetric and s.flag_asymmetric:
-        # a marker (most of its samples symmetric) that is not symmetric in a frame is partly hidden there:
-        # its template match is pulled towards the visible part, so the sample is doubtful
-        tried = tracked | clicked
-        n_tried = tried.sum(axis=0)
-        marker = (n_tried > 0) & (refined.sum(axis=0) >= 0.5 * np.maximum(n_tried, 1))
-        doubtful = tracked & ~refined & marker[None, :]
-        arr.status[doubtful] = int(Status.PREDICTED)
-
-
-def _symmetric(frame, xy, half: int, s: TrackerSettings):
-    """(centre, sigma of the centre) of a point-symmetric feature at ``xy``, or (None, nan)."""
-    h, w = frame.shape
-    c = xy
-    m = None
-    for _ in range(2):
-        if not (half - 0.5 <= c[0] <= w - 0.5 - half and half - 0.5 <= c[1] <= h - 0.5 - half):
-            return None, math.nan
-        patch = extract_template(frame, c, half_px=half)
-        m = match_template(frame, np.ascontiguousarray(patch[::-1, ::-1]), centre_xy_px=c,
-                           search_radius_px=math.ceil(2 * s.snap_seeds_px) + 1)
-        if not m.found or not m.score >= s.snap_min_symmetry:
-            return None, math.nan
-        c = (0.5 * (c[0] + m.xy_px[0]), 0.5 * (c[1] + m.xy_px[1]))
-    if math.dist(c, xy) > s.snap_seeds_px:
-        return None, math.nan
-    return c, 0.5 * m.sigma_px
 
 
 def _check_common(frames, settings, n_landmarks, progress):
