@@ -4,16 +4,28 @@
 """
 
 from .bundle import BundleResult, bundle_adjust, triangulate_linear
+from .calibfile import (
+    CalibrationFileError,
+    calibration_to_toml,
+    read_calibration,
+    write_calibration,
+)
 from .calibrate_points import (
     CalibrationError,
     LeaveOneOut,
     PointCalibration,
     calibrate_dlt,
-    calibrate_pnp,
     check_control_points,
-    leave_one_out,
     pair_control_points,
     refine_camera,
+)
+from .camera import (
+    Camera,
+    distort_points,
+    look_at_camera,
+    pixel_rays,
+    project,
+    undistort_points,
 )
 from .circle import (
     CIRCLE_DIAMETERS_M,
@@ -23,6 +35,7 @@ from .circle import (
     ground_length_m,
     ground_tilt_deg,
 )
+from .circle_rig import CircleRig, circle_rig
 from .control_files import (
     CIRCLE_CLICKS_FILE,
     CONTROL_CLICKS_FILE,
@@ -34,11 +47,6 @@ from .control_files import (
     write_control_clicks,
     write_control_points,
 )
-from .ellipse import Ellipse, ellipse_conic, ellipse_points, fit_ellipse
-from .rim_edges import RimEdges, find_rim_edges
-from .circle_rig import CircleRig, circle_rig
-from .calibfile import CalibrationFileError, calibration_to_toml, read_calibration, write_calibration
-from .camera import Camera, distort_points, look_at_camera, pixel_rays, project, undistort_points
 from .dlt import (
     DLT_CONVENTIONS,
     camera_from_dlt,
@@ -47,6 +55,7 @@ from .dlt import (
     dlt_project,
     dlt_to_convention,
 )
+from .ellipse import Ellipse, ellipse_conic, ellipse_points, fit_ellipse
 from .fileio import atomic_write_bytes, atomic_write_text
 from .interchange import (
     read_anipose_calibration,
@@ -78,7 +87,9 @@ from .paper_errors import (
     tilt_length_error,
     tilt_scale_error,
 )
+from .pnp import calibrate_pnp, leave_one_out
 from .provenance import Status, combine_status, status_from_names, status_names
+from .rim_edges import RimEdges, find_rim_edges
 
 __all__ = [
     "Camera",
