@@ -64,7 +64,6 @@ from pathlib import Path  # noqa: E402
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 import skimage  # noqa: E402
-from skimage.feature import match_template as sk_match_template  # noqa: E402
 
 import kinodigit  # noqa: E402
 import vision  # noqa: E402
@@ -81,7 +80,16 @@ from kinodigit import (  # noqa: E402
     write_seeds,
 )
 from kinodigit.trial import frames_path  # noqa: E402
-from vision import TrackerSettings, open_frames, subpixel_peak, track_camera  # noqa: E402
+from vision import TrackerSettings, open_frames, track_camera  # noqa: E402
+
+from tracking_baselines import (  # noqa: E402  (benchmarks/, on sys.path when run as a script)
+    run_csrt,
+    run_decode,
+    run_hold,
+    run_ours,
+    run_ours_cached,
+    run_skimage,
+)
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
@@ -211,126 +219,6 @@ def worst_landmarks(res: dict, truth, n: int = 5) -> list[dict]:
 
 
 # ----------------------------------------------------------------------------- baselines
-
-def _empty(T, K):
-    return np.full((T, K, 2), np.nan), np.zeros((T, K), np.int8), np.full((T, K), np.nan)
-
-
-def _first_seeds(seeds: dict) -> dict:
-    """Each landmark's earliest click ``(frame, x, y)``: the baselines start from one click and go forward."""
-    return {k: clicks[0] for k, clicks in seeds.items() if clicks}
-
-
-def run_decode(frames, seeds, K) -> None:
-    for _t, _img in frames.iter_frames():
-        pass
-
-
-def run_ours(frames, seeds, K, *, totals: list):
-    """``vision.track_camera`` on the frame source as opened; ``totals`` gets the frames it processed."""
-    r = track_camera(frames, seeds, n_landmarks=K, progress=lambda done, total: totals.append(total))
-    return r.xy_px, r.status, r.sigma_px
-
-
-def run_ours_cached(frames, seeds, K, *, decoded: list):
-    """``vision.track_camera`` on ``vision.CachedFrames`` (each frame decoded once, as ``track_trial`` does)."""
-    cached = vision.CachedFrames(frames)  # an anonymous temporary cache file, deleted on close
-    try:
-        r = track_camera(cached, seeds, n_landmarks=K)
-        decoded.append(cached.decoded)
-    finally:
-        cached.close()
-    return r.xy_px, r.status, r.sigma_px
-
-
-def run_hold(frames, seeds, K):
-    """Hold-last-position: the click, held for every later frame (decoding the frames like the others)."""
-    T = len(frames)
-    xy, st, sig = _empty(T, K)
-    first = _first_seeds(seeds)
-    for t, _img in frames.iter_frames():
-        for k, (t0, x, y) in first.items():
-            if t >= t0:
-                xy[t, k] = (x, y)
-                st[t, k] = Status.SEEDED if t == t0 else Status.TRACKED
-    return xy, st, sig
-
-
-def run_skimage(frames, seeds, K, *, half_px: int, radius_px: int):
-    """``skimage.feature.match_template`` (NCC) of the seed's patch in a window around the last position.
-
-    The template is the ``2 half_px + 1`` square patch at the rounded click,
-    never updated; the window extends ``radius_px`` around the last position;
-    the peak is refined with ``vision.subpixel_peak`` (the tracker's 3x3
-    quadratic fit). Every match is reported TRACKED: this baseline has no
-    failure test.
-    """
-    T = len(frames)
-    W, H = frames.image_size
-    xy, st, sig = _empty(T, K)
-    first = _first_seeds(seeds)
-    tpl, last, offset = {}, {}, {}
-    for t, img in frames.iter_frames():
-        for k, (t0, x, y) in first.items():
-            if t == t0:
-                cx, cy = int(round(x)), int(round(y))
-                if half_px <= cx < W - half_px and half_px <= cy < H - half_px:
-                    tpl[k] = img[cy - half_px:cy + half_px + 1, cx - half_px:cx + half_px + 1].copy()
-                    last[k], offset[k] = (cx, cy), (x - cx, y - cy)
-                xy[t, k], st[t, k] = (x, y), Status.SEEDED
-            elif t > t0 and k in tpl:
-                lx, ly = last[k]
-                x0, y0 = max(lx - radius_px - half_px, 0), max(ly - radius_px - half_px, 0)
-                x1, y1 = min(lx + radius_px + half_px + 1, W), min(ly + radius_px + half_px + 1, H)
-                win = img[y0:y1, x0:x1]
-                if win.shape[0] <= 2 * half_px or win.shape[1] <= 2 * half_px:
-                    st[t, k] = Status.LOST
-                    continue
-                scores = sk_match_template(win, tpl[k])
-                v, u = np.unravel_index(int(np.argmax(scores)), scores.shape)
-                peak = subpixel_peak(scores, at=(int(v), int(u)))
-                uf, vf = (float(u), float(v)) if peak is None else (peak[0], peak[1])
-                cxf, cyf = x0 + uf + half_px, y0 + vf + half_px
-                xy[t, k] = (cxf + offset[k][0], cyf + offset[k][1])
-                st[t, k] = Status.TRACKED
-                last[k] = (int(round(cxf)), int(round(cyf)))
-    return xy, st, sig
-
-
-def run_csrt(frames, seeds, K, *, half_px: int):
-    """OpenCV's CSRT tracker, one per landmark, initialised with a ``2 half_px + 1`` box at the click.
-
-    CSRT returns whole-pixel boxes; the point is the box centre plus the
-    click's sub-pixel offset. A failed ``update`` is LOST, otherwise TRACKED.
-    """
-    T = len(frames)
-    W, H = frames.image_size
-    xy, st, sig = _empty(T, K)
-    first = _first_seeds(seeds)
-    trackers, offset = {}, {}
-    size = 2 * half_px + 1
-    for t, img in frames.iter_frames():
-        u8 = cv2.convertScaleAbs(img, alpha=255.0)
-        for k, (t0, x, y) in first.items():
-            if t == t0:
-                cx, cy = int(round(x)), int(round(y))
-                if half_px <= cx < W - half_px and half_px <= cy < H - half_px:
-                    tr = cv2.TrackerCSRT.create()
-                    tr.init(u8, (cx - half_px, cy - half_px, size, size))
-                    trackers[k], offset[k] = tr, (x - cx, y - cy)
-                xy[t, k], st[t, k] = (x, y), Status.SEEDED
-            elif t > t0 and k in trackers:
-                ok, box = trackers[k].update(u8)
-                if ok:
-                    bx, by, bw, bh = box
-                    xy[t, k] = (bx + (bw - 1) / 2 + offset[k][0], by + (bh - 1) / 2 + offset[k][1])
-                    st[t, k] = Status.TRACKED
-                else:
-                    st[t, k] = Status.LOST
-    return xy, st, sig
-
-
-# ----------------------------------------------------------------------------- sections
 
 def trial_cameras(folder: Path) -> tuple[list, list[Path]]:
     """The true calibration of a synthetic trial (``kinodigit.load_trial_inputs``) and each camera's frames path.
