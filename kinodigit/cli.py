@@ -112,6 +112,9 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("tracking")
     g.add_argument("--rounds", type=_count(0), default=3,
                    help="cross-camera re-acquisition rounds after tracking (0: cameras independent; default 3)")
+    g.add_argument("--tracker", choices=("auto", "template", "joint"), default="auto",
+                   help="template: each camera alone, then cross-camera rounds; joint: every landmark in 3-D in all "
+                        "cameras at once; auto (default): joint with three or more cameras")
     g.add_argument("--workers", type=_count(1), default=None,
                    help="processes tracking cameras at once (default: one per camera, up to the CPUs)")
     g.add_argument("--no-resume", action="store_true",
@@ -175,7 +178,7 @@ def _run_settings(args):
     return RunSettings(cutoff_hz=args.cutoff_hz, max_gap=args.max_gap, sex=args.sex, smoother=args.smoother,
                        smooth_space=args.smooth_space, segment_model=args.segment_model,
                        triangulation=args.triangulation, release_landmark=args.release_landmark,
-                       multiview_rounds=args.rounds)
+                       multiview_rounds=args.rounds, tracking_method=args.tracker)
 
 
 def main(argv=None) -> int:

@@ -32,6 +32,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--workers", type=_count(1), default=None, help="processes tracking cameras at once (default: one "
                                                              "per camera, up to the CPUs)")
     p.add_argument("--rounds", type=_count(0), default=3, help="cross-camera re-acquisition rounds (0: none; default 3)")
+    p.add_argument("--tracker", choices=("auto", "template", "joint"), default="auto",
+                   help="template: each camera alone, then cross-camera rounds; joint: every landmark in 3-D in all "
+                        "cameras at once; auto (default): joint with three or more cameras")
     p.add_argument("--no-resume", action="store_true", help="track again even where saved results are valid")
     return p
 
@@ -64,7 +67,7 @@ def run(args, progress) -> int:
 
     inputs = load_trial_inputs(args.trial)
     spec = inputs.spec
-    settings = RunSettings(multiview_rounds=args.rounds)
+    settings = RunSettings(multiview_rounds=args.rounds, tracking_method=args.tracker)
     tracks = track_inputs(inputs, settings=settings, workers=args.workers, resume=not args.no_resume,
                           progress=progress)
     out = Path(args.trial) / "out"

@@ -28,7 +28,7 @@ import math
 import numpy as np
 
 from calib import Status, pixel_rays, project
-from vision import correlation_map, find_peaks, match_template
+from vision import correlation_map, find_peaks, match_template, rigid_pairs
 
 from .multiview import CONFIDENT_2D, MultiviewSettings, _intersect, read_frame
 
@@ -68,40 +68,6 @@ def _predict_3d(Xk, t: int, max_gap: int):
             return Xk[u] + v * abs(t - u), abs(t - u)
         return Xk[u].copy(), abs(t - u)
     return None
-
-
-def rigid_pairs(X, *, min_frames: int = 10, max_cv: float = 0.03) -> dict:
-    """Landmark pairs whose 3-D distance stays constant over the trial: ``{k: [(j, length_m, tol_m)]}``.
-
-    A pair is rigid when it is triangulated together in at least
-    ``min_frames`` frames and its distance's robust spread (1.4826 MAD) is
-    at most ``max_cv`` of its median (two markers on one segment, or on the
-    rigid foot). ``tol_m`` is three robust spreads plus 1 cm.
-
-    Examples
-    --------
-    >>> t = np.arange(20)[:, None]
-    >>> X = np.stack([np.c_[t * 0.01, 0 * t, 0 * t], np.c_[t * 0.01 + 0.3, 0 * t, 0 * t],
-    ...               np.c_[0 * t, t * 0.05, 0 * t]], axis=1)  # 0-1 rigid, 2 moves away
-    >>> {k: [(j, round(L, 3)) for j, L, _ in v] for k, v in rigid_pairs(X).items()}
-    {0: [(1, 0.3)], 1: [(0, 0.3)]}
-    """
-    T, K, _ = X.shape
-    ok = np.isfinite(X).all(axis=-1)
-    out: dict[int, list] = {}
-    for a in range(K):
-        for b in range(a + 1, K):
-            both = ok[:, a] & ok[:, b]
-            if both.sum() < min_frames:
-                continue
-            d = np.linalg.norm(X[both, a] - X[both, b], axis=-1)
-            med = float(np.median(d))
-            spread = 1.4826 * float(np.median(np.abs(d - med)))
-            if med > 0 and spread <= max_cv * med:
-                tol = 3.0 * spread + 0.01
-                out.setdefault(a, []).append((b, med, tol))
-                out.setdefault(b, []).append((a, med, tol))
-    return out
 
 
 def rigid_check(xy_px, status, cameras, *, min_run_fraction: float = 0.2) -> np.ndarray:

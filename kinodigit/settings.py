@@ -70,6 +70,9 @@ class RunSettings:
     multiview_rounds : int
         Rounds of cross-camera re-acquisition after tracking (0: cameras tracked
         independently and not cross-checked; see ``kinodigit.tracking``).
+    tracking_method : {"auto", "template", "joint"}
+        ``kinodigit.track_trial``'s ``method`` (auto: the joint 3-D tracker
+        with three or more cameras, else per-camera templates).
     tracker : vision.TrackerSettings
     """
 
@@ -91,6 +94,7 @@ class RunSettings:
     release_landmark: str | None = None
     tracker: TrackerSettings = field(default_factory=TrackerSettings)
     multiview_rounds: int = 3
+    tracking_method: str = "auto"
 
     def __post_init__(self):
         if not (isinstance(self.cutoff_hz, (int, float)) and self.cutoff_hz > 0):
@@ -116,6 +120,8 @@ class RunSettings:
             raise ValueError(f"outlier_alpha: expected a probability between 0 and 1, got {self.outlier_alpha!r}")
         if not (isinstance(self.default_sigma_px, (int, float)) and math.isfinite(self.default_sigma_px) and self.default_sigma_px > 0):
             raise ValueError(f"default_sigma_px: expected a positive number of pixels, got {self.default_sigma_px!r}")
+        if self.tracking_method not in ("auto", "template", "joint"):
+            raise ValueError(f"tracking_method: expected 'auto', 'template' or 'joint', got {self.tracking_method!r}")
         if self.segment_model not in ("deleva", "dempster"):
             raise ValueError(f"segment_model: expected 'deleva' or 'dempster', got {self.segment_model!r}")
         if self.release_landmark is not None and not (isinstance(self.release_landmark, str) and self.release_landmark):

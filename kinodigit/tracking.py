@@ -38,11 +38,12 @@ from pathlib import Path
 import numpy as np
 
 from calib import Status, atomic_write_bytes
-from vision import CachedFrames, TrackerSettings, TrackResult, open_frames, track_camera
+from vision import CachedFrames, JointSettings, TrackerSettings, TrackResult, open_frames, track_camera
 
 from .gapclose3d import GapCloseSettings, close_gaps_3d
 from .multiview import MultiviewSettings, find_anchors, seed_templates, verify_runs
 from .reacquire3d import find_anchors_3d, rigid_check
+from .tracking_joint import JOINT_METHODS, run_joint
 
 __all__ = ["TrialTracks", "track_trial", "track_summary"]
 
@@ -131,6 +132,7 @@ def _camera_job(frames_path, camera: str, cache_path, seeds_c, n_landmarks: int,
 def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, settings: TrackerSettings | None = None,
                 multiview: MultiviewSettings | None = None, rounds: int = 3, workers: int | None = None,
                 resume: bool = True, keep_cache: bool = False, gap_closing: GapCloseSettings | None = None,
+                method: str = "auto", landmarks=None, joint: JointSettings | None = None,
                 progress=None) -> TrialTracks:
     """Track every camera of a trial, re-anchor lost landmarks across cameras, cross-check.
 
@@ -160,6 +162,16 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, sett
     keep_cache : bool
         Keep the decoded frames (``out/.cache/``, 2 bytes per pixel per
         frame) for later re-tracking; by default they are deleted at the end.
+    method : {"auto", "template", "joint"}
+        ``"template"``: each camera tracked alone (:func:`vision.track_camera`)
+        then the re-anchoring rounds; ``"joint"``: every landmark followed in
+        3-D in all cameras at once (:func:`vision.track_joint`,
+        :mod:`kinodigit.tracking_joint`), then the same final cross-check;
+        ``"auto"`` (default): joint with three or more cameras, else template.
+    landmarks : sequence of str, optional
+        The landmark names, for the joint tracker's rigid pairs
+        (:func:`kinodigit.rigid_segments.rigid_segments`).
+    joint : vision.JointSettings, optional
     progress : callable (stage, done, total), optional
 
     Returns
@@ -173,6 +185,13 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, sett
         raise ValueError(f"frames_paths, seeds: expected one per camera ({C}), got {len(frames_paths)} and {len(seeds)}")
     if isinstance(rounds, bool) or not isinstance(rounds, int) or rounds < 0:
         raise ValueError(f"rounds: expected an integer >= 0, got {rounds!r}")
+    if method not in JOINT_METHODS:
+        raise ValueError(f"method: expected one of {', '.join(JOINT_METHODS)}, got {method!r}")
+    if method == "joint" and C < 2:
+        raise ValueError(f"method: 'joint' needs two or more calibrated cameras, got {C}")
+    if method == "joint" or (method == "auto" and C >= 3):
+        return _joint_trial(frames_paths, cameras, seeds, n_landmarks=n_landmarks, out_dir=Path(out_dir), mv=mv,
+                            landmarks=landmarks, joint=joint, resume=resume, progress=progress)
     workers = min(C, os.cpu_count() or 1) if workers is None else int(workers)
     if workers < 1:
         raise ValueError(f"workers: expected an integer >= 1, got {workers}")
@@ -297,6 +316,21 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, sett
     skipped = tuple(f"camera {names[c]!r}: {msg}" for c in range(C) for msg in results[c].skipped)
     return TrialTracks(xy, _stack(results, "score"), sigma, st, _stack(results, "fb_gap_px"), flagged,
                        tuple(anchors), skipped, done_rounds, timings)
+
+
+def _joint_trial(frames_paths, cameras, seeds, *, n_landmarks, out_dir: Path, mv, landmarks, joint, resume,
+                 progress) -> TrialTracks:
+    """``track_trial`` with the joint 3-D tracker, then the run-level cross-check (``verify_runs``)."""
+    (out_dir / ".tracking").mkdir(parents=True, exist_ok=True)
+    xy, score, sigma, st, gap, skipped, sec = run_joint(
+        frames_paths, cameras, seeds, n_landmarks=n_landmarks, out_dir=out_dir,
+        fingerprints=[_fingerprint(p) for p in frames_paths], landmarks=landmarks, settings=joint, resume=resume,
+        progress=progress)
+    st = st.copy()
+    flagged = verify_runs(xy, st, sigma, cameras, settings=mv)  # clicks are never overruled
+    st[flagged] = int(Status.PREDICTED)
+    return TrialTracks(xy, score, sigma, st, gap, flagged, tuple({} for _ in cameras), skipped, 0,
+                       {"track joint": sec})
 
 
 def _stack(results, name):

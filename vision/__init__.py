@@ -18,8 +18,10 @@ from .frames import (
 from .subpixel import Match, ScoreMap, correlation_map, extract_template, find_peaks, match_template, subpixel_peak
 from .synth import LANDMARKS, SynthSettings, SynthTrial, render_synthetic_trial
 from .retrack import retrack_camera
+from .rigid import rigid_pairs
 from .track import KEY_STATUSES, TrackResult, track_camera
 from .track_settings import TrackerSettings
+from .track_joint import JointSettings, JointTrackResult, track_joint
 from .video import VideoFrames
 
 __all__ = [
@@ -42,7 +44,11 @@ __all__ = [
     "TrackerSettings",
     "TrackResult",
     "track_camera",
+    "track_joint",
+    "JointSettings",
+    "JointTrackResult",
     "retrack_camera",
+    "rigid_pairs",
     "KEY_STATUSES",
     "CachedFrames",
     "LANDMARKS",

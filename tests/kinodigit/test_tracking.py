@@ -40,3 +40,39 @@ def test_changed_seeds_invalidate_the_saved_result(small_trial):
     b = track_inputs(load_trial_inputs(small_trial), settings=RunSettings(multiview_rounds=0), workers=1)
     k = inputs.spec.landmarks.index(dropped.split(",")[2])
     assert (a.status[0, :, k] != Status.MISSING).any() and (b.status[0, :, k] == Status.MISSING).all()
+
+
+def test_joint_method_tracks_a_three_camera_trial_saves_and_resumes(tmp_path):
+    """The joint 3-D tracker (the default with three cameras): accurate where it vouches, saved, loaded again."""
+    import dataclasses
+
+    from kinodigit import load_truth, make_synthetic_trial, read_trial, simulated_clicks, write_seeds
+
+    from .conftest import SMALL
+
+    folder = tmp_path / "trial3"
+    make_synthetic_trial(folder, settings=dataclasses.replace(SMALL, n_cameras=3, angle_deg=120.0))
+    truth = load_truth(folder)
+    write_seeds(folder, simulated_clicks(truth.points2d_px, truth.visible, click_sigma_px=0.5, seed=1),
+                read_trial(folder))
+    a = track_inputs(load_trial_inputs(folder), settings=RunSettings(), workers=1)  # auto: joint
+    saved = folder / "out" / ".tracking" / "joint.npz"
+    assert saved.is_file() and a.timings_s.keys() == {"track joint"}
+    conf = np.isin(a.status, (Status.SEEDED, Status.TRACKED)) & truth.visible
+    assert conf.sum() > 0.5 * truth.visible.sum()
+    tracked = (a.status == Status.TRACKED) & truth.visible
+    err = np.linalg.norm(a.xy_px - truth.points2d_px, axis=-1)
+    # no vouched-for sample on a wrong marker; on the synthetic markers the tracker is ~0.1 px RMS
+    # (benchmarks/results/track_joint.md), 0.5 px leaves room for the small trial's 6 px markers
+    assert err[tracked].max() < 2.0 and np.sqrt(np.mean(err[tracked] ** 2)) < 0.5
+    stamp = saved.stat().st_mtime_ns
+    b = track_inputs(load_trial_inputs(folder), settings=RunSettings(), workers=1)
+    assert saved.stat().st_mtime_ns == stamp  # loaded, not made again
+    assert np.array_equal(a.status, b.status)
+
+
+def test_unknown_tracking_method_is_refused():
+    import pytest
+
+    with pytest.raises(ValueError, match="tracking_method"):
+        RunSettings(tracking_method="magic")

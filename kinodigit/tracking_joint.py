@@ -1,0 +1,87 @@
+"""The joint 3-D tracker (:func:`vision.track_joint`) as a step of :func:`kinodigit.track_trial`.
+
+Used for ``method="joint"``, and by ``method="auto"`` (the default) for three
+or more calibrated cameras: there, each landmark's 3-D track tells the
+cameras apart identical markers far better than one camera can
+(``benchmarks/results/track_joint.md``). With two cameras a wrong pair of
+markers agrees with itself too often, and the per-camera template tracker
+with its cross-camera rounds stays the default.
+
+The result is saved as it is made (``out/.tracking/joint.npz``, atomically,
+with a key made of the frame files, the seeds, the settings and the rigid
+pairs), so that an interrupted or repeated run with the same inputs loads it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import logging
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from calib import atomic_write_bytes
+from vision import JointSettings, open_frames, track_joint
+
+from .rigid_segments import rigid_segments
+
+__all__ = ["JOINT_METHODS", "run_joint"]
+
+logger = logging.getLogger(__name__)
+
+#: Values of ``track_trial(method=...)``.
+JOINT_METHODS = ("auto", "template", "joint")
+
+
+def _key(fingerprints, seeds, n_landmarks, settings: JointSettings, rigid) -> str:
+    blob = json.dumps({"frames": fingerprints, "seeds": [{str(k): sorted(v) for k, v in s.items()} for s in seeds],
+                       "n_landmarks": n_landmarks, "settings": asdict(settings), "rigid": rigid},
+                      sort_keys=True, default=str)
+    return hashlib.sha256(blob.encode()).hexdigest()
+
+
+def run_joint(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, fingerprints, landmarks=None,
+              settings: JointSettings | None = None, resume: bool = True, progress=None):
+    """(xy, score, sigma, status, fb_gap, skipped, seconds) of :func:`vision.track_joint` on a trial's cameras.
+
+    ``landmarks``: the trial's landmark names, for the rigid pairs
+    (:func:`kinodigit.rigid_segments.rigid_segments`); None: no rigid tests.
+    """
+    s = settings or JointSettings()
+    rigid = rigid_segments(landmarks) if landmarks is not None else []
+    key = _key(fingerprints, seeds, n_landmarks, s, rigid)
+    path = Path(out_dir) / ".tracking" / "joint.npz"
+    t0 = time.perf_counter()
+    if resume:
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                if str(z["key"]) == key:
+                    logger.info("joint tracking: loaded %s", path)
+                    return (z["xy"], z["score"], z["sigma"], z["status"].astype(np.int8), z["fb_gap"],
+                            tuple(str(m) for m in z["skipped"]), time.perf_counter() - t0)
+        except (OSError, ValueError, KeyError):
+            pass
+    frames = [open_frames(p, camera=cam.name) for p, cam in zip(frames_paths, cameras)]
+    try:
+        tick = (lambda done, total: progress("track joint", done, total)) if progress is not None else None
+        res = track_joint(frames, cameras, seeds, n_landmarks=n_landmarks, rigid=rigid, settings=s, progress=tick)
+    finally:
+        for f in frames:
+            f.close()
+    xy = np.stack([r.xy_px for r in res.cameras])
+    score = np.stack([r.score for r in res.cameras])
+    sigma = np.stack([r.sigma_px for r in res.cameras])
+    status = np.stack([r.status for r in res.cameras])
+    gap = np.stack([r.fb_gap_px for r in res.cameras])
+    skipped = tuple(f"camera {cam.name!r}: {m}" for cam, r in zip(cameras, res.cameras) for m in r.skipped)
+    buf = io.BytesIO()
+    np.savez(buf, key=np.array(key), xy=xy, score=score, sigma=sigma, status=status, fb_gap=gap,
+             skipped=np.array(skipped, dtype=str))
+    atomic_write_bytes(path, buf.getvalue())
+    logger.info("joint tracking: %d cameras in %.1f s; doubtful samples by reason %s", len(cameras),
+                time.perf_counter() - t0, res.doubts)
+    return xy, score, sigma, status, gap, skipped, time.perf_counter() - t0

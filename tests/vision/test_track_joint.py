@@ -1,0 +1,181 @@
+"""Joint 3-D tracking (vision.track_joint): truth by construction.
+
+Markers move on analytic 3-D paths and are drawn with their exact pixel
+coverage (vision.synth.markers) in two cameras at right angles; the true
+image positions are the projections of the paths.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from calib import Status, look_at_camera, project
+from vision.synth.markers import draw_marker
+from vision.track_joint import JointSettings, track_joint
+
+T = 14
+SIZE = (320, 240)
+
+
+def _cameras():
+    a = look_at_camera("A", position_m=(0.0, -4.0, 1.0), target_m=(0.0, 0.0, 1.0), image_size=SIZE, focal_px=400.0)
+    b = look_at_camera("B", position_m=(4.0, 0.0, 1.0), target_m=(0.0, 0.0, 1.0), image_size=SIZE, focal_px=400.0)
+    return [a, b]
+
+
+def _paths():
+    """(T, 3, 3) m: three markers, one turning, one rising, one at rest."""
+    t = np.arange(T) / 100.0
+    ang = 2.0 * math.pi * 0.8 * t
+    p0 = np.stack([0.4 * np.cos(ang), 0.4 * np.sin(ang), np.full(T, 1.0)], axis=-1)
+    p1 = np.stack([np.full(T, -0.3), np.full(T, 0.1), 0.7 + 1.5 * t], axis=-1)
+    p2 = np.tile([0.2, -0.2, 1.3], (T, 1))
+    return np.stack([p0, p1, p2], axis=1)
+
+
+def _render(cameras, paths, hidden=()):
+    """Frames (C lists of (H, W) float in [0, 1]) and true image points (C, T, K, 2).
+
+    ``hidden``: (camera, frame, marker) triples not drawn (an occlusion).
+    """
+    truth = np.stack([project(paths, cam) for cam in cameras])
+    frames = []
+    for c, cam in enumerate(cameras):
+        seq = []
+        for t in range(T):
+            img = np.full((SIZE[1], SIZE[0]), 120.0, np.float32)
+            for k in range(paths.shape[1]):
+                if (c, t, k) not in hidden:
+                    img = draw_marker(img, truth[c, t, k], 7.0)
+            seq.append(img / np.float32(255.0))
+        frames.append(seq)
+    return frames, truth
+
+
+def _seeds(truth, frame=0):
+    return [{k: [(frame, *truth[c, frame, k])] for k in range(truth.shape[2])} for c in range(truth.shape[0])]
+
+
+def test_follows_every_marker_in_both_views():
+    cams, paths = _cameras(), _paths()
+    frames, truth = _render(cams, paths)
+    res = track_joint(frames, cams, _seeds(truth), n_landmarks=3)
+    for c, r in enumerate(res.cameras):
+        assert r.status[0].tolist() == [int(Status.SEEDED)] * 3
+        assert (r.status[1:] == Status.TRACKED).all()
+        # exact-coverage disks on a flat background, no noise: the centre of symmetry is within a few
+        # hundredths of a pixel (vision.synth.markers measures < 5e-3 px for the drawing itself)
+        assert_allclose(r.xy_px[1:], truth[c, 1:], atol=0.05)
+        assert (r.sigma_px[1:] > 0).all()
+    # the 3-D positions the sweep predicted from: two exact rays, so within a millimetre
+    assert_allclose(res.points_m, paths, atol=1e-3)
+    assert (res.n_views == 2).all()
+
+
+def test_marker_hidden_in_one_view_is_lost_there_and_found_again_where_the_other_view_puts_it():
+    cams, paths = _cameras(), _paths()
+    hidden = {(0, t, 0) for t in range(5, 9)}  # marker 0 hidden from camera A in frames 5-8
+    frames, truth = _render(cams, paths, hidden)
+    res = track_joint(frames, cams, _seeds(truth), n_landmarks=3)
+    a = res.cameras[0]
+    assert (a.status[5:9, 0] == Status.LOST).all()
+    assert np.isnan(a.xy_px[5:9, 0]).all()  # never held at the last position
+    assert (a.status[9:, 0] == Status.TRACKED).all()  # back at once: camera B kept its 3-D track
+    assert_allclose(a.xy_px[9:, 0], truth[0, 9:, 0], atol=0.05)  # as in the unoccluded test
+    assert (res.cameras[1].status[1:, 0] == Status.TRACKED).all()
+    assert (res.n_views[5:9, 0] == 1).all()  # placed on B's ray meanwhile
+
+
+def test_seeds_later_than_the_first_frame_are_tracked_both_ways():
+    cams, paths = _cameras(), _paths()
+    frames, truth = _render(cams, paths)
+    res = track_joint(frames, cams, _seeds(truth, frame=7), n_landmarks=3)
+    for c, r in enumerate(res.cameras):
+        assert r.status[7].tolist() == [int(Status.SEEDED)] * 3
+        assert (np.delete(r.status, 7, axis=0) == Status.TRACKED).all()
+        assert_allclose(np.delete(r.xy_px, 7, axis=0), np.delete(truth[c], 7, axis=0), atol=0.05)
+
+
+def test_bad_seeds_are_skipped_and_listed_and_the_rest_tracked():
+    cams, paths = _cameras(), _paths()
+    frames, truth = _render(cams, paths)
+    seeds = _seeds(truth)
+    seeds[1][2] = [(0, 500.0, 20.0)]  # outside the 320x240 image
+    res = track_joint(frames, cams, seeds, n_landmarks=3)
+    assert any("landmark 2" in m and "outside" in m for m in res.cameras[1].skipped)
+    assert (res.cameras[1].status[:, 2] == Status.MISSING).all()
+    # marker 2 is still followed in camera A alone, in 2-D
+    assert (res.cameras[0].status[1:, 2] == Status.TRACKED).all()
+    assert (res.cameras[1].status[1:, :2] == Status.TRACKED).all()
+
+
+@pytest.mark.parametrize(
+    ("change", "error", "match"),
+    [
+        ("one_camera", ValueError, "two or more calib.Camera"),
+        ("frame_counts", ValueError, "same number"),
+        ("image_size", ValueError, "its calibration"),
+        ("n_landmarks", ValueError, "n_landmarks"),
+        ("settings", TypeError, "JointSettings"),
+    ],
+)
+def test_bad_inputs_are_refused_with_a_message(change, error, match):
+    cams, paths = _cameras(), _paths()
+    frames, truth = _render(cams, paths)
+    seeds = _seeds(truth)
+    kw = {"n_landmarks": 3}
+    if change == "one_camera":
+        cams, frames, seeds = cams[:1], frames[:1], seeds[:1]
+    elif change == "frame_counts":
+        frames = [frames[0], frames[1][:-1]]
+    elif change == "image_size":
+        frames = [frames[0], [f[:-2] for f in frames[1]]]
+    elif change == "n_landmarks":
+        kw["n_landmarks"] = 0
+    elif change == "settings":
+        kw["settings"] = {"gate_px": 3}
+    with pytest.raises(error, match=match):
+        track_joint(frames, cams, seeds, **kw)
+
+
+@pytest.mark.parametrize(
+    ("kw", "match"),
+    [
+        ({"gate_px": 0.0}, "gate_px"),
+        ({"gate_px": 10.0, "max_gate_px": 5.0}, "max_gate_px"),
+        ({"ambiguity_lr": 1.0}, "ambiguity_lr"),
+        ({"history_frames": 1}, "history_frames"),
+        ({"consistency_px": -1.0}, "consistency_px"),
+        ({"tracker": None}, "TrackerSettings"),
+    ],
+)
+def test_settings_are_validated(kw, match):
+    with pytest.raises((ValueError, TypeError), match=match):
+        JointSettings(**kw)
+
+
+def test_markers_crossing_in_one_view_keep_their_identities():
+    """Two markers pass each other in camera A's view (same ray, different depths); B sees them apart."""
+    cams = _cameras()
+    t = np.arange(T) / 100.0
+    # both move along x at depth 0.5 m apart from A's view; they cross at frame 7 in A (x equal)
+    p0 = np.stack([-0.21 + 3.0 * t, np.full(T, -0.25), np.full(T, 1.0)], axis=-1)
+    p1 = np.stack([0.21 - 3.0 * t, np.full(T, 0.25), np.full(T, 1.0)], axis=-1)
+    paths = np.stack([p0, p1], axis=1)
+    frames, truth = _render(cams, paths)
+    res = track_joint(frames, cams, _seeds(truth), n_landmarks=2)
+    for c, r in enumerate(res.cameras):
+        ok = np.isin(r.status, (Status.SEEDED, Status.TRACKED))
+        err = np.linalg.norm(r.xy_px - truth[c], axis=-1)
+        assert (err[ok] < 0.5).all()  # no vouched-for sample on the other marker (they are 10+ px apart off the crossing)
+    # in B they never meet: followed throughout
+    assert (res.cameras[1].status[1:] == Status.TRACKED).all()
+    # in A the one behind is not vouched for while the front one covers it
+    depth = np.linalg.norm(paths - cams[0].center_m, axis=-1)
+    a = res.cameras[0]
+    close = np.linalg.norm(truth[0, :, 0] - truth[0, :, 1], axis=-1) < 3.0
+    behind = np.argmax(depth, axis=1)
+    assert close.any()
+    assert all(a.status[f, behind[f]] != Status.TRACKED for f in np.flatnonzero(close))

@@ -1,0 +1,345 @@
+"""One sweep of :func:`vision.track_joint` over the frames (its module docstring, steps 1-4)."""
+
+from __future__ import annotations
+
+import collections
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from calib import Status, project
+
+from .motion import predict_position
+from .rigid import pair_lengths
+from .subpixel import blob_scale, correlation_map, find_peaks, symmetric_centre
+from .track import _Arrays
+from .track_joint_assign import (
+    Cand,
+    Geometry,
+    choose,
+    crowded,
+    exclude_3d,
+    exclude_shared,
+    unproven,
+    without_taken,
+)
+from .track_refine import _symmetric
+from .track_settings import TrackerSettings
+from .track_state import Appearance
+
+__all__: list[str] = []  # internal to vision.track_joint
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .track_joint import JointSettings, _Frames
+
+
+@dataclass
+class _Template:
+    app: Appearance  # reference and adaptive matching templates
+    sym_half: int
+    marker: bool  # the key-frame patch is point-symmetric: a marker
+
+
+class _Sweep:
+    """State of one sweep over the frames (3-D histories, 2-D histories, arrays)."""
+
+    def __init__(self, C: int, T: int, K: int):
+        self.arr = [_Arrays.empty(T, K) for _ in range(C)]
+        self.X = np.full((T, K, 3), np.nan)
+        self.nv = np.zeros((T, K), dtype=np.int16)
+        self.hist3: list[list] = [[] for _ in range(K)]
+        self.agreed = [None] * K  # last frame two views agreed
+        self.hist2: list[list[list]] = [[[] for _ in range(K)] for _ in range(C)]
+        self.active = [[False] * K for _ in range(C)]
+        self.rigid: dict = {}  # rigid landmark pairs seen so far (vision.rigid_pairs)
+        self.doubts: collections.Counter = collections.Counter()  # why samples were doubtful
+
+
+def _predict3(hist, t: int, n: int):
+    """(prediction (3,), frames since the last sample, samples used) from ``hist`` [(t, X)]."""
+    if not hist:
+        return None, math.inf, 0
+    h = hist[-n:]
+    ts = np.array([p[0] for p in h], float)
+    Xs = np.array([p[1] for p in h])
+    gap = abs(t - ts[-1])
+    if len(h) == 1 or abs(ts[-1] - ts[-2]) > 3:
+        return Xs[-1], gap, 1
+    deg = 2 if len(h) >= 3 and gap <= 2 else 1  # coasting: no acceleration extrapolated
+    if deg == 1:
+        h, ts, Xs = h[-2:], ts[-2:], Xs[-2:]
+    tt = ts - ts[-1]
+    V = np.vander(tt, deg + 1)
+    coef, *_ = np.linalg.lstsq(V, Xs, rcond=None)
+    return (np.vander(np.array([t - ts[-1]], float), deg + 1) @ coef)[0], gap, len(h)
+
+
+def _template(frame, xy, s: TrackerSettings, scale: float) -> tuple[_Template, tuple[float, float]]:
+    blob = blob_scale(frame, xy)
+    half = s.template_half_px
+    if scale > 0:
+        half = int(min(max(round(scale * blob), 3), 2 * s.template_half_px))
+    marker = False
+    if s.snap_seeds_px > 0:
+        snapped, sym = symmetric_centre(frame, xy, half_px=half, max_shift_px=s.snap_seeds_px,
+                                        min_symmetry=s.snap_min_symmetry)
+        marker = bool(sym >= s.snap_min_symmetry)
+        xy = snapped
+    return _Template(Appearance(frame, xy, half, s), max(3, round(1.5 * blob)), marker), xy
+
+
+def _partner_prediction(k: int, sw: _Sweep, pred3, since):
+    """Landmark ``k`` where its rigid partners followed without a break carry it, or None.
+
+    Each partner ``j`` predicts ``pred3[j] + X_k(t0) - X_j(t0)``, ``t0`` the
+    last frame two or more cameras agreed on ``k`` (with ``j`` measured
+    too); the mean of the predictions is returned.
+    """
+    t0 = sw.agreed[k]
+    preds = [pred3[j] + (sw.X[t0, k] - sw.X[t0, j]) for j, _, _ in sw.rigid.get(k, ())
+             if pred3[j] is not None and since[j] <= 1 and sw.nv[t0, j] >= 2 and np.isfinite(sw.X[t0, j]).all()]
+    return np.mean(preds, axis=0) if preds else None
+
+
+def _rigid_test(k: int, rigid: dict, pred3, since, slack_m: float):
+    """``fits(X)``: X is at every rigid partner's length from its prediction (partners two views agreed on last frame)."""
+    partners = [(pred3[j], length, tol + slack_m) for j, length, tol in rigid.get(k, ())
+                if pred3[j] is not None and since[j] <= 1]
+    if not partners:
+        return None
+    return lambda X: all(abs(float(np.linalg.norm(X - P)) - length) <= tol for P, length, tol in partners)
+
+
+def _gate2d(hist, t, s: TrackerSettings, initial_px: float):
+    """(predicted point, gate) of a landmark followed in one view, in 2-D (gate ``initial_px`` without a velocity)."""
+    pred = predict_position(hist, t, use_acceleration=s.motion_model == "acceleration")
+    speed = pred.speed_px if pred.has_velocity else 0.0
+    gate = s.max_jump_px + s.jump_speed_factor * speed if pred.has_velocity else float(initial_px)
+    return pred.xy_px, gate
+
+
+def _candidates(img, tp: _Template, centre, gate: float, s: TrackerSettings, min_score: float):
+    """[(distance px, (x, y), score, sigma)] of the peaks scoring ``min_score`` within ``gate`` of ``centre``, nearest first."""
+    h, w = img.shape
+    half = tp.app.half
+    if not (half <= centre[0] <= w - 1 - half and half <= centre[1] <= h - 1 - half):
+        return None
+    smap = correlation_map(img, tp.app.template(), centre_xy_px=centre, search_radius_px=math.ceil(gate) + 2,
+                           min_contrast=tp.app.min_contrast)
+    if smap.failure:
+        return None
+    out = []
+    for i, j, sc in find_peaks(smap.scores, min_separation_px=max(s.min_separation_px, 2.0), max_peaks=6):
+        if sc < min_score:
+            break
+        x0, y0 = smap.xy_px(i, j)
+        if math.hypot(x0 - centre[0], y0 - centre[1]) > gate + 1.5:
+            continue
+        m = smap.match((i, j))
+        if not m.found:
+            continue
+        d = math.hypot(m.xy_px[0] - centre[0], m.xy_px[1] - centre[1])
+        if d <= gate:
+            out.append((d, m.xy_px, m.score, m.sigma_px))
+    out.sort(key=lambda r: r[0])
+    return out
+
+
+def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettings, skipped, tick, T: int,
+               K: int, rigid) -> _Sweep:
+    """One sweep over the frames in ``order`` (module docstring, steps 1-4)."""
+    s = js.tracker
+    C = len(cameras)
+    sw = _Sweep(C, T, K)
+    geo = Geometry(cameras, js)
+    n_done = 0
+    tpl = [dict(t) for t in templates]
+    for t, imgs in reader.sweep(order):
+        tick()
+        pred3, gap3, n3 = [None] * K, [math.inf] * K, [0] * K
+        P = np.full((K, 3), np.nan)
+        for k in range(K):
+            pred3[k], gap3[k], n3[k] = _predict3(sw.hist3[k], t, js.history_frames)
+        by_partner = [False] * K
+        since = [abs(t - sw.agreed[k]) if sw.agreed[k] is not None else math.inf for k in range(K)]
+        for k in range(K):
+            if sw.hist3[k] and gap3[k] >= 2 and since[k] < math.inf:  # unseen:
+                Xp = _partner_prediction(k, sw, pred3, since)  # it moves with its rigid partners
+                if Xp is not None:
+                    pred3[k], by_partner[k] = Xp, True
+                elif gap3[k] > js.max_coast_frames:  # lost too long to extrapolate: look where it was last
+                    pred3[k] = sw.hist3[k][-1][1]
+            if pred3[k] is not None:
+                P[k] = pred3[k]
+        proj = [project(P, cam) for cam in cameras]
+        cands: list[dict[int, list[Cand]]] = [{} for _ in range(K)]  # k -> c -> candidates
+        tracked_somewhere = [set() for _ in range(C)]
+        gates: list[dict[int, tuple]] = [{} for _ in range(C)]
+        for c in range(C):
+            img = imgs[c]
+            if isinstance(img, str):
+                skipped[c].append(img)
+                continue
+            for k in range(K):
+                kf = keys[c].get(k, {})
+                if t in kf:  # a key frame: the click (re-)anchors the landmark in this camera
+                    x, y, code = kf[t]
+                    new, xy = _template(img, (x, y), s, js.template_scale)
+                    if not new.app.flat:
+                        tpl[c][k] = new
+                    cands[k][c] = [Cand(0.0, xy, 1.0, s.seed_sigma_px, 1.0, code, (x, y))]
+                    sw.active[c][k] = True
+                    continue
+                tp = tpl[c].get(k)
+                if tp is None:
+                    continue
+                h2 = sw.hist2[c][k]
+                if gap3[k] >= 2 and h2 and abs(t - h2[-1][0]) == 1:  # followed in this view alone: in 2-D
+                    centre, gate = _gate2d(h2, t, s, js.initial_gate_px)
+                    gate = min(gate, js.max_gate_px)
+                elif pred3[k] is not None and np.isfinite(proj[c][k]).all():
+                    centre = (float(proj[c][k][0]), float(proj[c][k][1]))
+                    g0 = js.gate_px if n3[k] >= 2 else js.initial_gate_px
+                    gap = gap3[k]
+                    h2 = sw.hist2[c][k]
+                    if not (h2 and abs(t - h2[-1][0]) == 1) and sw.agreed[k] is not None:
+                        gap = max(gap, abs(t - sw.agreed[k]))  # placed on another camera's ray since: depth unsure
+                    if by_partner[k]:  # the segment turns while unseen
+                        gate = min(js.gate_px + js.partner_px_per_frame * (abs(t - sw.agreed[k]) - 1),
+                                   js.max_partner_gate_px)
+                    else:
+                        gate = min(g0 + js.coast_px_per_frame2 * (gap - 1) ** 2, js.max_gate_px)
+                elif sw.active[c][k] and sw.hist2[c][k]:
+                    centre, gate = _gate2d(sw.hist2[c][k], t, s, js.initial_gate_px)
+                    gate = min(gate, js.max_gate_px)
+                else:
+                    continue
+                gates[c][k] = (centre, gate)
+                found = _candidates(img, tp, centre, gate, s, js.candidate_score)
+                if found is None:
+                    continue
+                tracked_somewhere[c].add(k)
+                var = (gate / 3.0) ** 2
+                cands[k][c] = [Cand(d, xy, sc, sg, var) for d, xy, sc, sg in found]
+        accepted: list[dict[int, Cand]] = [{} for _ in range(C)]
+        doubtful: list[dict[int, tuple]] = [{} for _ in range(C)]
+        todo = list(range(K))
+        chosen_X: dict[int, np.ndarray] = {}
+        for _ in range(3):  # peaks a landmark took are not another's: the ambiguous ones try again without them
+            taken = [[v.xy for v in acc.values()] for acc in accepted]
+            again = []
+            for k in todo:
+                chosen, X, doubt, ambiguous = choose(without_taken(cands[k], taken, s.min_separation_px), geo,
+                                                     pred3[k], min_views=2 if sw.hist3[k] and gap3[k] > js.max_coast_frames else 1,
+                                                     fits=_rigid_test(k, sw.rigid, pred3, since, js.rigid_slack_m))
+                if not ambiguous and X is not None and js.reacquire_after_frames < gap3[k] < math.inf:
+                    # re-acquired after frames unseen: another unaccounted-for landmark could be there too
+                    others = [j for j in range(K) if j != k and all(j not in acc for acc in accepted)]
+                    if any(all(j in gates[c] and math.dist(v.xy, gates[c][j][0]) <= gates[c][j][1]
+                               for c, v in chosen.items()) for j in others):
+                        ambiguous = True
+                        doubt = {c: v.doubt() for c, v in chosen.items() if v.code == Status.TRACKED}
+                        chosen = {c: v for c, v in chosen.items() if v.code != Status.TRACKED}
+                        sw.doubts['rival_landmark'] += 1
+                if ambiguous:
+                    again.append(k)
+                    for c, d in doubt.items():
+                        doubtful[c][k] = d
+                        sw.doubts['ambiguous'] += 1
+                    continue
+                for c in range(C):
+                    doubtful[c].pop(k, None)
+                chosen_X[k] = X
+                for c, cand in chosen.items():
+                    accepted[c][k] = cand
+                for c, d in doubt.items():
+                    doubtful[c][k] = d
+                    sw.doubts['inconsistent_view'] += 1
+            if len(again) == len(todo):
+                break
+            todo = again
+        near = {k: chosen_X[k] if chosen_X.get(k) is not None else pred3[k] for k in range(K)}
+        near = {k: X for k, X in near.items() if X is not None and gap3[k] <= js.max_coast_frames}
+        for c in range(C):
+            exclude_shared(c, accepted[c], doubtful[c], s.min_separation_px, geo.two_ln, near, geo)
+            sw.doubts['crowded'] += crowded(c, accepted[c], doubtful[c], near, geo, s.min_separation_px)
+            img = imgs[c]
+            for k, cand in list(accepted[c].items()):
+                if cand.code != Status.TRACKED:
+                    continue
+                if cand.score < s.min_score:
+                    doubtful[c][k] = accepted[c].pop(k).doubt()
+                    sw.doubts['low_score'] += 1
+                    continue
+                if s.refine_symmetric:
+                    centre_sym, sg_sym = _symmetric(img, cand.xy, tpl[c][k].sym_half, s)
+                    if centre_sym is None:
+                        if tpl[c][k].marker and s.flag_asymmetric:
+                            doubtful[c][k] = accepted[c].pop(k).doubt()
+                            sw.doubts['asymmetric'] += 1
+                        continue
+                    accepted[c][k] = cand.moved(centre_sym, sg_sym)
+        measured: dict[int, tuple] = {}
+        for k in range(K):
+            views = {c: accepted[c][k] for c in range(C) if k in accepted[c]}
+            X, used, dropped = geo.fit(views)
+            for c in dropped:
+                doubtful[c][k] = accepted[c].pop(k).doubt()
+                sw.doubts['dropped_in_fit'] += 1
+            if X is None and len(used) == 1 and pred3[k] is not None:
+                c = used[0]
+                fresh = sw.agreed[k] is not None and abs(t - sw.agreed[k]) <= js.max_single_view_frames
+                if fresh or accepted[c][k].code != Status.TRACKED:
+                    X = geo.on_ray(c, accepted[c][k].xy, pred3[k])
+                else:  # one view, its 3-D too stale to vouch for the identity
+                    doubtful[c][k] = accepted[c].pop(k).doubt()
+                    sw.doubts['stale_single'] += 1
+                    used = []
+            if X is not None:
+                measured[k] = (X, used)
+        # frames since the last 3-D sample, for the re-acquisition tests: 0 for a first 3-D position
+        # (each view tracked from its own click) and at key frames (a click is not re-acquired)
+        regap = [0.0 if not sw.hist3[k] or any(accepted[c][k].code != Status.TRACKED for c in used if k in accepted[c])
+                 else gap3[k] for k, (X, used) in ((k, measured.get(k, (None, ()))) for k in range(K))]
+        if rigid and n_done % 5 == 0:
+            sw.rigid = pair_lengths(np.where((sw.nv >= 2)[..., None], sw.X, np.nan), rigid)
+        n_done += 1
+        if rigid:
+            for k in unproven(measured, regap, sw.rigid, js.reacquire_after_frames, require=js.require_partner):
+                for c in measured.pop(k)[1]:
+                    if k in accepted[c] and accepted[c][k].code == Status.TRACKED:
+                        doubtful[c][k] = accepted[c].pop(k).doubt()
+                        sw.doubts['rigid'] += 1
+        for k in exclude_3d(measured, pred3, regap, js.min_distance_m, js.reacquire_after_frames):
+            for c in measured.pop(k)[1]:
+                if k in accepted[c] and accepted[c][k].code == Status.TRACKED:
+                    doubtful[c][k] = accepted[c].pop(k).doubt()
+                    sw.doubts['same_place_3d'] += 1
+        for k, (X, used) in measured.items():
+            sw.X[t, k] = X
+            sw.nv[t, k] = len(used)
+            if len(used) >= 2:  # the predictions follow what two views agree on, not one ray's guessed depth
+                sw.hist3[k].append((t, X))
+                del sw.hist3[k][:-js.history_frames]
+                sw.agreed[k] = t
+        for c in range(C):
+            a = sw.arr[c]
+            for k, cand in accepted[c].items():
+                if cand.code == Status.TRACKED:
+                    tpl[c][k].app.update(imgs[c], cand.xy)
+                sigma = cand.sigma if cand.code != Status.TRACKED else math.hypot(s.sigma_scale * cand.sigma,
+                                                                                  s.sigma_floor_px)
+                a.store(t, k, cand.code, cand.click if cand.click is not None else cand.xy, cand.score, sigma)
+                h = sw.hist2[c][k]
+                if h and abs(t - h[-1][0]) > 2:
+                    h.clear()
+                h.append((t, cand.xy))
+                del h[:-3]
+            for k, (xy, sc, sg) in doubtful[c].items():
+                a.store(t, k, Status.PREDICTED, xy, sc, sg)
+            for k in tracked_somewhere[c]:
+                if k not in accepted[c] and k not in doubtful[c]:
+                    a.store(t, k, Status.LOST, (math.nan, math.nan), math.nan, math.nan)
+    return sw
