@@ -82,8 +82,8 @@ def main(argv=None) -> int:
              "(each camera by `vision.track_camera`, cross-camera re-anchoring rounds, run cross-check). "
              "`track_trial joint`: `method='joint'` (`vision.track_joint` with the default `JointSettings` and "
              "the rigid pairs of `kinodigit.rigid_segments`: every landmark followed in 3-D and matched in "
-             "every view at once; then the same run cross-check). `method='auto'`, the default, is joint "
-             "with three or more cameras. Wall time: one after the other in this process (the template "
+             "every view at once; then the same run cross-check). `method='auto'`, the default, is the "
+             "template method. Wall time: one after the other in this process (the template "
              "method uses a process per camera).", ""]
     for name, r in report["trials"].items():
         lines += [f"## {name}: {r['n_cameras']} cameras, options {json.dumps(r['options'])}", "", "```text",

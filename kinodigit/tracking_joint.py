@@ -1,11 +1,14 @@
 """The joint 3-D tracker (:func:`vision.track_joint`) as a step of :func:`kinodigit.track_trial`.
 
-Used for ``method="joint"``, and by ``method="auto"`` (the default) for three
-or more calibrated cameras: there, each landmark's 3-D track tells the
-cameras apart identical markers far better than one camera can
-(``benchmarks/results/track_joint.md``). With two cameras a wrong pair of
-markers agrees with itself too often, and the per-camera template tracker
-with its cross-camera rounds stays the default.
+Used for ``method="joint"`` (``kinodigit run/track --tracker joint``). On
+the issue-3 benchmark protocol (one click per landmark per camera, no
+further clicks) it follows far more of the visible samples than the
+per-camera template tracker with three cameras, with no more unflagged gross
+errors; with two cameras a wrong pair of markers agrees with itself too
+often and it does worse; and with an operator's later clicks (the demo's
+review rounds) the template tracker still loses fewer samples
+(``benchmarks/results/track_joint.md``, the README). So ``method="auto"``
+keeps the template tracker.
 
 The result is saved as it is made (``out/.tracking/joint.npz``, atomically,
 with a key made of the frame files, the seeds, the settings and the rigid

@@ -21,7 +21,7 @@ from .retrack import retrack_camera
 from .rigid import rigid_pairs
 from .track import KEY_STATUSES, TrackResult, track_camera
 from .track_settings import TrackerSettings
-from .track_joint import JointSettings, JointTrackResult, track_joint
+from .joint import JointSettings, JointTrackResult, track_joint
 from .video import VideoFrames
 
 __all__ = [

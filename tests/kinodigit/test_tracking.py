@@ -43,7 +43,7 @@ def test_changed_seeds_invalidate_the_saved_result(small_trial):
 
 
 def test_joint_method_tracks_a_three_camera_trial_saves_and_resumes(tmp_path):
-    """The joint 3-D tracker (the default with three cameras): accurate where it vouches, saved, loaded again."""
+    """The joint 3-D tracker on a three-camera trial: accurate where it vouches, saved, loaded again."""
     import dataclasses
 
     from kinodigit import load_truth, make_synthetic_trial, read_trial, simulated_clicks, write_seeds
@@ -55,7 +55,7 @@ def test_joint_method_tracks_a_three_camera_trial_saves_and_resumes(tmp_path):
     truth = load_truth(folder)
     write_seeds(folder, simulated_clicks(truth.points2d_px, truth.visible, click_sigma_px=0.5, seed=1),
                 read_trial(folder))
-    a = track_inputs(load_trial_inputs(folder), settings=RunSettings(), workers=1)  # auto: joint
+    a = track_inputs(load_trial_inputs(folder), settings=RunSettings(tracking_method="joint"), workers=1)
     saved = folder / "out" / ".tracking" / "joint.npz"
     assert saved.is_file() and a.timings_s.keys() == {"track joint"}
     conf = np.isin(a.status, (Status.SEEDED, Status.TRACKED)) & truth.visible
@@ -66,7 +66,7 @@ def test_joint_method_tracks_a_three_camera_trial_saves_and_resumes(tmp_path):
     # (benchmarks/results/track_joint.md), 0.5 px leaves room for the small trial's 6 px markers
     assert err[tracked].max() < 2.0 and np.sqrt(np.mean(err[tracked] ** 2)) < 0.5
     stamp = saved.stat().st_mtime_ns
-    b = track_inputs(load_trial_inputs(folder), settings=RunSettings(), workers=1)
+    b = track_inputs(load_trial_inputs(folder), settings=RunSettings(tracking_method="joint"), workers=1)
     assert saved.stat().st_mtime_ns == stamp  # loaded, not made again
     assert np.array_equal(a.status, b.status)
 

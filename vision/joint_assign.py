@@ -1,4 +1,4 @@
-"""Which candidate is the landmark, in every camera at once (steps 3 and 4 of :mod:`vision.track_joint`).
+"""Which candidate is the landmark, in every camera at once (steps 3 and 4 of :mod:`vision.joint`).
 
 A *hypothesis* gives a landmark one candidate in some of the cameras. Its
 cost is ``sum(d_c**2 / var_c) - view_bonus * two_ln * (views - 1)``: the
@@ -9,8 +9,10 @@ sigma)``). Hypotheses are every consistent pair of candidates of two
 cameras (with the consistent candidates of the other cameras added) and
 every single candidate scoring at least ``min_score``. The cheapest is chosen unless a *conflicting* one
 (one that is not a subset of it) costs less than ``two_ln`` more: then the
-landmark is ambiguous this frame and every camera's nearest candidate is
-doubtful. Cameras with a candidate that the chosen 3-D point does not
+landmark is ambiguous this frame, and only the views that every hypothesis
+within ``two_ln`` of the cheapest gives the same candidate are kept (a click,
+or a camera whose own track no hypothesis disputes); the other cameras'
+nearest candidates are doubtful. Cameras with a candidate that the chosen 3-D point does not
 explain are doubtful there (the candidate is another marker, or the chosen
 pair is wrong).
 """
@@ -21,19 +23,20 @@ import itertools
 import math
 from dataclasses import dataclass, replace
 
+import cv2
 import numpy as np
 
 from calib import Status, pixel_rays, project
 
-__all__: list[str] = []  # internal to vision.track_joint
+__all__: list[str] = []  # internal to vision.joint
 
 _TRACKED = int(Status.TRACKED)
 _MAX_PER_CAMERA = 3
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Cand:
-    """A candidate of a landmark in one camera."""
+    """A candidate of a landmark in one camera (compared by identity)."""
 
     d: float  # distance from the camera's prediction, px
     xy: tuple  # sub-pixel position, px
@@ -42,12 +45,21 @@ class Cand:
     var: float  # variance of the prediction, px^2
     code: int = _TRACKED  # SEEDED / CORRECTED for a key frame
     click: tuple | None = None  # the click itself, at a key frame
+    ray: np.ndarray | None = None  # unit viewing ray through xy, world (set by with_rays)
 
     def doubt(self) -> tuple:
         return self.xy, self.score, self.sigma
 
     def moved(self, xy, sigma) -> Cand:
-        return replace(self, xy=(float(xy[0]), float(xy[1])), sigma=float(sigma))
+        return replace(self, xy=(float(xy[0]), float(xy[1])), sigma=float(sigma), ray=None)
+
+
+def with_rays(cands: list[Cand], camera) -> list[Cand]:
+    """The candidates with their viewing rays (one :func:`calib.pixel_rays` call for all)."""
+    if not cands:
+        return []
+    rays = pixel_rays(np.array([v.xy for v in cands], float), camera)
+    return [replace(v, ray=r) for v, r in zip(cands, rays)]
 
 
 class Geometry:
@@ -56,6 +68,9 @@ class Geometry:
     def __init__(self, cameras, js):
         self.cameras = list(cameras)
         self.centres = [cam.center_m for cam in self.cameras]
+        # OpenCV's projection is calib.project's model (the same coefficients), in C
+        self._cv = [(np.asarray(cam.rvec, float), np.asarray(cam.tvec_m, float), cam.K,
+                     np.asarray(cam.dist, float)) for cam in self.cameras]
         self.consistency_px = js.consistency_px
         self.two_ln = 2.0 * math.log(js.ambiguity_lr)
         self.view_bonus = js.view_bonus * self.two_ln
@@ -66,15 +81,20 @@ class Geometry:
 
     def intersect(self, views: dict) -> np.ndarray | None:
         o = np.array([self.centres[c] for c in views])
-        d = np.array([self.ray(c, v.xy) for c, v in views.items()])
+        d = np.array([v.ray if v.ray is not None else self.ray(c, v.xy) for c, v in views.items()])
         P = np.eye(3)[None] - d[:, :, None] * d[:, None, :]
         A, b = P.sum(axis=0), (P @ o[:, :, None]).sum(axis=0)[:, 0]
         if abs(np.linalg.det(A)) < 1e-12:
             return None
         return np.linalg.solve(A, b)
 
+    def project(self, c: int, X) -> tuple[float, float]:
+        rvec, tvec, K, dist = self._cv[c]
+        p = cv2.projectPoints(np.asarray(X, float).reshape(1, 1, 3), rvec, tvec, K, dist)[0]
+        return float(p[0, 0, 0]), float(p[0, 0, 1])
+
     def residual(self, c: int, X, xy) -> float:
-        p = project(X, self.cameras[c])
+        p = self.project(c, X)
         return math.hypot(p[0] - xy[0], p[1] - xy[1])
 
     def tol(self, cand: Cand) -> float:
@@ -190,15 +210,20 @@ def choose(cands: dict, geo: Geometry, X_pred, *, min_views: int = 1, fits=None)
         return {}, None, {c: cands[c][0].doubt() for c in cams}, False
     rival = next((h for h in hyps[1:] if not _subset(h[1], views)), None)
     if rival is not None and rival[0] - cost < geo.two_ln:
-        doubt = {c: cands[c][0].doubt() for c in cams if c not in keyed}
-        return keyed, None, doubt, True
+        # ambiguous: keep only the views every near-best hypothesis gives the same candidate (undisputed)
+        near = [h[1] for h in hyps if h[0] - cost < geo.two_ln]
+        sure = {c: v for c, v in views.items() if v.code == _TRACKED and all(h.get(c) is v for h in near)}
+        if len(sure) < min_views:
+            sure = {}
+        kept = {**sure, **keyed}
+        doubt = {c: cands[c][0].doubt() for c in cams if c not in kept}
+        return kept, None, doubt, True
     doubt = {}
     for c in cams:
         if c in views:
             continue
         if X is not None:
-            p = project(X, geo.cameras[c])
-            doubt[c] = ((float(p[0]), float(p[1])), cands[c][0].score, cands[c][0].sigma)
+            doubt[c] = (geo.project(c, X), cands[c][0].score, cands[c][0].sigma)
         else:
             doubt[c] = cands[c][0].doubt()
     for c, v in keyed.items():  # a click is never overruled

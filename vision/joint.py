@@ -29,7 +29,7 @@ from the last; a landmark of a camera joins a sweep at its key frames):
    (gap - 1)**2`` (at most ``max_gate_px``). A landmark followed in one view
    alone, or with no 3-D position yet, is predicted in 2-D from its own
    samples there (:func:`vision.motion.predict_position`);
-3. **choose** (:mod:`vision.track_joint_assign`): the cheapest hypothesis
+3. **choose** (:mod:`vision.joint_assign`): the cheapest hypothesis
    (one candidate in some of the cameras; consistent views earn a bonus,
    distance from the prediction costs) unless a conflicting one is nearly
    as cheap (*ambiguous*: nothing is vouched for this frame); hypotheses
@@ -79,7 +79,7 @@ from calib import Camera
 
 from .frames import FrameError, FrameSource
 from .track import TrackResult, _parse_seeds, _reconcile
-from .track_joint_sweep import _run_sweep, _Template, _template
+from .joint_sweep import _run_sweep, _Template, _template
 from .track_settings import TrackerSettings
 
 __all__ = ["JointSettings", "JointTrackResult", "track_joint"]
@@ -115,8 +115,9 @@ class JointSettings:
         3-D sample), px.
     coast_px_per_frame2 : float
         Gate growth per frame squared since the last 3-D measurement, px
-        (an unknown acceleration; 1 px at 100 frames/s and 250 px/m is
-        40 m/s^2 over one frame squared... see ``docs/tracking.md``).
+        (an unknown acceleration ``a`` moves a point ``a gap^2 dt^2 / 2``:
+        at 100 frames/s and 250 px/m, 0.5 px per frame squared is
+        40 m/s^2).
     max_gate_px : float
         Largest gate, px.
     partner_px_per_frame, max_partner_gate_px : float
@@ -142,7 +143,7 @@ class JointSettings:
         a landmark over another claiming the same peak), > 1.
     view_bonus : float
         Cost bonus, in units of ``2 ln(ambiguity_lr)``, of each further view
-        that agrees in 3-D (:mod:`vision.track_joint_assign`).
+        that agrees in 3-D (:mod:`vision.joint_assign`).
     min_distance_m : float
         Two landmarks closer than this in 3-D are one marker seen twice, m:
         the one re-acquired (or both, if neither was followed without a

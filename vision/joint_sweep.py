@@ -15,7 +15,7 @@ from .motion import predict_position
 from .rigid import pair_lengths
 from .subpixel import blob_scale, correlation_map, find_peaks, symmetric_centre
 from .track import _Arrays
-from .track_joint_assign import (
+from .joint_assign import (
     Cand,
     Geometry,
     choose,
@@ -23,16 +23,17 @@ from .track_joint_assign import (
     exclude_3d,
     exclude_shared,
     unproven,
+    with_rays,
     without_taken,
 )
 from .track_refine import _symmetric
 from .track_settings import TrackerSettings
 from .track_state import Appearance
 
-__all__: list[str] = []  # internal to vision.track_joint
+__all__: list[str] = []  # internal to vision.joint
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .track_joint import JointSettings, _Frames
+    from .joint import JointSettings, _Frames
 
 
 @dataclass
@@ -182,6 +183,7 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
             if isinstance(img, str):
                 skipped[c].append(img)
                 continue
+            need: list[int] = []
             for k in range(K):
                 kf = keys[c].get(k, {})
                 if t in kf:  # a key frame: the click (re-)anchors the landmark in this camera
@@ -190,6 +192,7 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
                     if not new.app.flat:
                         tpl[c][k] = new
                     cands[k][c] = [Cand(0.0, xy, 1.0, s.seed_sigma_px, 1.0, code, (x, y))]
+                    need.append(k)
                     sw.active[c][k] = True
                     continue
                 tp = tpl[c].get(k)
@@ -223,6 +226,11 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
                 tracked_somewhere[c].add(k)
                 var = (gate / 3.0) ** 2
                 cands[k][c] = [Cand(d, xy, sc, sg, var) for d, xy, sc, sg in found]
+                need.append(k)
+            flat = with_rays([v for k in need for v in cands[k][c]], cameras[c])  # one call per camera
+            for k in need:
+                n = len(cands[k][c])
+                cands[k][c], flat = flat[:n], flat[n:]
         accepted: list[dict[int, Cand]] = [{} for _ in range(C)]
         doubtful: list[dict[int, tuple]] = [{} for _ in range(C)]
         todo = list(range(K))
@@ -248,6 +256,8 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
                     for c, d in doubt.items():
                         doubtful[c][k] = d
                         sw.doubts['ambiguous'] += 1
+                    for c, cand in chosen.items():  # the clicks: never doubted
+                        accepted[c][k] = cand
                     continue
                 for c in range(C):
                     doubtful[c].pop(k, None)
@@ -281,6 +291,9 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
                             sw.doubts['asymmetric'] += 1
                         continue
                     accepted[c][k] = cand.moved(centre_sym, sg_sym)
+            moved = [k for k, v in accepted[c].items() if v.ray is None]
+            for k, v in zip(moved, with_rays([accepted[c][k] for k in moved], cameras[c])):
+                accepted[c][k] = v
         measured: dict[int, tuple] = {}
         for k in range(K):
             views = {c: accepted[c][k] for c in range(C) if k in accepted[c]}

@@ -1,4 +1,4 @@
-"""Joint 3-D tracking (vision.track_joint): truth by construction.
+"""Joint 3-D tracking (vision.joint): truth by construction.
 
 Markers move on analytic 3-D paths and are drawn with their exact pixel
 coverage (vision.synth.markers) in two cameras at right angles; the true
@@ -13,7 +13,7 @@ from numpy.testing import assert_allclose
 
 from calib import Status, look_at_camera, project
 from vision.synth.markers import draw_marker
-from vision.track_joint import JointSettings, track_joint
+from vision.joint import JointSettings, track_joint
 
 T = 14
 SIZE = (320, 240)
@@ -179,3 +179,18 @@ def test_markers_crossing_in_one_view_keep_their_identities():
     behind = np.argmax(depth, axis=1)
     assert close.any()
     assert all(a.status[f, behind[f]] != Status.TRACKED for f in np.flatnonzero(close))
+
+
+def test_a_click_is_kept_even_where_the_landmark_is_ambiguous():
+    """Two markers side by side in both views at a second key frame: the clicks stay SEEDED there."""
+    cams, paths = _cameras(), _paths()
+    frames, truth = _render(cams, paths)
+    seeds = _seeds(truth)
+    # a second click for marker 0 in camera A at frame 9, deliberately 3 px off (ambiguous with nothing, but
+    # inconsistent with camera B's match): a click is never overruled
+    x, y = truth[0, 9, 0]
+    seeds[0][0].append((9, x + 3.0, y))
+    res = track_joint(frames, cams, seeds, n_landmarks=3)
+    a = res.cameras[0]
+    assert a.status[9, 0] == Status.SEEDED
+    assert_allclose(a.xy_px[9, 0], (x + 3.0, y))  # the click itself is the seeded sample
