@@ -73,7 +73,7 @@ def main(argv=None) -> int:
               "trials": {n: run_trial(n, {**bt.BASE_SYNTH, **o}) for n, o in bt.ACCURACY_TRIALS.items()}}
     report["run_time_s"] = time.perf_counter() - t0
     when = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")
-    lines = ["# Joint 3-D tracker versus track_trial (issue 3)", "",
+    lines = ["# Tracking methods of track_trial: per-camera templates and joint 3-D (issue 3)", "",
              f"Produced by `python benchmarks/bench_track_joint.py` on {when} in {report['run_time_s'] / 60:.1f} min "
              f"(git {commit}). Every figure is computed by the script.", "",
              f"Machine: {json.dumps(report['machine'])}", "",
@@ -82,8 +82,8 @@ def main(argv=None) -> int:
              "(each camera by `vision.track_camera`, cross-camera re-anchoring rounds, run cross-check). "
              "`track_trial joint`: `method='joint'` (`vision.track_joint` with the default `JointSettings` and "
              "the rigid pairs of `kinodigit.rigid_segments`: every landmark followed in 3-D and matched in "
-             "every view at once; then the same run cross-check). `method='auto'`, the default, is the "
-             "template method. Wall time: one after the other in this process (the template "
+             "every view at once; then the same run cross-check). `method='auto'`, the default, is joint "
+             "with three or more cameras, else template. Wall time: one after the other in this process (the template "
              "method uses a process per camera).", ""]
     for name, r in report["trials"].items():
         lines += [f"## {name}: {r['n_cameras']} cameras, options {json.dumps(r['options'])}", "", "```text",

@@ -113,8 +113,8 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--rounds", type=_count(0), default=3,
                    help="cross-camera re-acquisition rounds after tracking (0: cameras independent; default 3)")
     g.add_argument("--tracker", choices=("auto", "template", "joint"), default="auto",
-                   help="template: each camera alone, then cross-camera rounds (auto, the default); joint: every "
-                        "landmark in 3-D in all cameras at once (see kinodigit.tracking_joint)")
+                   help="template: each camera alone, then cross-camera rounds; joint: every landmark in 3-D in all "
+                        "cameras at once; auto (default): joint with three or more cameras, else template")
     g.add_argument("--workers", type=_count(1), default=None,
                    help="processes tracking cameras at once (default: one per camera, up to the CPUs)")
     g.add_argument("--no-resume", action="store_true",

@@ -33,8 +33,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                                                              "per camera, up to the CPUs)")
     p.add_argument("--rounds", type=_count(0), default=3, help="cross-camera re-acquisition rounds (0: none; default 3)")
     p.add_argument("--tracker", choices=("auto", "template", "joint"), default="auto",
-                   help="template: each camera alone, then cross-camera rounds (auto, the default); joint: every "
-                        "landmark in 3-D in all cameras at once (see kinodigit.tracking_joint)")
+                   help="template: each camera alone, then cross-camera rounds; joint: every landmark in 3-D in all "
+                        "cameras at once; auto (default): joint with three or more cameras, else template")
     p.add_argument("--no-resume", action="store_true", help="track again even where saved results are valid")
     return p
 

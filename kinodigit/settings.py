@@ -71,8 +71,9 @@ class RunSettings:
         Rounds of cross-camera re-acquisition after tracking (0: cameras tracked
         independently and not cross-checked; see ``kinodigit.tracking``).
     tracking_method : {"auto", "template", "joint"}
-        ``kinodigit.track_trial``'s ``method`` (auto: per-camera templates;
-        joint: the joint 3-D tracker, see ``kinodigit.tracking_joint``).
+        ``kinodigit.track_trial``'s ``method`` (auto: the joint 3-D tracker
+        with three or more cameras, else per-camera templates; see
+        ``kinodigit.tracking_joint``).
     tracker : vision.TrackerSettings
     """
 

@@ -167,8 +167,8 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, sett
         then the re-anchoring rounds; ``"joint"``: every landmark followed in
         3-D in all cameras at once (:func:`vision.track_joint`,
         :mod:`kinodigit.tracking_joint`), then the same final cross-check;
-        ``"auto"`` (default): template (see :mod:`kinodigit.tracking_joint`
-        for when joint is better).
+        ``"auto"`` (default): joint with three or more cameras, else template
+        (:mod:`kinodigit.tracking_joint` says why).
     landmarks : sequence of str, optional
         The landmark names, for the joint tracker's rigid pairs
         (:func:`kinodigit.rigid_segments.rigid_segments`).
@@ -190,7 +190,7 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, sett
         raise ValueError(f"method: expected one of {', '.join(JOINT_METHODS)}, got {method!r}")
     if method == "joint" and C < 2:
         raise ValueError(f"method: 'joint' needs two or more calibrated cameras, got {C}")
-    if method == "joint":
+    if method == "joint" or (method == "auto" and C >= 3):
         return _joint_trial(frames_paths, cameras, seeds, n_landmarks=n_landmarks, out_dir=Path(out_dir), mv=mv,
                             landmarks=landmarks, joint=joint, resume=resume, progress=progress)
     workers = min(C, os.cpu_count() or 1) if workers is None else int(workers)

@@ -1,14 +1,16 @@
 """The joint 3-D tracker (:func:`vision.track_joint`) as a step of :func:`kinodigit.track_trial`.
 
-Used for ``method="joint"`` (``kinodigit run/track --tracker joint``). On
-the issue-3 benchmark protocol (one click per landmark per camera, no
-further clicks) it follows far more of the visible samples than the
-per-camera template tracker with three cameras, with no more unflagged gross
-errors; with two cameras a wrong pair of markers agrees with itself too
-often and it does worse; and with an operator's later clicks (the demo's
-review rounds) the template tracker still loses fewer samples
-(``benchmarks/results/track_joint.md``, the README). So ``method="auto"``
-keeps the template tracker.
+Used for ``method="joint"`` (``kinodigit run/track --tracker joint``) and by
+``method="auto"``, the default, with three or more cameras. On the issue-3
+benchmark protocol (one click per landmark per camera, no further clicks)
+it follows half again as many visible samples as the per-camera template
+tracker with three cameras, with no unflagged gross error either; in the
+demo (three cameras, two review rounds of an operator's clicks) it leaves
+fewer unflagged gross errors and four times as many frames with a complete
+centre of mass, for a slightly larger lost fraction
+(``benchmarks/results/track_joint.md``, the README). With two cameras a
+wrong pair of markers agrees with itself too often: there ``auto`` keeps the
+template tracker.
 
 The result is saved as it is made (``out/.tracking/joint.npz``, atomically,
 with a key made of the frame files, the seeds, the settings and the rigid

@@ -54,6 +54,9 @@ class _Sweep:
         self.agreed = [None] * K  # last frame two views agreed
         self.hist2: list[list[list]] = [[[] for _ in range(K)] for _ in range(C)]
         self.active = [[False] * K for _ in range(C)]
+        # frame of the last sample of an unbroken run of accepted samples from a click, per camera and landmark:
+        # such a run vouches for its identity in that view without the other cameras (as vision.track_camera)
+        self.from_click: list[list] = [[None] * K for _ in range(C)]
         self.rigid: dict = {}  # rigid landmark pairs seen so far (vision.rigid_pairs)
         self.doubts: collections.Counter = collections.Counter()  # why samples were doubtful
 
@@ -157,6 +160,7 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
     geo = Geometry(cameras, js)
     n_done = 0
     tpl = [dict(t) for t in templates]
+    prev = None  # the previous frame of the sweep
     for t, imgs in reader.sweep(order):
         tick()
         pred3, gap3, n3 = [None] * K, [math.inf] * K, [0] * K
@@ -304,7 +308,7 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
             if X is None and len(used) == 1 and pred3[k] is not None:
                 c = used[0]
                 fresh = sw.agreed[k] is not None and abs(t - sw.agreed[k]) <= js.max_single_view_frames
-                if fresh or accepted[c][k].code != Status.TRACKED:
+                if fresh or accepted[c][k].code != Status.TRACKED or sw.from_click[c][k] == prev:
                     X = geo.on_ray(c, accepted[c][k].xy, pred3[k])
                 else:  # one view, its 3-D too stale to vouch for the identity
                     doubtful[c][k] = accepted[c].pop(k).doubt()
@@ -345,6 +349,8 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
                 sigma = cand.sigma if cand.code != Status.TRACKED else math.hypot(s.sigma_scale * cand.sigma,
                                                                                   s.sigma_floor_px)
                 a.store(t, k, cand.code, cand.click if cand.click is not None else cand.xy, cand.score, sigma)
+                if cand.code != Status.TRACKED or sw.from_click[c][k] == prev:
+                    sw.from_click[c][k] = t
                 h = sw.hist2[c][k]
                 if h and abs(t - h[-1][0]) > 2:
                     h.clear()
@@ -355,4 +361,5 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
             for k in tracked_somewhere[c]:
                 if k not in accepted[c] and k not in doubtful[c]:
                     a.store(t, k, Status.LOST, (math.nan, math.nan), math.nan, math.nan)
+        prev = t
     return sw

@@ -177,7 +177,7 @@ def test_demo_prints_measured_table(tmp_path, capsys):
                               "--duration-s", "0.15", "--review-rounds", "1"], capsys)
     assert code == 0, err
     for row in ("2-D vouched-for (px)", "2-D flagged (px)", "unflagged 2-D errors > 2 px", "3-D smoothed (mm)", "CoM (mm)", "velocity (m/s)", "acceleration (m/s^2)",
-                "lost 2-D samples (fraction)", "track round 0", "render synthetic trial", "clicks:"):
+                "lost 2-D samples (fraction)", "track joint", "render synthetic trial", "clicks:"):
         assert row in out
     assert (tmp_path / "demo" / "out" / "kinematics.csv").is_file()
     # the figures are measured: the printed 2-D RMS is the one recomputed from out/tracks2d.csv and the truth
