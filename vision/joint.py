@@ -9,7 +9,9 @@ cameras (or its own 3-D motion) put it, and identical markers are told
 apart by where they are in 3-D, not by how they look.
 
 Per frame ``t`` of a sweep (forward from the first frame, then backward
-from the last; a landmark of a camera joins a sweep at its key frames):
+from the last; a landmark of a camera joins a sweep at its key frames, and
+the backward sweep also at the last frame of every run the forward sweep
+tracked, ``anchor_run_frames``):
 
 1. **predict** each landmark in 3-D: a least-squares polynomial (degree 2
    through the last ``history_frames`` positions two or more views agreed
@@ -75,7 +77,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from calib import Camera
+from calib import Camera, Status
 
 from .frames import FrameError, FrameSource
 from .track import TrackResult, _parse_seeds, _reconcile
@@ -156,6 +158,12 @@ class JointSettings:
     rigid_slack_m : float
         Extra tolerance, m, of the rigid-length test of hypotheses against
         the partners' predictions (module docstring).
+    anchor_run_frames : int
+        The backward sweep starts every landmark also at the last frame of
+        each run of at least this many samples the forward sweep tracked
+        (0: at the clicks only): a landmark the forward sweep found again
+        late is followed back towards where it reappeared, and where both
+        sweeps vouch for a sample they must agree.
     history_frames : int
         3-D samples the prediction is fitted to (>= 2).
     """
@@ -176,6 +184,7 @@ class JointSettings:
     ambiguity_lr: float = 100.0
     view_bonus: float = 3.0
     history_frames: int = 3
+    anchor_run_frames: int = 3
     min_distance_m: float = 0.04
     rigid_slack_m: float = 0.015
     require_partner: bool = False
@@ -192,7 +201,7 @@ class JointSettings:
                              f"and {self.max_gate_px!r}")
         if self.ambiguity_lr <= 1:
             raise ValueError(f"ambiguity_lr: expected a ratio > 1, got {self.ambiguity_lr!r}")
-        for name, low in (("max_coast_frames", 0), ("reacquire_after_frames", 0), ("max_single_view_frames", 0), ("history_frames", 2)):
+        for name, low in (("max_coast_frames", 0), ("anchor_run_frames", 0), ("reacquire_after_frames", 0), ("max_single_view_frames", 0), ("history_frames", 2)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < low:
                 raise ValueError(f"{name}: expected an integer >= {low}, got {v!r}")
@@ -357,7 +366,9 @@ def track_joint(frames, cameras, seeds, *, n_landmarks: int, rigid=None, setting
                 progress(done[0], total)
 
         fwd = _run_sweep(reader, range(T), cameras, keys, templates, s, skipped, tick, T, K, rigid)
-        bwd = _run_sweep(reader, range(T - 1, -1, -1), cameras, keys, templates, s, skipped, tick, T, K, rigid)
+        back_keys, key_sigma = _anchors_from(fwd, keys, s.anchor_run_frames)
+        bwd = _run_sweep(reader, range(T - 1, -1, -1), cameras, back_keys, templates, s, skipped, tick, T, K, rigid,
+                         key_sigma)
     finally:
         reader.close()
     results = []
@@ -366,6 +377,28 @@ def track_joint(frames, cameras, seeds, *, n_landmarks: int, rigid=None, setting
         arr, gap = _reconcile(fwd.arr[c], bwd.arr[c], kk, s.tracker)
         results.append(TrackResult(arr.xy, arr.score, arr.sigma, arr.status, gap, tuple(dict.fromkeys(skipped[c]))))
     return JointTrackResult(tuple(results), fwd.X, fwd.nv.astype(int), dict(fwd.doubts + bwd.doubts))
+
+
+def _anchors_from(sweep, keys, min_run: int):
+    """The backward sweep's key frames: the clicks, and the last frame of every run of ``min_run`` or more
+    samples the forward sweep tracked (status TRACKED), with their sigmas."""
+    out = [{k: dict(v) for k, v in kc.items()} for kc in keys]
+    sigma: dict[tuple[int, int, int], float] = {}
+    if min_run <= 0:
+        return out, sigma
+    for c, arr in enumerate(sweep.arr):
+        tracked = arr.status == Status.TRACKED
+        for k in range(tracked.shape[1]):
+            col = tracked[:, k]
+            ends = np.flatnonzero(col & ~np.r_[col[1:], False])
+            starts = np.flatnonzero(col & ~np.r_[False, col[:-1]])
+            for t0, t1 in zip(starts, ends):
+                at = int(t1)
+                if t1 - t0 + 1 >= min_run and at not in out[c].get(k, {}):
+                    out[c].setdefault(k, {})[at] = (float(arr.xy[at, k, 0]), float(arr.xy[at, k, 1]),
+                                                    int(Status.TRACKED))
+                    sigma[(c, k, at)] = float(arr.sigma[at, k])
+    return out, sigma
 
 
 def _first_templates(reader: _Frames, keys, s: TrackerSettings, scale: float, C: int, skipped):

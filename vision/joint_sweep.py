@@ -152,7 +152,7 @@ def _candidates(img, tp: _Template, centre, gate: float, s: TrackerSettings, min
 
 
 def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettings, skipped, tick, T: int,
-               K: int, rigid) -> _Sweep:
+               K: int, rigid, key_sigma=None) -> _Sweep:
     """One sweep over the frames in ``order`` (module docstring, steps 1-4)."""
     s = js.tracker
     C = len(cameras)
@@ -195,7 +195,8 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
                     new, xy = _template(img, (x, y), s, js.template_scale)
                     if not new.app.flat:
                         tpl[c][k] = new
-                    cands[k][c] = [Cand(0.0, xy, 1.0, s.seed_sigma_px, 1.0, code, (x, y))]
+                    ks = key_sigma.get((c, k, t), s.seed_sigma_px) if key_sigma else s.seed_sigma_px
+                    cands[k][c] = [Cand(0.0, xy, 1.0, ks, 1.0, code, (x, y))]
                     need.append(k)
                     sw.active[c][k] = True
                     continue
@@ -252,8 +253,8 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
                     if any(all(j in gates[c] and math.dist(v.xy, gates[c][j][0]) <= gates[c][j][1]
                                for c, v in chosen.items()) for j in others):
                         ambiguous = True
-                        doubt = {c: v.doubt() for c, v in chosen.items() if v.code == Status.TRACKED}
-                        chosen = {c: v for c, v in chosen.items() if v.code != Status.TRACKED}
+                        doubt = {c: v.doubt() for c, v in chosen.items() if not v.key}
+                        chosen = {c: v for c, v in chosen.items() if v.key}
                         sw.doubts['rival_landmark'] += 1
                 if ambiguous:
                     again.append(k)
@@ -281,7 +282,7 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
             sw.doubts['crowded'] += crowded(c, accepted[c], doubtful[c], near, geo, s.min_separation_px)
             img = imgs[c]
             for k, cand in list(accepted[c].items()):
-                if cand.code != Status.TRACKED:
+                if cand.key:
                     continue
                 if cand.score < s.min_score:
                     doubtful[c][k] = accepted[c].pop(k).doubt()
@@ -308,7 +309,7 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
             if X is None and len(used) == 1 and pred3[k] is not None:
                 c = used[0]
                 fresh = sw.agreed[k] is not None and abs(t - sw.agreed[k]) <= js.max_single_view_frames
-                if fresh or accepted[c][k].code != Status.TRACKED or sw.from_click[c][k] == prev:
+                if fresh or accepted[c][k].key or sw.from_click[c][k] == prev:
                     X = geo.on_ray(c, accepted[c][k].xy, pred3[k])
                 else:  # one view, its 3-D too stale to vouch for the identity
                     doubtful[c][k] = accepted[c].pop(k).doubt()
@@ -318,7 +319,7 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
                 measured[k] = (X, used)
         # frames since the last 3-D sample, for the re-acquisition tests: 0 for a first 3-D position
         # (each view tracked from its own click) and at key frames (a click is not re-acquired)
-        regap = [0.0 if not sw.hist3[k] or any(accepted[c][k].code != Status.TRACKED for c in used if k in accepted[c])
+        regap = [0.0 if not sw.hist3[k] or any(accepted[c][k].key for c in used if k in accepted[c])
                  else gap3[k] for k, (X, used) in ((k, measured.get(k, (None, ()))) for k in range(K))]
         if rigid and n_done % 5 == 0:
             sw.rigid = pair_lengths(np.where((sw.nv >= 2)[..., None], sw.X, np.nan), rigid)
@@ -326,12 +327,12 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
         if rigid:
             for k in unproven(measured, regap, sw.rigid, js.reacquire_after_frames, require=js.require_partner):
                 for c in measured.pop(k)[1]:
-                    if k in accepted[c] and accepted[c][k].code == Status.TRACKED:
+                    if k in accepted[c] and not accepted[c][k].key:
                         doubtful[c][k] = accepted[c].pop(k).doubt()
                         sw.doubts['rigid'] += 1
         for k in exclude_3d(measured, pred3, regap, js.min_distance_m, js.reacquire_after_frames):
             for c in measured.pop(k)[1]:
-                if k in accepted[c] and accepted[c][k].code == Status.TRACKED:
+                if k in accepted[c] and not accepted[c][k].key:
                     doubtful[c][k] = accepted[c].pop(k).doubt()
                     sw.doubts['same_place_3d'] += 1
         for k, (X, used) in measured.items():
@@ -344,12 +345,11 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
         for c in range(C):
             a = sw.arr[c]
             for k, cand in accepted[c].items():
-                if cand.code == Status.TRACKED:
+                if not cand.key:
                     tpl[c][k].app.update(imgs[c], cand.xy)
-                sigma = cand.sigma if cand.code != Status.TRACKED else math.hypot(s.sigma_scale * cand.sigma,
-                                                                                  s.sigma_floor_px)
+                sigma = cand.sigma if cand.key else math.hypot(s.sigma_scale * cand.sigma, s.sigma_floor_px)
                 a.store(t, k, cand.code, cand.click if cand.click is not None else cand.xy, cand.score, sigma)
-                if cand.code != Status.TRACKED or sw.from_click[c][k] == prev:
+                if cand.key or sw.from_click[c][k] == prev:
                     sw.from_click[c][k] = t
                 h = sw.hist2[c][k]
                 if h and abs(t - h[-1][0]) > 2:
