@@ -34,6 +34,7 @@ import bench_tracking as bt  # noqa: E402  (the shared trials, clicks and machin
 
 import kinodigit  # noqa: E402
 from calib import atomic_write_text  # noqa: E402
+from vision import open_frames  # noqa: E402
 from kinodigit.track_eval import accuracy_table  # noqa: E402
 
 
@@ -48,6 +49,12 @@ def run_trial(name: str, options: dict) -> dict:
     K = truth.visible.shape[2]
     seeds = bt.seeds_for(truth)
     cols, seconds, doubts = {}, {}, {}
+    t0 = time.perf_counter()  # decoding alone, the same frames, same process: the speed reference
+    for p, cam in zip(paths, cameras):
+        with open_frames(p, camera=cam.name) as frames:
+            for _ in frames.iter_frames():
+                pass
+    decode_s = time.perf_counter() - t0
     for method in METHODS:
         bt.log(f"{name}: track_trial(method={method!r})")
         t0 = time.perf_counter()
@@ -55,10 +62,14 @@ def run_trial(name: str, options: dict) -> dict:
                                    resume=False, method=method, landmarks=spec.landmarks)
         seconds[method] = time.perf_counter() - t0
         cols[f"track_trial {method}"] = bt._accuracy(tt.xy_px, tt.status, tt.sigma_px, truth)
-    table = accuracy_table(cols) + "\n" + bt._extra_rows(cols, [("wall time (s)", [f"{v:.1f}" for v in seconds.values()])])
+    table = accuracy_table(cols) + "\n" + bt._extra_rows(cols, [
+        ("wall time (s)", [f"{v:.1f}" for v in seconds.values()]),
+        ("  / decoding every frame once", [f"{v / decode_s:.2f}" for v in seconds.values()])])
+    table += f"\n(decoding every frame of every camera once: {decode_s:.1f} s)"
     print(f"{name}:\n{table}", flush=True)
     return {"trial": str(folder.relative_to(bt.REPO)), "options": options, "n_cameras": len(cameras),
-            "columns": {m: a.as_dict() for m, a in cols.items()}, "seconds": seconds, "table": table}
+            "columns": {m: a.as_dict() for m, a in cols.items()}, "seconds": seconds, "decode_s": decode_s,
+            "table": table}
 
 
 def main(argv=None) -> int:
@@ -82,7 +93,9 @@ def main(argv=None) -> int:
              "(each camera by `vision.track_camera`, cross-camera re-anchoring rounds, run cross-check). "
              "`track_trial joint`: `method='joint'` (`vision.track_joint` with the default `JointSettings` and "
              "the rigid pairs of `kinodigit.rigid_segments`: every landmark followed in 3-D and matched in "
-             "every view at once; then the same run cross-check). `method='auto'`, the default, is joint "
+             "every view at once; then the same run cross-check). Speed: each method's wall time over the time "
+             "to decode every frame of every camera once, measured first in the same process (the joint "
+             "tracker decodes every frame twice, once per sweep; the template method once, into a cache). `method='auto'`, the default, is joint "
              "with three or more cameras, else template. Wall time: one after the other in this process (the template "
              "method uses a process per camera).", ""]
     for name, r in report["trials"].items():
