@@ -372,11 +372,23 @@ def track_joint(frames, cameras, seeds, *, n_landmarks: int, rigid=None, setting
     finally:
         reader.close()
     results = []
+    n_flagged = 0
     for c in range(C):
         kk = {k: v for k, v in keys[c].items()}
         arr, gap = _reconcile(fwd.arr[c], bwd.arr[c], kk, s.tracker)
+        if s.tracker.refine_symmetric and s.tracker.flag_asymmetric:
+            # a marker's match that is not symmetric enough is pulled towards the part that shows: flagged
+            # (after tracking: it did not change what was tracked)
+            with np.errstate(invalid="ignore"):
+                sym = np.fmin(fwd.sym[c], bwd.sym[c])
+            markers = np.array([k in templates[c] and templates[c][k].marker for k in range(K)])
+            low = (arr.status == Status.TRACKED) & (sym < s.tracker.flag_min_symmetry) & markers[None, :]
+            arr.status[low] = int(Status.PREDICTED)
+            n_flagged += int(low.sum())
         results.append(TrackResult(arr.xy, arr.score, arr.sigma, arr.status, gap, tuple(dict.fromkeys(skipped[c]))))
-    return JointTrackResult(tuple(results), fwd.X, fwd.nv.astype(int), dict(fwd.doubts + bwd.doubts))
+    doubts = fwd.doubts + bwd.doubts
+    doubts["low_symmetry"] = n_flagged
+    return JointTrackResult(tuple(results), fwd.X, fwd.nv.astype(int), dict(doubts))
 
 
 def _anchors_from(sweep, keys, min_run: int):

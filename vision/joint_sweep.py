@@ -57,6 +57,7 @@ class _Sweep:
         # frame of the last sample of an unbroken run of accepted samples from a click, per camera and landmark:
         # such a run vouches for its identity in that view without the other cameras (as vision.track_camera)
         self.from_click: list[list] = [[None] * K for _ in range(C)]
+        self.sym = [np.full((T, K), np.nan) for _ in range(C)]  # symmetry score of each refined match
         self.rigid: dict = {}  # rigid landmark pairs seen so far (vision.rigid_pairs)
         self.doubts: collections.Counter = collections.Counter()  # why samples were doubtful
 
@@ -289,7 +290,8 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
                     sw.doubts['low_score'] += 1
                     continue
                 if s.refine_symmetric:
-                    centre_sym, sg_sym = _symmetric(img, cand.xy, tpl[c][k].sym_half, s)
+                    centre_sym, sg_sym, sym = _symmetric(img, cand.xy, tpl[c][k].sym_half, s)
+                    sw.sym[c][t, k] = sym
                     if centre_sym is None:
                         if tpl[c][k].marker and s.flag_asymmetric:
                             doubtful[c][k] = accepted[c].pop(k).doubt()

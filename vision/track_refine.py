@@ -33,6 +33,7 @@ def _refine(frames, arr, keys, s: TrackerSettings, shape, skipped: list, *, fram
         clicked &= mask[:, None]
     halves = {}
     refined = np.zeros((T, K), dtype=bool)
+    symmetric = np.zeros((T, K), dtype=bool)
     busy = (tracked | clicked).any(axis=1)
     for t in range(T) if s.refine_symmetric else ():
         if tick is not None:
@@ -44,9 +45,10 @@ def _refine(frames, arr, keys, s: TrackerSettings, shape, skipped: list, *, fram
                 k = int(k)
                 if k not in halves:  # the feature's size, at its first tracked sample
                     halves[k] = max(3, round(1.5 * blob_scale(frame, arr.xy[t, k])))
-                centre, sg = _symmetric(frame, tuple(arr.xy[t, k]), halves[k], s)
+                centre, sg, sym = _symmetric(frame, tuple(arr.xy[t, k]), halves[k], s)
                 if centre is not None:
-                    refined[t, k] = True
+                    refined[t, k] = sym >= s.flag_min_symmetry  # else moved, but flagged below if a marker
+                    symmetric[t, k] = True
                     arr.xy[t, k] = centre
                     arr.sigma[t, k] = sg if tracked[t, k] else math.hypot(s.sigma_scale * sg, s.sigma_floor_px)
     arr.sigma[tracked] = np.hypot(s.sigma_scale * arr.sigma[tracked], s.sigma_floor_px)
@@ -55,28 +57,28 @@ def _refine(frames, arr, keys, s: TrackerSettings, shape, skipped: list, *, fram
         # its template match is pulled towards the visible part, so the sample is doubtful
         tried = tracked | clicked
         n_tried = tried.sum(axis=0)
-        marker = (n_tried > 0) & (refined.sum(axis=0) >= 0.5 * np.maximum(n_tried, 1))
+        marker = (n_tried > 0) & (symmetric.sum(axis=0) >= 0.5 * np.maximum(n_tried, 1))
         doubtful = tracked & ~refined & marker[None, :]
         arr.status[doubtful] = int(Status.PREDICTED)
 
 
 def _symmetric(frame, xy, half: int, s: TrackerSettings):
-    """(centre, sigma of the centre) of a point-symmetric feature at ``xy``, or (None, nan)."""
+    """(centre, sigma of the centre, symmetry score) of a point-symmetric feature at ``xy``, or (None, nan, score)."""
     h, w = frame.shape
     c = xy
     m = None
     for _ in range(2):
         if not (half - 0.5 <= c[0] <= w - 0.5 - half and half - 0.5 <= c[1] <= h - 0.5 - half):
-            return None, math.nan
+            return None, math.nan, math.nan
         patch = extract_template(frame, c, half_px=half)
         m = match_template(frame, np.ascontiguousarray(patch[::-1, ::-1]), centre_xy_px=c,
                            search_radius_px=math.ceil(2 * s.snap_seeds_px) + 1)
         if not m.found or not m.score >= s.snap_min_symmetry:
-            return None, math.nan
+            return None, math.nan, m.score
         c = (0.5 * (c[0] + m.xy_px[0]), 0.5 * (c[1] + m.xy_px[1]))
     if math.dist(c, xy) > s.snap_seeds_px:
-        return None, math.nan
-    return c, 0.5 * m.sigma_px
+        return None, math.nan, m.score
+    return c, 0.5 * m.sigma_px, m.score
 
 
 def _read(frames, t: int, shape):

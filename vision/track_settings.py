@@ -119,8 +119,20 @@ class TrackerSettings:
     flag_asymmetric : bool
         With ``refine_symmetric``: a landmark that is a marker (at least half
         of its samples are point-symmetric) is flagged ``PREDICTED`` in the
-        frames where it is not: partly hidden, its template match is pulled
+        frames where it is not, or where its symmetry score is below
+        ``flag_min_symmetry``: partly hidden, its template match is pulled
         towards the visible part.
+    flag_min_symmetry : float
+        Symmetry score below which a tracked marker sample is flagged
+        (``flag_asymmetric``), in [-1, 1], at least ``snap_min_symmetry``.
+        It only flags; it does not change what is tracked. Measured on the
+        default synthetic trial (noise 3, blur 0.8 px, template tracker):
+        fully visible markers score 0.92 or more in 95 % of frames; the
+        vouched-for samples more than 0.5 px off (all partly hidden markers)
+        scored 0.66 to 0.90; a threshold of 0.85 kept 98.9 % of the
+        vouched-for samples and brought their 99th percentile error from
+        0.72 to 0.27 px. Sharp, unblurred markers score lower (0.91 and up
+        for 7 px disks).
     sigma_scale : float
         Factor on the peak-shape uncertainty (:mod:`vision.subpixel`) in
         the reported ``sigma_px``, >= 0.
@@ -170,8 +182,9 @@ class TrackerSettings:
     fb_tolerance_px: float = 1.0
     refine_symmetric: bool = True
     flag_asymmetric: bool = True
-    sigma_scale: float = 0.45
-    sigma_floor_px: float = 0.01
+    flag_min_symmetry: float = 0.85
+    sigma_scale: float = 0.40
+    sigma_floor_px: float = 0.005
 
     def __post_init__(self):
         def integer(name: str, low: int) -> None:
@@ -230,6 +243,8 @@ class TrackerSettings:
         real("seed_sigma_px", 0.0, math.inf, open_low=True)
         real("snap_seeds_px", 0.0, math.inf)
         real("snap_min_symmetry", -1.0, 1.0)
+        real("flag_min_symmetry", -1.0, 1.0)
+        at_least("flag_min_symmetry", "snap_min_symmetry")
         real("fb_tolerance_px", 0.0, math.inf, open_low=True)
         for name in ("refine_symmetric", "flag_asymmetric"):
             if not isinstance(getattr(self, name), bool):
