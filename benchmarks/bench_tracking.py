@@ -246,7 +246,7 @@ def run_track_trial(folder: Path, truth, *, rounds: int, workers: int | None) ->
     K = truth.visible.shape[2]
     t0 = time.perf_counter()
     tt = kinodigit.track_trial(paths, cameras, seeds_for(truth), n_landmarks=K, out_dir=folder / "out",
-                               rounds=rounds, workers=workers, resume=False)
+                               rounds=rounds, workers=workers, resume=False, method="template")
     seconds = time.perf_counter() - t0
     wrong = []
     for c, per in enumerate(tt.anchors):
@@ -413,7 +413,7 @@ def _scaling_runs_track_trial(folder: Path, per_cam: list, K: int):
         with tempfile.TemporaryDirectory(dir=CACHE, prefix="track_trial-") as tmp:
             t0 = time.perf_counter()
             tt = kinodigit.track_trial(paths, cameras, per_cam, n_landmarks=K, out_dir=tmp, rounds=0,
-                                       workers=workers, resume=False)
+                                       workers=workers, resume=False, method="template")
             seconds = time.perf_counter() - t0
         return seconds, list(zip(tt.xy_px, tt.status))
     return run
@@ -423,7 +423,7 @@ def section_scaling(cfg: dict, report: dict, folder: Path, truth) -> None:
     log("c. scaling to 2 processes")
     per_cam = seeds_for(truth)
     C, T, K = truth.visible.shape
-    used = "kinodigit.track_trial(..., rounds=0, resume=False, workers=1 or 2), a fresh out_dir per run"
+    used = "kinodigit.track_trial(..., rounds=0, resume=False, workers=1 or 2, method='template'), a fresh out_dir per run"
     run = _scaling_runs_track_trial(folder, per_cam, K)
     seq_best, par_best, same = math.inf, math.inf, True
     for _rep in range(cfg["repeats"]):
@@ -616,7 +616,8 @@ def markdown(report: dict) -> str:
             "wall time summed). `track_trial r=N`: `kinodigit.track_trial(frames_paths, cameras, seeds, "
             "n_landmarks=K, out_dir=<trial>/out, rounds=N, workers="
             f"{s['track_trial_workers'] if s['track_trial_workers'] is not None else 'default (min(cameras, CPUs))'}"
-            ", resume=False)` with the trial's true calibration (`kinodigit.load_trial_inputs(folder).cameras`); "
+            ", resume=False, method='template')` (the joint 3-D tracker, `method='joint'`, the default "
+            "with three cameras, is compared in `results/track_joint.md`) with the trial's true calibration (`kinodigit.load_trial_inputs(folder).cameras`); "
             "rounds=0 tracks the cameras independently (no anchors, no cross-check), rounds=3 (the default) "
             "adds the cross-camera re-acquisition rounds and the run-level cross-check (contradicted runs become "
             "PREDICTED, so they count as flagged here). Anchors: the key frames the re-acquisition added "

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from calib import atomic_write_bytes
-from vision import JointSettings, open_frames, track_joint
+from vision import CachedFrames, JointSettings, open_frames, track_joint
 
 from .rigid_segments import rigid_segments
 
@@ -70,7 +70,8 @@ def run_joint(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, finger
                             tuple(str(m) for m in z["skipped"]), time.perf_counter() - t0)
         except (OSError, ValueError, KeyError):
             pass
-    frames = [open_frames(p, camera=cam.name) for p, cam in zip(frames_paths, cameras)]
+    # two sweeps read every frame: decode it once (a temporary 16-bit cache per camera, removed on close)
+    frames = [CachedFrames(open_frames(p, camera=cam.name)) for p, cam in zip(frames_paths, cameras)]
     try:
         tick = (lambda done, total: progress("track joint", done, total)) if progress is not None else None
         res = track_joint(frames, cameras, seeds, n_landmarks=n_landmarks, rigid=rigid, settings=s, progress=tick)

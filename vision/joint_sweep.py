@@ -58,7 +58,7 @@ class _Sweep:
         # such a run vouches for its identity in that view without the other cameras (as vision.track_camera)
         self.from_click: list[list] = [[None] * K for _ in range(C)]
         self.sym = [np.full((T, K), np.nan) for _ in range(C)]  # symmetry score of each refined match
-        self.rigid: dict = {}  # rigid landmark pairs seen so far (vision.rigid_pairs)
+        self.rigid: dict = {}  # the given rigid pairs with their lengths so far (vision.rigid.pair_lengths)
         self.doubts: collections.Counter = collections.Counter()  # why samples were doubtful
 
 
@@ -212,7 +212,6 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
                     centre = (float(proj[c][k][0]), float(proj[c][k][1]))
                     g0 = js.gate_px if n3[k] >= 2 else js.initial_gate_px
                     gap = gap3[k]
-                    h2 = sw.hist2[c][k]
                     if not (h2 and abs(t - h2[-1][0]) == 1) and sw.agreed[k] is not None:
                         gap = max(gap, abs(t - sw.agreed[k]))  # placed on another camera's ray since: depth unsure
                     if by_partner[k]:  # the segment turns while unseen
