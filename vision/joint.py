@@ -40,7 +40,7 @@ tracked, ``anchor_run_frames``):
    landmarks try again (three rounds). Then per camera: two landmarks on
    one peak, or a landmark whose match a nearer landmark's projection
    covers (*crowded*): the one in front keeps it; a match scoring below
-   ``tracker.min_score`` or, for a marker, not point-symmetric (partly
+   ``min_score`` or, for a marker, not point-symmetric (partly
    hidden) is doubtful; every accepted match is moved to the marker's centre
    of symmetry;
 4. **triangulate** the accepted matches (least-squares ray intersection):
@@ -80,8 +80,8 @@ import numpy as np
 from calib import Camera, Status
 
 from .frames import FrameError, FrameSource
-from .track import TrackResult, _parse_seeds, _reconcile
 from .joint_sweep import _run_sweep, _Template, _template
+from .track import TrackResult, _parse_seeds, _reconcile
 from .track_settings import TrackerSettings
 
 __all__ = ["JointSettings", "JointTrackResult", "track_joint"]
@@ -109,7 +109,14 @@ class JointSettings:
     candidate_score : float
         Correlation peaks scoring less are not candidates at all (texture,
         a marker mostly hidden), in [-1, 1]; those between it and
-        ``tracker.min_score`` can be chosen but are doubtful.
+        ``min_score`` can be chosen but are doubtful.
+    min_score : float
+        Correlation score a match needs to be vouched for, in [-1, 1]
+        (``tracker.min_score`` is the template tracker's, whose context
+        templates and loss tests differ; with the marker-sized template here
+        and identity from 3-D, 0.75 keeps 85 % of the visible samples of the
+        three-camera synthetic trial against 70 % at 0.85, with no more
+        gross errors).
     gate_px : float
         Gate around a landmark's projected 3-D prediction, px.
     initial_gate_px : float
@@ -118,8 +125,8 @@ class JointSettings:
     coast_px_per_frame2 : float
         Gate growth per frame squared since the last 3-D measurement, px
         (an unknown acceleration ``a`` moves a point ``a gap^2 dt^2 / 2``:
-        at 100 frames/s and 250 px/m, 0.5 px per frame squared is
-        40 m/s^2).
+        at 100 frames/s and 250 px/m, 1 px per frame squared is
+        80 m/s^2).
     max_gate_px : float
         Largest gate, px.
     partner_px_per_frame, max_partner_gate_px : float
@@ -171,9 +178,10 @@ class JointSettings:
     tracker: TrackerSettings = field(default_factory=TrackerSettings)
     template_scale: float = 2.0
     candidate_score: float = 0.75
-    gate_px: float = 6.0
+    min_score: float = 0.75
+    gate_px: float = 8.0
     initial_gate_px: float = 10.0
-    coast_px_per_frame2: float = 0.5
+    coast_px_per_frame2: float = 1.0
     max_gate_px: float = 20.0
     partner_px_per_frame: float = 2.0
     max_partner_gate_px: float = 40.0
@@ -192,10 +200,15 @@ class JointSettings:
     def __post_init__(self):
         if not isinstance(self.tracker, TrackerSettings):
             raise TypeError(f"tracker: expected a TrackerSettings, got {type(self.tracker).__name__}")
-        for name in ("template_scale", "partner_px_per_frame", "max_partner_gate_px", "gate_px", "initial_gate_px", "coast_px_per_frame2", "max_gate_px", "consistency_px", "ambiguity_lr", "view_bonus", "min_distance_m", "rigid_slack_m"):
+        for name in ("min_score", "candidate_score", "template_scale", "partner_px_per_frame", "max_partner_gate_px",
+                     "gate_px", "initial_gate_px", "coast_px_per_frame2", "max_gate_px", "consistency_px",
+                     "ambiguity_lr", "view_bonus", "min_distance_m", "rigid_slack_m"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float | np.floating) or not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name}: expected a finite number >= 0, got {v!r}")
+        if not (self.candidate_score <= self.min_score <= 1):
+            raise ValueError(f"min_score, candidate_score: expected candidate_score <= min_score <= 1, got "
+                             f"{self.min_score!r} and {self.candidate_score!r}")
         if self.gate_px <= 0 or self.max_gate_px < self.gate_px:
             raise ValueError(f"gate_px, max_gate_px: expected 0 < gate_px <= max_gate_px, got {self.gate_px!r} "
                              f"and {self.max_gate_px!r}")

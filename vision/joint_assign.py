@@ -79,7 +79,7 @@ class Geometry:
         self.consistency_px = js.consistency_px
         self.two_ln = 2.0 * math.log(js.ambiguity_lr)
         self.view_bonus = js.view_bonus * self.two_ln
-        self.min_score = js.tracker.min_score
+        self.min_score = js.min_score
 
     def ray(self, c: int, xy) -> np.ndarray:
         return pixel_rays(np.asarray(xy, float), self.cameras[c])

@@ -11,10 +11,6 @@ import numpy as np
 
 from calib import Status, project
 
-from .motion import predict_position
-from .rigid import pair_lengths
-from .subpixel import blob_scale, correlation_map, find_peaks, symmetric_centre
-from .track import _Arrays
 from .joint_assign import (
     Cand,
     Geometry,
@@ -26,6 +22,10 @@ from .joint_assign import (
     with_rays,
     without_taken,
 )
+from .motion import predict_position
+from .rigid import pair_lengths
+from .subpixel import blob_scale, correlation_map, find_peaks, symmetric_centre
+from .track import _Arrays
 from .track_refine import _symmetric
 from .track_settings import TrackerSettings
 from .track_state import Appearance
@@ -284,7 +284,7 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
             for k, cand in list(accepted[c].items()):
                 if cand.key:
                     continue
-                if cand.score < s.min_score:
+                if cand.score < js.min_score:
                     doubtful[c][k] = accepted[c].pop(k).doubt()
                     sw.doubts['low_score'] += 1
                     continue

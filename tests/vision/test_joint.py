@@ -194,3 +194,10 @@ def test_a_click_is_kept_even_where_the_landmark_is_ambiguous():
     a = res.cameras[0]
     assert a.status[9, 0] == Status.SEEDED
     assert_allclose(a.xy_px[9, 0], (x + 3.0, y))  # the click itself is the seeded sample
+
+
+def test_score_thresholds_are_validated():
+    with pytest.raises(ValueError, match="candidate_score <= min_score"):
+        JointSettings(min_score=0.7, candidate_score=0.8)
+    with pytest.raises(ValueError, match="min_score"):
+        JointSettings(min_score=1.5)
