@@ -46,8 +46,9 @@ def _render(cameras, paths, hidden=()):
         seq = []
         for t in range(T):
             img = np.full((SIZE[1], SIZE[0]), 120.0, np.float32)
-            for k in range(paths.shape[1]):
-                if (c, t, k) not in hidden:
+            depth = np.linalg.norm(paths[t] - cam.center_m, axis=1)
+            for k in np.argsort(-depth):  # far to near: the nearer marker hides the other
+                if (c, t, int(k)) not in hidden:
                     img = draw_marker(img, truth[c, t, k], 7.0)
             seq.append(img / np.float32(255.0))
         frames.append(seq)
