@@ -125,14 +125,16 @@ class TrackerSettings:
     flag_min_symmetry : float
         Symmetry score below which a tracked marker sample is flagged
         (``flag_asymmetric``), in [-1, 1], at least ``snap_min_symmetry``.
-        It only flags; it does not change what is tracked. Measured on the
-        default synthetic trial (noise 3, blur 0.8 px, template tracker):
-        fully visible markers score 0.92 or more in 95 % of frames; the
-        vouched-for samples more than 0.5 px off (all partly hidden markers)
-        scored 0.66 to 0.90; a threshold of 0.85 kept 98.9 % of the
-        vouched-for samples and brought their 99th percentile error from
-        0.72 to 0.27 px. Sharp, unblurred markers score lower (0.91 and up
-        for 7 px disks).
+        It only flags; it does not change what is tracked. Measured with
+        the template tracker on two renderings of the default synthetic
+        trial (noise 3, blur 0.8 px): fully visible markers score 0.93 or
+        more in 95 % of frames; the vouched-for samples more than 0.5 px
+        off (partly hidden markers) scored 0.66 to 0.93. At 0.85 the 99th
+        percentile error of the vouched-for samples fell from 0.72 to 0.27
+        px on one rendering and only to 0.62 px on the other; 0.88 brought
+        both to about 0.2 px but flags small sharp disks on a textured
+        background (their score dips to 0.85 with the sub-pixel phase), so
+        the default stays 0.85.
     sigma_scale : float
         Factor on the peak-shape uncertainty (:mod:`vision.subpixel`) in
         the reported ``sigma_px``, >= 0.

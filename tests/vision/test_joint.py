@@ -1,12 +1,14 @@
 """Joint 3-D tracking (vision.joint): truth by construction.
 
 Markers move on analytic 3-D paths and are drawn with their exact pixel
-coverage (vision.synth.markers) in two cameras at right angles; the true
-image positions are the projections of the paths.
+coverage (vision.synth.markers), far to near, then blurred (sigma 0.8 px,
+symmetric: the centres stay where they are) in two cameras at right
+angles; the true image positions are the projections of the paths.
 """
 
 import math
 
+import cv2
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
@@ -50,7 +52,7 @@ def _render(cameras, paths, hidden=()):
             for k in np.argsort(-depth):  # far to near: the nearer marker hides the other
                 if (c, t, int(k)) not in hidden:
                     img = draw_marker(img, truth[c, t, k], 7.0)
-            seq.append(img / np.float32(255.0))
+            seq.append(cv2.GaussianBlur(img, (0, 0), 0.8) / np.float32(255.0))  # a lens's mild blur
         frames.append(seq)
     return frames, truth
 
