@@ -82,6 +82,7 @@ from calib import Camera, Status
 from .frames import FrameError, FrameSource
 from .joint_sweep import _run_sweep, _Template, _template
 from .track import TrackResult, _parse_seeds, _reconcile
+from .track_refine import symmetry_thresholds
 from .track_settings import TrackerSettings
 
 __all__ = ["JointSettings", "JointTrackResult", "track_joint"]
@@ -392,10 +393,11 @@ def track_joint(frames, cameras, seeds, *, n_landmarks: int, rigid=None, setting
         if s.tracker.refine_symmetric and s.tracker.flag_asymmetric:
             # a marker's match that is not symmetric enough is pulled towards the part that shows: flagged
             # (after tracking: it did not change what was tracked)
-            with np.errstate(invalid="ignore"):
-                sym = np.fmin(fwd.sym[c], bwd.sym[c])
+            sym = np.fmin(fwd.sym[c], bwd.sym[c])
+            tracked = arr.status == Status.TRACKED
             markers = np.array([k in templates[c] and templates[c][k].marker for k in range(K)])
-            low = (arr.status == Status.TRACKED) & (sym < s.tracker.flag_min_symmetry) & markers[None, :]
+            limit = symmetry_thresholds(np.where(tracked, sym, np.nan), tracked & np.isfinite(sym), s.tracker)
+            low = tracked & ~(sym >= limit[None, :]) & np.isfinite(sym) & markers[None, :]
             arr.status[low] = int(Status.PREDICTED)
             n_flagged += int(low.sum())
         results.append(TrackResult(arr.xy, arr.score, arr.sigma, arr.status, gap, tuple(dict.fromkeys(skipped[c]))))

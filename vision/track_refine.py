@@ -32,8 +32,8 @@ def _refine(frames, arr, keys, s: TrackerSettings, shape, skipped: list, *, fram
         tracked &= mask[:, None]
         clicked &= mask[:, None]
     halves = {}
-    refined = np.zeros((T, K), dtype=bool)
     symmetric = np.zeros((T, K), dtype=bool)
+    scores = np.full((T, K), np.nan)
     busy = (tracked | clicked).any(axis=1)
     for t in range(T) if s.refine_symmetric else ():
         if tick is not None:
@@ -47,7 +47,7 @@ def _refine(frames, arr, keys, s: TrackerSettings, shape, skipped: list, *, fram
                     halves[k] = max(3, round(1.5 * blob_scale(frame, arr.xy[t, k])))
                 centre, sg, sym = _symmetric(frame, tuple(arr.xy[t, k]), halves[k], s)
                 if centre is not None:
-                    refined[t, k] = sym >= s.flag_min_symmetry  # else moved, but flagged below if a marker
+                    scores[t, k] = sym
                     symmetric[t, k] = True
                     arr.xy[t, k] = centre
                     arr.sigma[t, k] = sg if tracked[t, k] else math.hypot(s.sigma_scale * sg, s.sigma_floor_px)
@@ -58,8 +58,26 @@ def _refine(frames, arr, keys, s: TrackerSettings, shape, skipped: list, *, fram
         tried = tracked | clicked
         n_tried = tried.sum(axis=0)
         marker = (n_tried > 0) & (symmetric.sum(axis=0) >= 0.5 * np.maximum(n_tried, 1))
+        refined = symmetric & (scores >= symmetry_thresholds(scores, symmetric, s)[None, :])
         doubtful = tracked & ~refined & marker[None, :]
         arr.status[doubtful] = int(Status.PREDICTED)
+
+
+def symmetry_thresholds(scores, symmetric, s: TrackerSettings) -> np.ndarray:
+    """(K,) per-landmark symmetry score below which a marker sample is flagged.
+
+    ``max(flag_min_symmetry, median - flag_symmetry_drop)`` with the median
+    of the landmark's symmetric samples: how symmetric a marker looks
+    depends on its size, blur and background, so a partly hidden one is
+    told by its drop below its own typical score.
+    """
+    K = scores.shape[1]
+    out = np.full(K, float(s.flag_min_symmetry))
+    for k in range(K):
+        own = scores[symmetric[:, k], k]
+        if own.size:
+            out[k] = max(s.flag_min_symmetry, float(np.median(own)) - s.flag_symmetry_drop)
+    return out
 
 
 def _symmetric(frame, xy, half: int, s: TrackerSettings):

@@ -122,19 +122,23 @@ class TrackerSettings:
         frames where it is not, or where its symmetry score is below
         ``flag_min_symmetry``: partly hidden, its template match is pulled
         towards the visible part.
-    flag_min_symmetry : float
-        Symmetry score below which a tracked marker sample is flagged
-        (``flag_asymmetric``), in [-1, 1], at least ``snap_min_symmetry``.
-        It only flags; it does not change what is tracked. Measured with
-        the template tracker on two renderings of the default synthetic
-        trial (noise 3, blur 0.8 px): fully visible markers score 0.93 or
-        more in 95 % of frames; the vouched-for samples more than 0.5 px
-        off (partly hidden markers) scored 0.66 to 0.93. At 0.85 the 99th
-        percentile error of the vouched-for samples fell from 0.72 to 0.27
-        px on one rendering and only to 0.62 px on the other; 0.88 brought
-        both to about 0.2 px but flags small sharp disks on a textured
-        background (their score dips to 0.85 with the sub-pixel phase), so
-        the default stays 0.85.
+    flag_min_symmetry, flag_symmetry_drop : float
+        A tracked marker sample is flagged (``flag_asymmetric``) when its
+        symmetry score is below ``max(flag_min_symmetry, median -
+        flag_symmetry_drop)``, the median over the landmark's symmetric
+        samples in that camera: how symmetric a marker looks depends on its
+        size, blur and background, so a partly hidden one is told by its
+        drop below its own typical score. ``flag_min_symmetry`` in [-1, 1]
+        and at least ``snap_min_symmetry``; the drop in [0, 2]. It only
+        flags; it does not change what is tracked. Measured with the
+        template tracker on two renderings of the default synthetic trial
+        (noise 3, blur 0.8 px): fully visible markers score 0.93 or more in
+        95 % of frames (median about 0.96); the vouched-for samples more
+        than 0.5 px off (partly hidden markers) scored 0.66 to 0.93, so
+        some of them pass any threshold that spares visible markers (the
+        benchmark's 99th percentile stays about 0.66 px; small sharp disks
+        on texture dip 0.07 below their median with the sub-pixel phase,
+        hence the drop of 0.08).
     sigma_scale : float
         Factor on the peak-shape uncertainty (:mod:`vision.subpixel`) in
         the reported ``sigma_px``, >= 0.
@@ -185,6 +189,7 @@ class TrackerSettings:
     refine_symmetric: bool = True
     flag_asymmetric: bool = True
     flag_min_symmetry: float = 0.85
+    flag_symmetry_drop: float = 0.08
     sigma_scale: float = 0.40
     sigma_floor_px: float = 0.005
 
@@ -246,6 +251,7 @@ class TrackerSettings:
         real("snap_seeds_px", 0.0, math.inf)
         real("snap_min_symmetry", -1.0, 1.0)
         real("flag_min_symmetry", -1.0, 1.0)
+        real("flag_symmetry_drop", 0.0, 2.0)
         at_least("flag_min_symmetry", "snap_min_symmetry")
         real("fb_tolerance_px", 0.0, math.inf, open_low=True)
         for name in ("refine_symmetric", "flag_asymmetric"):
