@@ -34,7 +34,8 @@ tracked, ``anchor_run_frames``):
 3. **choose** (:mod:`vision.joint_assign`): the cheapest hypothesis
    (one candidate in some of the cameras; consistent views earn a bonus,
    distance from the prediction costs) unless a conflicting one is nearly
-   as cheap (*ambiguous*: nothing is vouched for this frame); hypotheses
+   as cheap (*ambiguous*: only the views no near-best hypothesis disputes
+   are kept, such as a click or a camera's own track); hypotheses
    whose 3-D point breaks a rigid partner's length are dropped first.
    Peaks that another landmark took are removed and the ambiguous
    landmarks try again (three rounds). Then per camera: two landmarks on
@@ -48,7 +49,8 @@ tracked, ``anchor_run_frames``):
    is dropped (the worst first, while three or more remain); two views
    that disagree are both doubtful. A landmark matched in one camera only
    is placed on that ray, nearest its prediction, for at most
-   ``max_single_view_frames`` frames after two cameras last agreed on it.
+   ``max_single_view_frames`` frames after two cameras last agreed on it,
+   or for as long as its unbroken run in that camera started at a click.
    A landmark seen again after more than ``reacquire_after_frames`` is
    kept only if no unaccounted-for landmark is predicted at its candidates
    and no rigid partner two views agree on puts it elsewhere
@@ -60,10 +62,13 @@ Statuses per camera sample: ``SEEDED`` / ``CORRECTED`` at key frames;
 doubtful one (position: the match, or the projected prediction when the
 match was ambiguous); ``LOST`` (NaN) where no candidate was found. The two
 sweeps are reconciled as in :func:`vision.track_camera` (where both are
-confident they must agree within ``fb_tolerance_px``).
+confident they must agree within ``fb_tolerance_px``), and a marker sample
+whose symmetry score drops below its marker's typical score is flagged
+(``tracker.flag_min_symmetry``, ``flag_symmetry_drop``).
 
-Frames are decoded once per sweep per camera, the next frame of every camera
-in a background thread while this one is matched. Unreadable frames and bad
+Frames are read once per sweep, the next frame of every camera in a
+background thread while this one is matched (``kinodigit.track_trial``
+wraps them in :class:`vision.CachedFrames`: each is decoded once). Unreadable frames and bad
 seeds are skipped and listed, as in :func:`vision.track_camera`.
 """
 
