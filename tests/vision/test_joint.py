@@ -184,13 +184,12 @@ def test_markers_crossing_in_one_view_keep_their_identities():
     assert all(a.status[f, behind[f]] != Status.TRACKED for f in np.flatnonzero(close))
 
 
-def test_a_click_is_kept_even_where_the_landmark_is_ambiguous():
-    """Two markers side by side in both views at a second key frame: the clicks stay SEEDED there."""
+def test_a_later_click_off_the_marker_is_kept_as_clicked():
+    """A second click 3 px off the marker, inconsistent with camera B's match: the click stays SEEDED, where it was."""
     cams, paths = _cameras(), _paths()
     frames, truth = _render(cams, paths)
     seeds = _seeds(truth)
-    # a second click for marker 0 in camera A at frame 9, deliberately 3 px off (ambiguous with nothing, but
-    # inconsistent with camera B's match): a click is never overruled
+    # a second click for marker 0 in camera A at frame 9, deliberately 3 px off: a click is never overruled
     x, y = truth[0, 9, 0]
     seeds[0][0].append((9, x + 3.0, y))
     res = track_joint(frames, cams, seeds, n_landmarks=3)
