@@ -15,6 +15,7 @@ from .frames import (
     open_frames,
     to_grey_float32,
 )
+from .marker_fit import MarkerFit, MarkerProfile, fit_marker, marker_profile
 from .subpixel import Match, ScoreMap, correlation_map, extract_template, find_peaks, match_template, subpixel_peak
 from .synth import LANDMARKS, SynthSettings, SynthTrial, render_synthetic_trial
 from .retrack import retrack_camera
@@ -41,6 +42,10 @@ __all__ = [
     "correlation_map",
     "find_peaks",
     "ScoreMap",
+    "MarkerProfile",
+    "MarkerFit",
+    "marker_profile",
+    "fit_marker",
     "TrackerSettings",
     "TrackResult",
     "track_camera",

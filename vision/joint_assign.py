@@ -46,6 +46,7 @@ class Cand:
     code: int = _TRACKED  # SEEDED / CORRECTED for a key frame
     click: tuple | None = None  # the click itself, at a key frame
     ray: np.ndarray | None = None  # unit viewing ray through xy, world (set by with_rays)
+    fit: bool = False  # centred by the marker's profile fit (sigma is the reported one)
 
     @property
     def key(self) -> bool:
@@ -57,6 +58,9 @@ class Cand:
 
     def moved(self, xy, sigma) -> Cand:
         return replace(self, xy=(float(xy[0]), float(xy[1])), sigma=float(sigma), ray=None)
+
+    def fitted(self, xy, sigma) -> Cand:
+        return replace(self, xy=(float(xy[0]), float(xy[1])), sigma=float(sigma), ray=None, fit=True)
 
 
 def with_rays(cands: list[Cand], camera) -> list[Cand]:

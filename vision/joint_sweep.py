@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import collections
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -22,15 +22,18 @@ from .joint_assign import (
     with_rays,
     without_taken,
 )
+from .marker_fit import MarkerProfile, fit_marker, marker_profile
 from .motion import predict_position
 from .rigid import pair_lengths
 from .subpixel import blob_scale, correlation_map, find_peaks, symmetric_centre
 from .track import _Arrays
-from .track_refine import _symmetric
+from .track_refine import _symmetric, fitted_sigma
 from .track_settings import TrackerSettings
 from .track_state import Appearance
 
 __all__: list[str] = []  # internal to vision.joint
+
+_CORRECTED = int(Status.CORRECTED)
 
 if TYPE_CHECKING:  # pragma: no cover
     from .joint import JointSettings, _Frames
@@ -41,6 +44,8 @@ class _Template:
     app: Appearance  # reference and adaptive matching templates
     sym_half: int
     marker: bool  # the key-frame patch is point-symmetric: a marker
+    profile: MarkerProfile | None = None  # its radial profile, to fit where it is partly hidden
+    profile_sym: float = math.nan  # the symmetry score of the click that gave the profile
 
 
 class _Sweep:
@@ -87,12 +92,21 @@ def _template(frame, xy, s: TrackerSettings, scale: float) -> tuple[_Template, t
     if scale > 0:
         half = int(min(max(round(scale * blob), 3), 2 * s.template_half_px))
     marker = False
+    sym_half = max(3, round(1.5 * blob))
+    profile, profile_sym = None, math.nan
     if s.snap_seeds_px > 0:
         snapped, sym = symmetric_centre(frame, xy, half_px=half, max_shift_px=s.snap_seeds_px,
                                         min_symmetry=s.snap_min_symmetry)
         marker = bool(sym >= s.snap_min_symmetry)
         xy = snapped
-    return _Template(Appearance(frame, xy, half, s), max(3, round(1.5 * blob)), marker), xy
+        if s.refine_symmetric and s.fit_partial:
+            _, _, profile_sym = _symmetric(frame, xy, sym_half, s)
+            if profile_sym >= s.fit_min_symmetry:
+                try:
+                    profile = marker_profile(frame, xy, radius_px=2.0 * sym_half)
+                except ValueError:  # too near the border for the whole marker
+                    profile = None
+    return _Template(Appearance(frame, xy, half, s), sym_half, marker, profile, profile_sym), xy
 
 
 def _partner_prediction(k: int, sw: _Sweep, pred3, since):
@@ -195,6 +209,9 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
                     x, y, code = kf[t]
                     new, xy = _template(img, (x, y), s, js.template_scale)
                     if not new.app.flat:
+                        old = tpl[c].get(k)
+                        if new.profile is None and old is not None and old.profile is not None:
+                            new = replace(new, profile=old.profile, profile_sym=old.profile_sym)  # keep the whole view
                         tpl[c][k] = new
                     ks = key_sigma.get((c, k, t), s.seed_sigma_px) if key_sigma else s.seed_sigma_px
                     cands[k][c] = [Cand(0.0, xy, 1.0, ks, 1.0, code, (x, y))]
@@ -291,6 +308,15 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
                 if s.refine_symmetric:
                     centre_sym, sg_sym, sym = _symmetric(img, cand.xy, tpl[c][k].sym_half, s)
                     sw.sym[c][t, k] = sym
+                    prof = tpl[c][k].profile
+                    if prof is not None and not (centre_sym is not None
+                                                 and sym >= tpl[c][k].profile_sym - s.fit_symmetry_drop):
+                        fit = fit_marker(img, cand.xy, prof, noise=s.fit_noise, min_inliers=s.fit_min_inliers)
+                        if fit.ok:  # partly hidden: centred on the part that shows, exempt from the symmetry flag
+                            sw.sym[c][t, k] = np.inf
+                            accepted[c][k] = cand.fitted(fit.xy_px, fitted_sigma(fit, s))
+                            sw.doubts['fitted'] += 1
+                            continue
                     if centre_sym is None:
                         if tpl[c][k].marker and s.flag_asymmetric:
                             doubtful[c][k] = accepted[c].pop(k).doubt()
@@ -348,8 +374,14 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
             for k, cand in accepted[c].items():
                 if not cand.key:
                     tpl[c][k].app.update(imgs[c], cand.xy)
-                sigma = cand.sigma if cand.key else math.hypot(s.sigma_scale * cand.sigma, s.sigma_floor_px)
-                a.store(t, k, cand.code, cand.click if cand.click is not None else cand.xy, cand.score, sigma)
+                if cand.key or cand.fit:  # a click's sigma, or a fit's reported one
+                    sigma = cand.sigma
+                else:
+                    sigma = math.hypot(s.sigma_scale * cand.sigma, s.sigma_floor_px)
+                # a click on a marker is kept at the marker's centre (cand.xy, as vision.track_camera does);
+                # a correction exactly where it was made
+                at = cand.click if cand.code == _CORRECTED else cand.xy
+                a.store(t, k, cand.code, at, cand.score, sigma)
                 if cand.key or sw.from_click[c][k] == prev:
                     sw.from_click[c][k] = t
                 h = sw.hist2[c][k]

@@ -1,8 +1,10 @@
 """The last step of :func:`vision.track_camera`: marker centres and the reported uncertainty.
 
 Every tracked or clicked sample on a point-symmetric feature (a marker) is
-moved to its centre of symmetry; a marker that is not symmetric in a frame
-(partly hidden) is flagged there; and the calibrated ``sigma_px`` is set
+moved to its centre of symmetry; a tracked marker sample that is not
+symmetric in a frame (partly hidden) is fitted with the marker's radial
+profile from its click (:mod:`vision.marker_fit`), or flagged when the fit
+fails; and the calibrated ``sigma_px`` is set
 (:mod:`vision.track`, "Refinement and uncertainty").
 """
 
@@ -14,6 +16,7 @@ import numpy as np
 
 from calib.provenance import Status
 from vision.frames import FrameError
+from vision.marker_fit import fit_marker, marker_profile
 from vision.subpixel import blob_scale, extract_template, match_template
 from vision.track_settings import TrackerSettings
 
@@ -31,36 +34,93 @@ def _refine(frames, arr, keys, s: TrackerSettings, shape, skipped: list, *, fram
         mask[list(frames_to_do)] = True
         tracked &= mask[:, None]
         clicked &= mask[:, None]
-    halves = {}
+    halves: dict[int, int] = {}
     symmetric = np.zeros((T, K), dtype=bool)
+    fitted = np.zeros((T, K), dtype=bool)
+    fit_sigma = np.full((T, K), np.nan)
     scores = np.full((T, K), np.nan)
-    busy = (tracked | clicked).any(axis=1)
+    corrected = arr.status == Status.CORRECTED  # not moved, but a correction on a whole marker gives its profile
+    if frames_to_do is not None:
+        corrected &= mask[:, None]
+    busy = (tracked | clicked | corrected).any(axis=1)
+    profiles: dict = {}  # landmark -> (MarkerProfile, symmetry score) of its first click on a whole marker
+    deferred: dict[int, list[int]] = {}  # frame -> landmarks to fit once their profile is known
+    fit = s.refine_symmetric and s.fit_partial
+
+    def fit_at(frame, t: int, k: int) -> bool:
+        res = fit_marker(frame, arr.xy[t, k], profiles[k][0], noise=s.fit_noise, min_inliers=s.fit_min_inliers)
+        if res.ok:  # a partly hidden marker, centred on the part that shows
+            arr.xy[t, k] = res.xy_px
+            fitted[t, k] = True
+            fit_sigma[t, k] = fitted_sigma(res, s)
+        return res.ok
+
     for t in range(T) if s.refine_symmetric else ():
         if tick is not None:
             tick()
         if not busy[t]:
             continue
         for frame in _read(frames, t, shape):
-            for k in np.flatnonzero(tracked[t] | clicked[t]):
-                k = int(k)
+            todo = [int(k) for k in np.flatnonzero(tracked[t] | clicked[t] | corrected[t])]
+            todo.sort(key=lambda k: tracked[t, k])  # the clicks first: they give the profiles
+            for k in todo:
                 if k not in halves:  # the feature's size, at its first tracked sample
-                    halves[k] = max(3, round(1.5 * blob_scale(frame, arr.xy[t, k])))
+                    halves[k] = _half(frame, arr.xy[t, k])
                 centre, sg, sym = _symmetric(frame, tuple(arr.xy[t, k]), halves[k], s)
+                if fit and not tracked[t, k] and k not in profiles and centre is not None \
+                        and sym >= s.fit_min_symmetry:
+                    try:
+                        profiles[k] = (marker_profile(frame, centre, radius_px=2.0 * halves[k]), sym)
+                    except ValueError:  # too near the border for the whole marker
+                        pass
+                if corrected[t, k]:
+                    continue
+                if fit and tracked[t, k] and not (centre is not None and k in profiles
+                                                  and sym >= profiles[k][1] - s.fit_symmetry_drop):
+                    if k not in profiles:
+                        deferred.setdefault(t, []).append(k)
+                    elif fit_at(frame, t, k):
+                        continue
                 if centre is not None:
                     scores[t, k] = sym
                     symmetric[t, k] = True
                     arr.xy[t, k] = centre
                     arr.sigma[t, k] = sg if tracked[t, k] else math.hypot(s.sigma_scale * sg, s.sigma_floor_px)
-    arr.sigma[tracked] = np.hypot(s.sigma_scale * arr.sigma[tracked], s.sigma_floor_px)
+    for t, ks in sorted(deferred.items()):  # samples before their landmark's first click on a whole marker
+        ks = [k for k in ks if k in profiles
+              and not (symmetric[t, k] and scores[t, k] >= profiles[k][1] - s.fit_symmetry_drop)]
+        for frame in _read(frames, t, shape) if ks else ():
+            for k in ks:
+                if fit_at(frame, t, k):
+                    scores[t, k] = np.nan
+                    symmetric[t, k] = False
+    plain = tracked & ~fitted
+    arr.sigma[plain] = np.hypot(s.sigma_scale * arr.sigma[plain], s.sigma_floor_px)
+    arr.sigma[fitted] = fit_sigma[fitted]
     if s.refine_symmetric and s.flag_asymmetric:
         # a marker (most of its samples symmetric) that is not symmetric in a frame is partly hidden there:
-        # its template match is pulled towards the visible part, so the sample is doubtful
+        # its template match is pulled towards the visible part, so the sample is doubtful (unless fitted)
         tried = tracked | clicked
         n_tried = tried.sum(axis=0)
-        marker = (n_tried > 0) & (symmetric.sum(axis=0) >= 0.5 * np.maximum(n_tried, 1))
-        refined = symmetric & (scores >= symmetry_thresholds(scores, symmetric, s)[None, :])
+        marker = (n_tried > 0) & ((symmetric | fitted).sum(axis=0) >= 0.5 * np.maximum(n_tried, 1))
+        refined = fitted | (symmetric & (scores >= symmetry_thresholds(scores, symmetric, s)[None, :]))
         doubtful = tracked & ~refined & marker[None, :]
         arr.status[doubtful] = int(Status.PREDICTED)
+
+
+def fitted_sigma(fit, s: TrackerSettings) -> float:
+    """Reported sigma of a sample centred by :func:`vision.fit_marker`, px.
+
+    ``hypot(fit_sigma_scale * sigma / inlier_fraction, sigma_floor_px)``: the
+    fit's covariance omits the profile's own error, which weighs more the
+    less of the marker shows.
+    """
+    return math.hypot(s.fit_sigma_scale * fit.sigma_px / max(fit.inlier_fraction, 1e-3), s.sigma_floor_px)
+
+
+def _half(frame, xy) -> int:
+    """Half size of the symmetry test's patch: the feature's size (:func:`vision.subpixel.blob_scale`)."""
+    return max(3, round(1.5 * blob_scale(frame, xy)))
 
 
 def symmetry_thresholds(scores, symmetric, s: TrackerSettings) -> np.ndarray:

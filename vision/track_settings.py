@@ -139,6 +139,29 @@ class TrackerSettings:
         benchmark's 99th percentile stays about 0.66 px; small sharp disks
         on texture dip 0.07 below their median with the sub-pixel phase,
         hence the drop of 0.08).
+    fit_partial : bool
+        With ``refine_symmetric``: a marker sample that is not symmetric, or
+        whose symmetry score is more than ``fit_symmetry_drop`` below that
+        of the click that gave the marker's radial profile, is fitted with
+        that profile (:func:`vision.fit_marker`): the pixels of whatever
+        covers part of the marker are ignored, so a partly hidden marker
+        keeps an unbiased centre and its status. A sample the fit rejects
+        is flagged as before.
+    fit_min_symmetry, fit_symmetry_drop : float
+        A click (or correction) scoring at least ``fit_min_symmetry`` in
+        [-1, 1] gives its marker's profile (the first such click in frame
+        order); the drop in [0, 2].
+    fit_min_inliers : float
+        Share of the marker's disk that must agree with its profile for a
+        fit to be kept, in (0, 1].
+    fit_noise : float
+        Image noise assumed by the fit, in grey levels of the frames as
+        read (``[0, 1]``), > 0: a residual beyond 4.685 times it is taken
+        for the occluder.
+    fit_sigma_scale : float
+        Factor on the fit's own uncertainty divided by the share of the
+        marker that agrees, in the reported ``sigma_px`` of a fitted sample
+        (``sigma_floor_px`` added in quadrature), >= 0.
     sigma_scale : float
         Factor on the peak-shape uncertainty (:mod:`vision.subpixel`) in
         the reported ``sigma_px``, >= 0.
@@ -190,6 +213,12 @@ class TrackerSettings:
     flag_asymmetric: bool = True
     flag_min_symmetry: float = 0.85
     flag_symmetry_drop: float = 0.08
+    fit_partial: bool = True
+    fit_min_symmetry: float = 0.9
+    fit_symmetry_drop: float = 0.04
+    fit_min_inliers: float = 0.5
+    fit_noise: float = 0.02
+    fit_sigma_scale: float = 2.0
     sigma_scale: float = 0.40
     sigma_floor_px: float = 0.005
 
@@ -254,7 +283,12 @@ class TrackerSettings:
         real("flag_symmetry_drop", 0.0, 2.0)
         at_least("flag_min_symmetry", "snap_min_symmetry")
         real("fb_tolerance_px", 0.0, math.inf, open_low=True)
-        for name in ("refine_symmetric", "flag_asymmetric"):
+        real("fit_min_symmetry", -1.0, 1.0)
+        real("fit_symmetry_drop", 0.0, 2.0)
+        real("fit_min_inliers", 0.0, 1.0, open_low=True)
+        real("fit_noise", 0.0, math.inf, open_low=True)
+        real("fit_sigma_scale", 0.0, math.inf)
+        for name in ("refine_symmetric", "flag_asymmetric", "fit_partial"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name}: expected True or False, got {getattr(self, name)!r}")
         real("sigma_scale", 0.0, math.inf)

@@ -255,9 +255,13 @@ def test_each_frame_is_decoded_once_per_pass_and_progress_is_reported():
     calls = []
     seeds = {0: [(5, *truth[5, 0]), (20, *truth[20, 0])], 1: [(12, *truth[12, 1])]}
     res = track_camera(src, seeds, n_landmarks=2, progress=lambda done, total: calls.append((done, total)))
-    # forward pass 5..29, backward pass from the latest key frame 20 to 0, refinement of tracked frames
+    # forward pass 5..29, backward pass from the latest key frame 20 to 0, refinement of tracked frames,
+    # then (once each, in order) frames before a landmark's first click that a marker-profile fit needs
     refined = [t for t in range(30) if np.isin(res.status[t], (Status.TRACKED, Status.SEEDED)).any()]
-    assert src.reads == list(range(5, 30)) + list(range(20, -1, -1)) + refined
+    passes = list(range(5, 30)) + list(range(20, -1, -1)) + refined
+    assert src.reads[: len(passes)] == passes
+    again = src.reads[len(passes):]
+    assert again == sorted(set(again)) and all(t < 12 for t in again)
     assert calls == [(i, 76) for i in range(1, 77)]
     assert_array_equal(res.status[:, 0] == Status.SEEDED, np.isin(np.arange(30), [5, 20]))
 
@@ -460,16 +464,24 @@ def test_a_partly_hidden_marker_is_flagged_not_trusted():
         x, y = np.round(truth[t]).astype(int)
         frames[t, y - 10 : y + 11, x + 3 : x + 14] = 0.4
     plain = track_camera(frames, {0: [(0, *truth[0])]}, n_landmarks=1,
-                         settings=TrackerSettings(flag_asymmetric=False))
+                         settings=TrackerSettings(flag_asymmetric=False, fit_partial=False))
     # without the check all three are trusted, about 1 px off (measured 1.15, 1.16, 1.00 px)
     assert (plain.status[8:11, 0] == Status.TRACKED).all()
     assert np.hypot(*(plain.xy_px[8:11, 0] - truth[8:11]).T).min() > 0.8
-    res = track_camera(frames, {0: [(0, *truth[0])]}, n_landmarks=1)
+    unfitted = TrackerSettings(fit_partial=False)
+    res = track_camera(frames, {0: [(0, *truth[0])]}, n_landmarks=1, settings=unfitted)
     st = res.status[:, 0]
     assert (st[1:8] == Status.TRACKED).all() and (st[11:] == Status.TRACKED).all()
     assert (st[8:11] != Status.TRACKED).sum() >= 2  # not symmetric there: flagged
     ok = st == Status.TRACKED
     assert np.hypot(*(res.xy_px[ok, 0] - truth[ok]).T).max() < 1.5  # measured: the one kept is frame 8
+    # with the profile fit (the default) a sample is kept only where the fit centres it on the part that shows
+    res = track_camera(frames, {0: [(0, *truth[0])]}, n_landmarks=1)
+    st = res.status[:, 0]
+    kept = np.flatnonzero(st[8:11] == Status.TRACKED) + 8
+    assert kept.size >= 1  # measured: frame 10 (frames 8 and 9 too little of the disk agrees: flagged)
+    # on this texture the fit is worse than on a plain background (measured 0.28 px), far better than 1.15 px
+    assert np.hypot(*(res.xy_px[kept, 0] - truth[kept]).T).max() < 0.5
 
 
 def test_retrack_changes_only_the_corrected_landmark_between_its_stops():
