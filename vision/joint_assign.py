@@ -47,11 +47,17 @@ class Cand:
     click: tuple | None = None  # the click itself, at a key frame
     ray: np.ndarray | None = None  # unit viewing ray through xy, world (set by with_rays)
     fit: bool = False  # centred by the marker's profile fit (sigma is the reported one)
+    vouched: bool = False  # the one continuation of a fresh run from a click in this view (held like a click)
 
     @property
     def key(self) -> bool:
         """A key frame's sample (a click, or an anchor): never doubted."""
         return self.click is not None
+
+    @property
+    def held(self) -> bool:
+        """A click, or a fresh click run's continuation: other views must agree with it, not overrule it."""
+        return self.click is not None or self.vouched
 
     def doubt(self) -> tuple:
         return self.xy, self.score, self.sigma
@@ -121,7 +127,7 @@ class Geometry:
             bad = [c for c, r in ratio.items() if r > 1.0]
             if not bad:
                 return X, list(views), dropped
-            free = [c for c in views if not views[c].key]
+            free = [c for c in views if not views[c].held]
             if len(views) >= 3 and free:
                 worst = max(free, key=lambda c: ratio[c])
                 dropped.append(worst)
@@ -214,14 +220,14 @@ def choose(cands: dict, geo: Geometry, X_pred, *, min_views: int = 1, fits=None)
     if not hyps:
         return {}, None, {c: cands[c][0].doubt() for c in cams}, True
     cost, views, X = hyps[0]
-    keyed = {c: cands[c][0] for c in cams if cands[c][0].key}
+    keyed = {c: cands[c][0] for c in cams if cands[c][0].held}
     if len(views) < min_views and not keyed:
         return {}, None, {c: cands[c][0].doubt() for c in cams}, False
     rival = next((h for h in hyps[1:] if not _subset(h[1], views)), None)
     if rival is not None and rival[0] - cost < geo.two_ln:
         # ambiguous: keep only the views every near-best hypothesis gives the same candidate (undisputed)
         near = [h[1] for h in hyps if h[0] - cost < geo.two_ln]
-        sure = {c: v for c, v in views.items() if not v.key and all(h.get(c) is v for h in near)}
+        sure = {c: v for c, v in views.items() if not v.held and all(h.get(c) is v for h in near)}
         if len(sure) < min_views:
             sure = {}
         kept = {**sure, **keyed}
@@ -243,7 +249,7 @@ def choose(cands: dict, geo: Geometry, X_pred, *, min_views: int = 1, fits=None)
 
 def without_taken(cands: dict, taken: list, min_sep_px: float) -> dict:
     """``cands`` less the candidates within ``min_sep_px`` of a peak another landmark took (per camera)."""
-    return {c: [v for v in lst if v.key
+    return {c: [v for v in lst if v.held
                 or all(math.dist(v.xy, p) >= min_sep_px for p in taken[c])] for c, lst in cands.items()}
 
 
@@ -268,13 +274,13 @@ def exclude_shared(c: int, accepted: dict, doubtful: dict, min_sep_px: float, tw
             kept.append(k)
             continue
         r = accepted[rival]
-        if v.key or (not r.key and k in depth and rival in depth and depth[k] < depth[rival]):
-            if not r.key:  # a click, or the landmark in front, wins
+        if v.held or (not r.held and k in depth and rival in depth and depth[k] < depth[rival]):
+            if not r.held:  # a click (or its fresh run), or the landmark in front, wins
                 doubtful[rival] = accepted.pop(rival).doubt()
                 kept.remove(rival)
             kept.append(k)
             continue
-        if not r.key and not (k in depth and rival in depth) and v.d ** 2 / v.var - r.d ** 2 / r.var < two_ln:
+        if not r.held and not (k in depth and rival in depth) and v.d ** 2 / v.var - r.d ** 2 / r.var < two_ln:
             doubtful[rival] = accepted.pop(rival).doubt()
             kept.remove(rival)
         doubtful[k] = accepted.pop(k).doubt()

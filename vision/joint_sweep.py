@@ -46,6 +46,7 @@ class _Template:
     marker: bool  # the key-frame patch is point-symmetric: a marker
     profile: MarkerProfile | None = None  # its radial profile, to fit where it is partly hidden
     profile_sym: float = math.nan  # the symmetry score of the click that gave the profile
+    click_sym: float = math.nan  # the symmetry score at the click (snapped)
 
 
 class _Sweep:
@@ -62,6 +63,7 @@ class _Sweep:
         # frame of the last sample of an unbroken run of accepted samples from a click, per camera and landmark:
         # such a run vouches for its identity in that view without the other cameras (as vision.track_camera)
         self.from_click: list[list] = [[None] * K for _ in range(C)]
+        self.click_at: list[list] = [[None] * K for _ in range(C)]  # the frame of the click that began that run
         self.sym = [np.full((T, K), np.nan) for _ in range(C)]  # symmetry score of each refined match
         self.rigid: dict = {}  # the given rigid pairs with their lengths so far (vision.rigid.pair_lengths)
         self.doubts: collections.Counter = collections.Counter()  # why samples were doubtful
@@ -93,20 +95,20 @@ def _template(frame, xy, s: TrackerSettings, scale: float) -> tuple[_Template, t
         half = int(min(max(round(scale * blob), 3), 2 * s.template_half_px))
     marker = False
     sym_half = max(3, round(1.5 * blob))
-    profile, profile_sym = None, math.nan
+    profile, click_sym = None, math.nan
     if s.snap_seeds_px > 0:
         snapped, sym = symmetric_centre(frame, xy, half_px=half, max_shift_px=s.snap_seeds_px,
                                         min_symmetry=s.snap_min_symmetry)
         marker = bool(sym >= s.snap_min_symmetry)
         xy = snapped
-        if s.refine_symmetric and s.fit_partial:
-            _, _, profile_sym = _symmetric(frame, xy, sym_half, s)
-            if profile_sym >= s.fit_min_symmetry:
-                try:
-                    profile = marker_profile(frame, xy, radius_px=2.0 * sym_half)
-                except ValueError:  # too near the border for the whole marker
-                    profile = None
-    return _Template(Appearance(frame, xy, half, s), sym_half, marker, profile, profile_sym), xy
+        if s.refine_symmetric:  # how whole the marker is at the click (the refinement's test)
+            _, _, click_sym = _symmetric(frame, xy, sym_half, s)
+        if s.refine_symmetric and s.fit_partial and click_sym >= s.fit_min_symmetry:
+            try:
+                profile = marker_profile(frame, xy, radius_px=2.0 * sym_half)
+            except ValueError:  # too near the border for the whole marker
+                profile = None
+    return _Template(Appearance(frame, xy, half, s), sym_half, marker, profile, click_sym, click_sym), xy
 
 
 def _partner_prediction(k: int, sw: _Sweep, pred3, since):
@@ -214,6 +216,8 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
                             new = replace(new, profile=old.profile, profile_sym=old.profile_sym)  # keep the whole view
                         tpl[c][k] = new
                     ks = key_sigma.get((c, k, t), s.seed_sigma_px) if key_sigma else s.seed_sigma_px
+                    if not new.click_sym >= s.fit_min_symmetry:  # not a whole marker there: the click as it is
+                        xy = (x, y)
                     cands[k][c] = [Cand(0.0, xy, 1.0, ks, 1.0, code, (x, y))]
                     need.append(k)
                     sw.active[c][k] = True
@@ -222,6 +226,18 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
                 if tp is None:
                     continue
                 h2 = sw.hist2[c][k]
+                fresh = (sw.from_click[c][k] == prev and h2 and abs(t - h2[-1][0]) == 1
+                         and sw.click_at[c][k] is not None and abs(t - sw.click_at[c][k]) <= js.max_single_view_frames)
+                if fresh:  # a fresh run from a click in this view: its own continuation, held against the others
+                    centre, gate = _gate2d(h2, t, s, js.initial_gate_px)
+                    found = _candidates(img, tp, centre, min(gate, js.gate_px), s, js.candidate_score)
+                    if found and (len(found) == 1 or found[1][0] - found[0][0] >= s.min_separation_px):
+                        d, xy, sc, sg = found[0]
+                        gates[c][k] = (centre, min(gate, js.gate_px))
+                        tracked_somewhere[c].add(k)
+                        cands[k][c] = [Cand(d, xy, sc, sg, (gate / 3.0) ** 2, vouched=True)]
+                        need.append(k)
+                        continue
                 if gap3[k] >= 2 and h2 and abs(t - h2[-1][0]) == 1:  # followed in this view alone: in 2-D
                     centre, gate = _gate2d(h2, t, s, js.initial_gate_px)
                     gate = min(gate, js.max_gate_px)
@@ -270,8 +286,8 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
                     if any(all(j in gates[c] and math.dist(v.xy, gates[c][j][0]) <= gates[c][j][1]
                                for c, v in chosen.items()) for j in others):
                         ambiguous = True
-                        doubt = {c: v.doubt() for c, v in chosen.items() if not v.key}
-                        chosen = {c: v for c, v in chosen.items() if v.key}
+                        doubt = {c: v.doubt() for c, v in chosen.items() if not v.held}
+                        chosen = {c: v for c, v in chosen.items() if v.held}
                         sw.doubts['rival_landmark'] += 1
                 if ambiguous:
                     again.append(k)
@@ -354,17 +370,20 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
         if rigid:
             for k in unproven(measured, regap, sw.rigid, js.reacquire_after_frames, require=js.require_partner):
                 for c in measured.pop(k)[1]:
-                    if k in accepted[c] and not accepted[c][k].key:
+                    if k in accepted[c] and not accepted[c][k].held:
                         doubtful[c][k] = accepted[c].pop(k).doubt()
                         sw.doubts['rigid'] += 1
         for k in exclude_3d(measured, pred3, regap, js.min_distance_m, js.reacquire_after_frames):
             for c in measured.pop(k)[1]:
-                if k in accepted[c] and not accepted[c][k].key:
+                if k in accepted[c] and not accepted[c][k].held:
                     doubtful[c][k] = accepted[c].pop(k).doubt()
                     sw.doubts['same_place_3d'] += 1
         for k, (X, used) in measured.items():
             sw.X[t, k] = X
             sw.nv[t, k] = len(used)
+            clicked = any(k in accepted[c] and accepted[c][k].key for c in used)
+            if clicked and pred3[k] is not None and np.linalg.norm(X - pred3[k]) > js.min_distance_m:
+                sw.hist3[k].clear()  # a click that puts it elsewhere: the motion before it was another's
             if len(used) >= 2:  # the predictions follow what two views agree on, not one ray's guessed depth
                 sw.hist3[k].append((t, X))
                 del sw.hist3[k][:-js.history_frames]
@@ -382,11 +401,13 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
                 # a correction exactly where it was made
                 at = cand.click if cand.code == _CORRECTED else cand.xy
                 a.store(t, k, cand.code, at, cand.score, sigma)
+                if cand.key:
+                    sw.click_at[c][k] = t
                 if cand.key or sw.from_click[c][k] == prev:
                     sw.from_click[c][k] = t
                 h = sw.hist2[c][k]
-                if h and abs(t - h[-1][0]) > 2:
-                    h.clear()
+                if h and (abs(t - h[-1][0]) > 2 or (cand.key and math.dist(cand.xy, h[-1][1]) > js.max_gate_px)):
+                    h.clear()  # a break, or a click far from where the view's track was
                 h.append((t, cand.xy))
                 del h[:-3]
             for k, (xy, sc, sg) in doubtful[c].items():

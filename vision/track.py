@@ -110,7 +110,12 @@ symmetry (``refine_symmetric``; :func:`vision.subpixel.symmetric_centre`):
 the template match inherits the offset of wherever the template was cut
 (the click), the centre of symmetry does not. Its ``sigma_px`` is
 ``hypot(sigma_scale * s, sigma_floor_px)`` with ``s`` the peak-shape
-uncertainty of the match that placed it (:mod:`vision.subpixel`).
+uncertainty of the match that placed it (:mod:`vision.subpixel`). A tracked
+marker sample that is not symmetric (or much less than at its click) is
+partly hidden: it is fitted with the marker's radial profile from the click
+(``fit_partial``; :func:`vision.fit_marker`), which ignores the pixels of
+what covers it, and kept at the fitted centre when enough of the marker
+agrees; else it is flagged (``flag_asymmetric``).
 
 Bad input does not stop the camera: a seed outside the image, at a frame
 that does not exist, or too close to the border for a template, and a frame

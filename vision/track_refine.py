@@ -84,6 +84,8 @@ def _refine(frames, arr, keys, s: TrackerSettings, shape, skipped: list, *, fram
                 if centre is not None:
                     scores[t, k] = sym
                     symmetric[t, k] = True
+                    if clicked[t, k] and not sym >= s.fit_min_symmetry:
+                        continue  # a click on a marker that is not whole there stays where it was made
                     arr.xy[t, k] = centre
                     arr.sigma[t, k] = sg if tracked[t, k] else math.hypot(s.sigma_scale * sg, s.sigma_floor_px)
     for t, ks in sorted(deferred.items()):  # samples before their landmark's first click on a whole marker

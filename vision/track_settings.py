@@ -148,9 +148,10 @@ class TrackerSettings:
         keeps an unbiased centre and its status. A sample the fit rejects
         is flagged as before.
     fit_min_symmetry, fit_symmetry_drop : float
-        A click (or correction) scoring at least ``fit_min_symmetry`` in
-        [-1, 1] gives its marker's profile (the first such click in frame
-        order); the drop in [0, 2].
+        A click scoring at least ``fit_min_symmetry`` in [-1, 1] is on a
+        whole marker: it is moved to the marker's centre (below, a click
+        stays where it was made) and the first such click (or correction)
+        in frame order gives its marker's profile; the drop in [0, 2].
     fit_min_inliers : float
         Share of the marker's disk that must agree with its profile for a
         fit to be kept, in (0, 1].
