@@ -124,6 +124,15 @@ def _partner_prediction(k: int, sw: _Sweep, pred3, since):
     return np.mean(preds, axis=0) if preds else None
 
 
+def _nearest_partner(k: int, rigid: dict, pred3, since):
+    """(partner, reach m) of ``k``'s shortest rigid pair whose other end two views agreed on last frame, or None."""
+    near = [(length + 3.0 * tol, j) for j, length, tol in rigid.get(k, ()) if pred3[j] is not None and since[j] <= 1]
+    if not near:
+        return None
+    reach, j = min(near)
+    return j, reach
+
+
 def _rigid_test(k: int, rigid: dict, pred3, since, slack_m: float):
     """``fits(X)``: X is at every rigid partner's length from its prediction (partners two views agreed on last frame)."""
     partners = [(pred3[j], length, tol + slack_m) for j, length, tol in rigid.get(k, ())
@@ -195,6 +204,11 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
                     pred3[k] = sw.hist3[k][-1][1]
             if pred3[k] is not None:
                 P[k] = pred3[k]
+        # lost for good (no 3-D prediction it can trust): searched for around its nearest rigid partner that
+        # two views agreed on last frame, as far as the segment reaches; its rigid length decides (fits)
+        around = {k: _nearest_partner(k, sw.rigid, pred3, since) for k in range(K)
+                  if js.partner_search and not by_partner[k] and (not sw.hist3[k] or gap3[k] > js.max_coast_frames)}
+        around = {k: v for k, v in around.items() if v is not None}
         proj = [project(P, cam) for cam in cameras]
         cands: list[dict[int, list[Cand]]] = [{} for _ in range(K)]  # k -> c -> candidates
         tracked_somewhere = [set() for _ in range(C)]
@@ -237,6 +251,22 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
                         tracked_somewhere[c].add(k)
                         cands[k][c] = [Cand(d, xy, sc, sg, (gate / 3.0) ** 2, vouched=True)]
                         need.append(k)
+                        continue
+                if k in around and not (h2 and abs(t - h2[-1][0]) == 1):
+                    j, reach_m = around[k]
+                    Q = proj[c][j]
+                    depth = float(np.linalg.norm(pred3[j] - geo.centres[c]))
+                    if np.isfinite(Q).all() and depth > 0:
+                        centre = (float(Q[0]), float(Q[1]))
+                        gate = min(cameras[c].fx_px * reach_m / depth + 2.0, js.max_partner_gate_px)
+                        found = _candidates(img, tp, centre, gate, s, js.candidate_score)
+                        if found is not None:  # not the partner's own marker; none nearer the partner than others
+                            found = [(0.0, xy, sc, sg) for d, xy, sc, sg in found if d >= s.min_separation_px]
+                            gates[c][k] = (centre, gate)
+                            tracked_somewhere[c].add(k)
+                            cands[k][c] = [Cand(d, xy, sc, sg, (gate / 3.0) ** 2) for d, xy, sc, sg in found]
+                            need.append(k)
+                            sw.doubts['partner_search'] += 1
                         continue
                 if gap3[k] >= 2 and h2 and abs(t - h2[-1][0]) == 1:  # followed in this view alone: in 2-D
                     centre, gate = _gate2d(h2, t, s, js.initial_gate_px)
@@ -333,6 +363,12 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
                             accepted[c][k] = cand.fitted(fit.xy_px, fitted_sigma(fit, s))
                             sw.doubts['fitted'] += 1
                             continue
+                    if prof is None and s.fit_partial and centre_sym is not None and sym >= s.fit_track_symmetry:
+                        try:  # no whole view at the click: the first whole one tracked gives the profile
+                            tpl[c][k] = replace(tpl[c][k], profile=marker_profile(
+                                img, centre_sym, radius_px=2.0 * tpl[c][k].sym_half), profile_sym=sym)
+                        except ValueError:  # too near the border for the whole marker
+                            pass
                     if centre_sym is None:
                         if tpl[c][k].marker and s.flag_asymmetric:
                             doubtful[c][k] = accepted[c].pop(k).doubt()

@@ -43,7 +43,7 @@ def _refine(frames, arr, keys, s: TrackerSettings, shape, skipped: list, *, fram
     if frames_to_do is not None:
         corrected &= mask[:, None]
     busy = (tracked | clicked | corrected).any(axis=1)
-    profiles: dict = {}  # landmark -> (MarkerProfile, symmetry score) of its first click on a whole marker
+    profiles: dict = {}  # landmark -> (MarkerProfile, symmetry score) of its first whole view (a click first)
     deferred: dict[int, list[int]] = {}  # frame -> landmarks to fit once their profile is known
     fit = s.refine_symmetric and s.fit_partial
 
@@ -62,13 +62,13 @@ def _refine(frames, arr, keys, s: TrackerSettings, shape, skipped: list, *, fram
             continue
         for frame in _read(frames, t, shape):
             todo = [int(k) for k in np.flatnonzero(tracked[t] | clicked[t] | corrected[t])]
-            todo.sort(key=lambda k: tracked[t, k])  # the clicks first: they give the profiles
+            todo.sort(key=lambda k: tracked[t, k])  # the clicks first: they give the profiles first
             for k in todo:
                 if k not in halves:  # the feature's size, at its first tracked sample
                     halves[k] = _half(frame, arr.xy[t, k])
                 centre, sg, sym = _symmetric(frame, tuple(arr.xy[t, k]), halves[k], s)
-                if fit and not tracked[t, k] and k not in profiles and centre is not None \
-                        and sym >= s.fit_min_symmetry:
+                whole = s.fit_track_symmetry if tracked[t, k] else s.fit_min_symmetry
+                if fit and k not in profiles and centre is not None and sym >= whole:
                     try:
                         profiles[k] = (marker_profile(frame, centre, radius_px=2.0 * halves[k]), sym)
                     except ValueError:  # too near the border for the whole marker
@@ -88,7 +88,7 @@ def _refine(frames, arr, keys, s: TrackerSettings, shape, skipped: list, *, fram
                         continue  # a click on a marker that is not whole there stays where it was made
                     arr.xy[t, k] = centre
                     arr.sigma[t, k] = sg if tracked[t, k] else math.hypot(s.sigma_scale * sg, s.sigma_floor_px)
-    for t, ks in sorted(deferred.items()):  # samples before their landmark's first click on a whole marker
+    for t, ks in sorted(deferred.items()):  # samples before their landmark's first whole view
         ks = [k for k in ks if k in profiles
               and not (symmetric[t, k] and scores[t, k] >= profiles[k][1] - s.fit_symmetry_drop)]
         for frame in _read(frames, t, shape) if ks else ():

@@ -152,6 +152,11 @@ class TrackerSettings:
         whole marker: it is moved to the marker's centre (below, a click
         stays where it was made) and the first such click (or correction)
         in frame order gives its marker's profile; the drop in [0, 2].
+    fit_track_symmetry : float
+        Without such a click, the first tracked sample scoring at least
+        this (in [-1, 1], at least ``fit_min_symmetry``) gives the profile:
+        fully visible markers score about 0.96 (median), partly hidden ones
+        less.
     fit_min_inliers : float
         Share of the marker's disk that must agree with its profile for a
         fit to be kept, in (0, 1].
@@ -217,6 +222,7 @@ class TrackerSettings:
     fit_partial: bool = True
     fit_min_symmetry: float = 0.9
     fit_symmetry_drop: float = 0.04
+    fit_track_symmetry: float = 0.95
     fit_min_inliers: float = 0.5
     fit_noise: float = 0.02
     fit_sigma_scale: float = 2.0
@@ -286,6 +292,8 @@ class TrackerSettings:
         real("fb_tolerance_px", 0.0, math.inf, open_low=True)
         real("fit_min_symmetry", -1.0, 1.0)
         real("fit_symmetry_drop", 0.0, 2.0)
+        real("fit_track_symmetry", -1.0, 1.0)
+        at_least("fit_track_symmetry", "fit_min_symmetry")
         real("fit_min_inliers", 0.0, 1.0, open_low=True)
         real("fit_noise", 0.0, math.inf, open_low=True)
         real("fit_sigma_scale", 0.0, math.inf)
