@@ -140,12 +140,6 @@ class JointSettings:
         rigid partners (it keeps the offset it had from each when last
         seen) is ``gate_px + partner_px_per_frame * (gap - 1)``, at most
         ``max_partner_gate_px``, px.
-    partner_search : bool
-        A landmark no camera has matched for more than ``max_coast_frames``
-        (or never matched in 3-D since its click) is searched for around
-        its nearest rigid partner that two views agreed on last frame, as
-        far as the pair's length reaches (at most ``max_partner_gate_px``),
-        and only where the rigid lengths fit.
     reacquire_after_frames : int
         A landmark matched again after more than this many frames unseen
         is re-acquired only if no other unaccounted-for landmark (not
@@ -197,7 +191,6 @@ class JointSettings:
     max_gate_px: float = 20.0
     partner_px_per_frame: float = 2.0
     max_partner_gate_px: float = 40.0
-    partner_search: bool = True
     reacquire_after_frames: int = 2
     max_coast_frames: int = 15
     max_single_view_frames: int = 10
@@ -227,7 +220,7 @@ class JointSettings:
                              f"and {self.max_gate_px!r}")
         if self.ambiguity_lr <= 1:
             raise ValueError(f"ambiguity_lr: expected a ratio > 1, got {self.ambiguity_lr!r}")
-        for name in ("require_partner", "partner_search"):
+        for name in ("require_partner",):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name}: expected True or False, got {getattr(self, name)!r}")
         for name, low in (("max_coast_frames", 0), ("anchor_run_frames", 0), ("reacquire_after_frames", 0), ("max_single_view_frames", 0), ("history_frames", 2)):

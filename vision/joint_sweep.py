@@ -46,7 +46,7 @@ class _Template:
     marker: bool  # the key-frame patch is point-symmetric: a marker
     profile: MarkerProfile | None = None  # its radial profile, to fit where it is partly hidden
     profile_sym: float = math.nan  # the symmetry score of the click that gave the profile
-    click_sym: float = math.nan  # the symmetry score at the click (snapped)
+    click_sym: float = math.nan  # the symmetry score of the snap at the click (its template-sized patch)
 
 
 class _Sweep:
@@ -95,20 +95,20 @@ def _template(frame, xy, s: TrackerSettings, scale: float) -> tuple[_Template, t
         half = int(min(max(round(scale * blob), 3), 2 * s.template_half_px))
     marker = False
     sym_half = max(3, round(1.5 * blob))
-    profile, click_sym = None, math.nan
+    profile, profile_sym, click_sym = None, math.nan, math.nan
     if s.snap_seeds_px > 0:
-        snapped, sym = symmetric_centre(frame, xy, half_px=half, max_shift_px=s.snap_seeds_px,
-                                        min_symmetry=s.snap_min_symmetry)
-        marker = bool(sym >= s.snap_min_symmetry)
+        snapped, click_sym = symmetric_centre(frame, xy, half_px=half, max_shift_px=s.snap_seeds_px,
+                                              min_symmetry=s.snap_min_symmetry)
+        marker = bool(click_sym >= s.snap_min_symmetry)
         xy = snapped
-        if s.refine_symmetric:  # how whole the marker is at the click (the refinement's test)
-            _, _, click_sym = _symmetric(frame, xy, sym_half, s)
         if s.refine_symmetric and s.fit_partial and click_sym >= s.fit_min_symmetry:
-            try:
-                profile = marker_profile(frame, xy, radius_px=2.0 * sym_half)
-            except ValueError:  # too near the border for the whole marker
-                profile = None
-    return _Template(Appearance(frame, xy, half, s), sym_half, marker, profile, click_sym, click_sym), xy
+            _, _, profile_sym = _symmetric(frame, xy, sym_half, s)  # the refinement's test, for later samples
+            if profile_sym >= s.fit_min_symmetry:
+                try:
+                    profile = marker_profile(frame, xy, radius_px=2.0 * sym_half)
+                except ValueError:  # too near the border for the whole marker
+                    profile = None
+    return _Template(Appearance(frame, xy, half, s), sym_half, marker, profile, profile_sym, click_sym), xy
 
 
 def _partner_prediction(k: int, sw: _Sweep, pred3, since):
@@ -122,15 +122,6 @@ def _partner_prediction(k: int, sw: _Sweep, pred3, since):
     preds = [pred3[j] + (sw.X[t0, k] - sw.X[t0, j]) for j, _, _ in sw.rigid.get(k, ())
              if pred3[j] is not None and since[j] <= 1 and sw.nv[t0, j] >= 2 and np.isfinite(sw.X[t0, j]).all()]
     return np.mean(preds, axis=0) if preds else None
-
-
-def _nearest_partner(k: int, rigid: dict, pred3, since):
-    """(partner, reach m) of ``k``'s shortest rigid pair whose other end two views agreed on last frame, or None."""
-    near = [(length + 3.0 * tol, j) for j, length, tol in rigid.get(k, ()) if pred3[j] is not None and since[j] <= 1]
-    if not near:
-        return None
-    reach, j = min(near)
-    return j, reach
 
 
 def _rigid_test(k: int, rigid: dict, pred3, since, slack_m: float):
@@ -204,11 +195,6 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
                     pred3[k] = sw.hist3[k][-1][1]
             if pred3[k] is not None:
                 P[k] = pred3[k]
-        # lost for good (no 3-D prediction it can trust): searched for around its nearest rigid partner that
-        # two views agreed on last frame, as far as the segment reaches; its rigid length decides (fits)
-        around = {k: _nearest_partner(k, sw.rigid, pred3, since) for k in range(K)
-                  if js.partner_search and not by_partner[k] and (not sw.hist3[k] or gap3[k] > js.max_coast_frames)}
-        around = {k: v for k, v in around.items() if v is not None}
         proj = [project(P, cam) for cam in cameras]
         cands: list[dict[int, list[Cand]]] = [{} for _ in range(K)]  # k -> c -> candidates
         tracked_somewhere = [set() for _ in range(C)]
@@ -251,22 +237,6 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
                         tracked_somewhere[c].add(k)
                         cands[k][c] = [Cand(d, xy, sc, sg, (gate / 3.0) ** 2, vouched=True)]
                         need.append(k)
-                        continue
-                if k in around and not (h2 and abs(t - h2[-1][0]) == 1):
-                    j, reach_m = around[k]
-                    Q = proj[c][j]
-                    depth = float(np.linalg.norm(pred3[j] - geo.centres[c]))
-                    if np.isfinite(Q).all() and depth > 0:
-                        centre = (float(Q[0]), float(Q[1]))
-                        gate = min(cameras[c].fx_px * reach_m / depth + 2.0, js.max_partner_gate_px)
-                        found = _candidates(img, tp, centre, gate, s, js.candidate_score)
-                        if found is not None:  # not the partner's own marker; none nearer the partner than others
-                            found = [(0.0, xy, sc, sg) for d, xy, sc, sg in found if d >= s.min_separation_px]
-                            gates[c][k] = (centre, gate)
-                            tracked_somewhere[c].add(k)
-                            cands[k][c] = [Cand(d, xy, sc, sg, (gate / 3.0) ** 2) for d, xy, sc, sg in found]
-                            need.append(k)
-                            sw.doubts['partner_search'] += 1
                         continue
                 if gap3[k] >= 2 and h2 and abs(t - h2[-1][0]) == 1:  # followed in this view alone: in 2-D
                     centre, gate = _gate2d(h2, t, s, js.initial_gate_px)

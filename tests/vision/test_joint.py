@@ -152,6 +152,7 @@ def test_bad_inputs_are_refused_with_a_message(change, error, match):
         ({"history_frames": 1}, "history_frames"),
         ({"consistency_px": -1.0}, "consistency_px"),
         ({"tracker": None}, "TrackerSettings"),
+        ({"require_partner": 1}, "require_partner: expected True or False"),
     ],
 )
 def test_settings_are_validated(kw, match):
@@ -203,3 +204,41 @@ def test_score_thresholds_are_validated():
         JointSettings(min_score=0.7, candidate_score=0.8)
     with pytest.raises(ValueError, match="min_score"):
         JointSettings(min_score=1.5)
+
+
+def test_a_fresh_click_run_is_held_against_a_view_that_contradicts_it():
+    """Camera B's click for marker 0 is on marker 2 (a wrong click): camera A's own run from its click is kept."""
+    cams, paths = _cameras(), _paths()
+    frames, truth = _render(cams, paths)
+    seeds = _seeds(truth)
+    seeds[1][0] = [(0, *truth[1, 0, 2])]  # B: landmark 0 clicked on marker 2
+    del seeds[1][2]
+    res = track_joint(frames, cams, seeds, n_landmarks=3)
+    a = res.cameras[0]
+    fresh = slice(1, 1 + JointSettings().max_single_view_frames)
+    # the two views never agree in 3-D; A's run from its click is not dropped for B's (nor B's click)
+    assert (a.status[fresh, 0] == Status.TRACKED).all()
+    assert_allclose(a.xy_px[fresh, 0], truth[0, fresh, 0], atol=0.05)  # as in the unoccluded test
+    assert res.cameras[1].status[0, 0] == Status.SEEDED
+
+
+def test_a_click_on_a_partly_hidden_marker_stays_where_it_was_made():
+    """A click on marker 1 in frame 4 where a flat occluder covers the right of its ring: the centre of symmetry
+    is pulled 0.13 px left (symmetry 0.85, measured), so the click is not moved there."""
+    cams, paths = _cameras(), _paths()
+    frames, truth = _render(cams, paths)
+    x, y = truth[0, 4, 1]
+    frames[0][4] = frames[0][4].copy()
+    frames[0][4][int(y) - 10 : int(y) + 11, int(round(x)) + 5 : int(round(x)) + 14] = 0.5  # a limb over its right side
+    seeds = _seeds(truth)
+    click = (x + 0.3, y - 0.2)
+    seeds[0][1] = [(4, *click)]
+    seeds[1][1] = [(0, *(truth[1, 0, 1] + (0.4, -0.3)))]
+    res = track_joint(frames, cams, seeds, n_landmarks=3)
+    a = res.cameras[0]
+    assert a.status[4, 1] == Status.SEEDED
+    assert_allclose(a.xy_px[4, 1], click, rtol=0, atol=1e-9)  # the click itself
+    # a click on a whole marker is moved to the marker's centre (as vision.track_camera does)
+    b = res.cameras[1]
+    assert b.status[0, 1] == Status.SEEDED
+    assert_allclose(b.xy_px[0, 1], truth[1, 0, 1], atol=0.05)

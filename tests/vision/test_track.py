@@ -444,6 +444,18 @@ def test_a_click_off_the_marker_centre_is_corrected():
     assert _rms_px(res.xy_px[1:, 0], truth[1:]) > 0.5  # and the track keeps its offset
 
 
+def test_a_click_on_a_partly_hidden_marker_stays_where_it_was_made():
+    truth = _curve(20)
+    frames = _render(truth, seed=17, noise=0.01)
+    x, y = np.round(truth[0]).astype(int)
+    frames[0, y - 10 : y + 11, x + 5 : x + 14] = 0.7  # a limb over the right of the marker at the click
+    click = truth[0] + (0.9, -0.7)
+    res = track_camera(frames, {0: [(0, *click)]}, n_landmarks=1)
+    # its centre of symmetry there scores 0.85 (measured), below fit_min_symmetry=0.9: the click is kept
+    assert res.status[0, 0] == Status.SEEDED
+    assert_allclose(res.xy_px[0, 0], click, rtol=0, atol=1e-9)
+
+
 def test_template_sizes_follow_the_size_of_the_seeded_feature():
     # a small marker (radius 2.5 px) 9 px from the left edge: its own,
     # smaller templates fit there, the fixed 25 px one does not
