@@ -30,7 +30,11 @@ tracked, ``anchor_run_frames``):
    ``candidate_score`` within the *gate* ``gate_px + coast_px_per_frame2 *
    (gap - 1)**2`` (at most ``max_gate_px``). A landmark followed in one view
    alone, or with no 3-D position yet, is predicted in 2-D from its own
-   samples there (:func:`vision.motion.predict_position`);
+   samples there (:func:`vision.motion.predict_position`). Within
+   ``max_single_view_frames`` of a click, a camera's unbroken run from
+   that click keeps its own continuation (the one candidate near its 2-D
+   prediction, if there is only one) and holds it like a click: the other
+   views must agree with it, not overrule it;
 3. **choose** (:mod:`vision.joint_assign`): the cheapest hypothesis
    (one candidate in some of the cameras; consistent views earn a bonus,
    distance from the prediction costs) unless a conflicting one is nearly
@@ -41,9 +45,11 @@ tracked, ``anchor_run_frames``):
    landmarks try again (three rounds). Then per camera: two landmarks on
    one peak, or a landmark whose match a nearer landmark's projection
    covers (*crowded*): the one in front keeps it; a match scoring below
-   ``min_score`` or, for a marker, not point-symmetric (partly
-   hidden) is doubtful; every accepted match is moved to the marker's centre
-   of symmetry;
+   ``min_score`` is doubtful; every accepted match is moved to the marker's
+   centre of symmetry, and a marker's match that is not symmetric (partly
+   hidden) is fitted with the marker's radial profile from its click
+   (:func:`vision.fit_marker`; ``tracker.fit_partial``) and doubtful only
+   when the fit fails;
 4. **triangulate** the accepted matches (least-squares ray intersection):
    a view whose reprojection error exceeds ``max(consistency_px, 3 sigma)``
    is dropped (the worst first, while three or more remain); two views
@@ -56,6 +62,11 @@ tracked, ``anchor_run_frames``):
    and no rigid partner two views agree on puts it elsewhere
    (``require_partner``: and one does vouch for it); two landmarks closer
    than ``min_distance_m`` are one marker taken twice.
+
+A click far from the landmark's predicted 3-D position restarts its motion
+history (the motion before it was another marker's). A click on a whole
+marker is kept at the marker's centre, one on a marker that is not whole
+there where it was made (``tracker.fit_min_symmetry``).
 
 Statuses per camera sample: ``SEEDED`` / ``CORRECTED`` at key frames;
 ``TRACKED`` for an accepted, consistent match; ``PREDICTED`` (flagged) for a

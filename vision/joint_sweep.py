@@ -226,9 +226,10 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
                 if tp is None:
                     continue
                 h2 = sw.hist2[c][k]
-                fresh = (sw.from_click[c][k] == prev and h2 and abs(t - h2[-1][0]) == 1
-                         and sw.click_at[c][k] is not None and abs(t - sw.click_at[c][k]) <= js.max_single_view_frames)
-                if fresh:  # a fresh run from a click in this view: its own continuation, held against the others
+                click_run = (sw.from_click[c][k] == prev and h2 and abs(t - h2[-1][0]) == 1
+                             and sw.click_at[c][k] is not None
+                             and abs(t - sw.click_at[c][k]) <= js.max_single_view_frames)
+                if click_run:  # a fresh run from a click in this view: its own continuation, held against the others
                     centre, gate = _gate2d(h2, t, s, js.initial_gate_px)
                     found = _candidates(img, tp, centre, min(gate, js.gate_px), s, js.candidate_score)
                     if found and (len(found) == 1 or found[1][0] - found[0][0] >= s.min_separation_px):

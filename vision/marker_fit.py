@@ -18,12 +18,13 @@ grid of centres (1 px apart within ``search_px`` of the start, then 0.5 px
 around the best) comes first, so that a start a few pixels off (a biased match) does not end in a
 false minimum (the ring fitted to the inner disk's edge).
 
-Measured on the synthetic trial (noise 3 grey levels, blur 0.8 px, markers
-about 9 px in radius, starts N(0, 1 px) off, ``noise=5/255``): for markers
-with 50-70 % of their area showing the error's median is 0.055 px and its
-99th percentile 0.30 px; for 70-90 %, 0.019 and 0.11 px; for 90-100 %,
-0.009 and 0.04 px (``benchmarks/results/tracking.md`` has the figures of the
-trackers that use it).
+Measured on the default synthetic trial (``benchmarks/bench_marker_fit.py``,
+``benchmarks/results/marker_fit.md``: noise 3 grey levels, blur 0.8 px,
+markers about 9 px in radius, starts N(0, 1 px) off, the trackers'
+settings): for markers with 50-70 % of their area showing the error's
+median is 0.045 px and its 99th percentile 0.20 px (one fit of 174 was
+2.5 px off); for 70-90 %, 0.024 and 0.058 px; for 90-100 %, 0.010 and 0.027
+px; about 5 ms a fit.
 
 Conventions (``docs/conventions.md``): images are 2-D grey arrays, points
 ``(x, y)`` px with the origin at the centre of the top-left pixel.
