@@ -75,7 +75,9 @@ match was ambiguous); ``LOST`` (NaN) where no candidate was found. The two
 sweeps are reconciled as in :func:`vision.track_camera` (where both are
 confident they must agree within ``fb_tolerance_px``), and a marker sample
 whose symmetry score drops below its marker's typical score is flagged
-(``tracker.flag_min_symmetry``, ``flag_symmetry_drop``).
+(``tracker.flag_min_symmetry``, ``flag_symmetry_drop``; in a camera where
+``tracker.marker_session_share`` of the landmarks are markers, every
+landmark counts as one).
 
 Frames are read once per sweep, the next frame of every camera in a
 background thread while this one is matched (``kinodigit.track_trial``
@@ -414,7 +416,8 @@ def track_joint(frames, cameras, seeds, *, n_landmarks: int, rigid=None, setting
             # (after tracking: it did not change what was tracked)
             sym = np.fmin(fwd.sym[c], bwd.sym[c])
             tracked = arr.status == Status.TRACKED
-            markers = np.array([k in templates[c] and templates[c][k].marker for k in range(K)])
+            session = _marker_session(templates[c].values(), s.tracker)
+            markers = np.array([k in templates[c] and (templates[c][k].marker or session) for k in range(K)])
             limit = symmetry_thresholds(np.where(tracked, sym, np.nan), tracked & np.isfinite(sym), s.tracker)
             low = tracked & ~(sym >= limit[None, :]) & np.isfinite(sym) & markers[None, :]
             arr.status[low] = int(Status.PREDICTED)
@@ -423,6 +426,12 @@ def track_joint(frames, cameras, seeds, *, n_landmarks: int, rigid=None, setting
     doubts = fwd.doubts + bwd.doubts
     doubts["low_symmetry"] = n_flagged
     return JointTrackResult(tuple(results), fwd.X, fwd.nv.astype(int), dict(doubts))
+
+
+def _marker_session(templates, s: TrackerSettings) -> bool:
+    """Whether a camera's landmarks are all to be taken for markers (``s.marker_session_share`` of them are)."""
+    flags = [tp.marker for tp in templates]
+    return bool(flags) and sum(flags) >= s.marker_session_share * len(flags)
 
 
 def _anchors_from(sweep, keys, min_run: int):

@@ -105,6 +105,8 @@ def _refine(frames, arr, keys, s: TrackerSettings, shape, skipped: list, *, fram
         tried = tracked | clicked
         n_tried = tried.sum(axis=0)
         marker = (n_tried > 0) & ((symmetric | fitted).sum(axis=0) >= 0.5 * np.maximum(n_tried, 1))
+        if marker.sum() >= s.marker_session_share * max(int((n_tried > 0).sum()), 1):
+            marker = n_tried > 0  # a marker session: one never symmetric here is a marker partly hidden throughout
         refined = fitted | (symmetric & (scores >= symmetry_thresholds(scores, symmetric, s)[None, :]))
         doubtful = tracked & ~refined & marker[None, :]
         arr.status[doubtful] = int(Status.PREDICTED)

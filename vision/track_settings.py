@@ -118,7 +118,8 @@ class TrackerSettings:
         the template match.
     flag_asymmetric : bool
         With ``refine_symmetric``: a landmark that is a marker (at least half
-        of its samples are point-symmetric) is flagged ``PREDICTED`` in the
+        of its samples are point-symmetric, or every landmark of a marker
+        session: ``marker_session_share``) is flagged ``PREDICTED`` in the
         frames where it is not, or where its symmetry score is below
         ``flag_min_symmetry``: partly hidden, its template match is pulled
         towards the visible part.
@@ -139,6 +140,13 @@ class TrackerSettings:
         benchmark's 99th percentile stays about 0.66 px; small sharp disks
         on texture dip 0.07 below their median with the sub-pixel phase,
         hence the drop of 0.08).
+    marker_session_share : float
+        When at least this share (in (0, 1]; above 1: never) of a camera's
+        tracked landmarks are markers (at least half of their samples
+        symmetric), every landmark there is taken for a marker, so one that
+        is never symmetric in that camera (a marker partly hidden from its
+        click on) is flagged too (``flag_asymmetric``) instead of being
+        trusted as a natural landmark.
     fit_partial : bool
         With ``refine_symmetric``: a marker sample that is not symmetric, or
         whose symmetry score is more than ``fit_symmetry_drop`` below that
@@ -219,6 +227,7 @@ class TrackerSettings:
     flag_asymmetric: bool = True
     flag_min_symmetry: float = 0.85
     flag_symmetry_drop: float = 0.08
+    marker_session_share: float = 0.8
     fit_partial: bool = True
     fit_min_symmetry: float = 0.9
     fit_symmetry_drop: float = 0.04
@@ -290,6 +299,7 @@ class TrackerSettings:
         real("flag_symmetry_drop", 0.0, 2.0)
         at_least("flag_min_symmetry", "snap_min_symmetry")
         real("fb_tolerance_px", 0.0, math.inf, open_low=True)
+        real("marker_session_share", 0.0, math.inf, open_low=True)
         real("fit_min_symmetry", -1.0, 1.0)
         real("fit_symmetry_drop", 0.0, 2.0)
         real("fit_track_symmetry", -1.0, 1.0)

@@ -456,6 +456,23 @@ def test_a_click_on_a_partly_hidden_marker_stays_where_it_was_made():
     assert_allclose(res.xy_px[0, 0], click, rtol=0, atol=1e-9)
 
 
+def test_in_a_marker_session_a_marker_hidden_in_part_throughout_is_flagged():
+    # five markers; a flat bar covers the right half of marker 0 in every frame, from its click on, so it is
+    # never symmetric: alone it would pass for a natural landmark (no symmetry test); among markers it is one
+    starts = [(20, 30), (70, 30), (20, 75), (70, 75), (110, 55)]
+    truth = np.stack([_curve(12, x, y) for x, y in starts], axis=1)
+    frames = _render(truth, seed=21, radius_px=6.0, noise=0.01)
+    for t in range(12):
+        x, y = np.round(truth[t, 0]).astype(int)
+        frames[t, y - 10 : y + 11, x + 1 : x + 14] = 0.4
+    seeds = {k: [(0, *truth[0, k])] for k in range(5)}
+    res = track_camera(frames, seeds, n_landmarks=5)
+    assert not (res.status[1:, 0] == Status.TRACKED).any()  # flagged (or lost), never vouched for
+    assert (res.status[1:, 1:] == Status.TRACKED).all()
+    alone = track_camera(frames, seeds, n_landmarks=5, settings=TrackerSettings(marker_session_share=2.0))
+    assert (alone.status[1:, 0] == Status.TRACKED).sum() > 0  # without the session rule: trusted
+
+
 def test_template_sizes_follow_the_size_of_the_seeded_feature():
     # a small marker (radius 2.5 px) 9 px from the left edge: its own,
     # smaller templates fit there, the fixed 25 px one does not
