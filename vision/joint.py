@@ -418,7 +418,8 @@ def track_joint(frames, cameras, seeds, *, n_landmarks: int, rigid=None, setting
             tracked = arr.status == Status.TRACKED
             session = _marker_session(templates[c].values(), s.tracker)
             markers = np.array([k in templates[c] and (templates[c][k].marker or session) for k in range(K)])
-            limit = symmetry_thresholds(np.where(tracked, sym, np.nan), tracked & np.isfinite(sym), s.tracker)
+            found = tracked & np.isfinite(sym) & (sym > -1.0)  # a centre of symmetry was found (else -1)
+            limit = symmetry_thresholds(np.where(found, sym, np.nan), found, s.tracker)
             low = tracked & ~(sym >= limit[None, :]) & np.isfinite(sym) & markers[None, :]
             arr.status[low] = int(Status.PREDICTED)
             n_flagged += int(low.sum())

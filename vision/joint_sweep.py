@@ -34,6 +34,7 @@ from .track_state import Appearance
 __all__: list[str] = []  # internal to vision.joint
 
 _CORRECTED = int(Status.CORRECTED)
+_NOT_SYMMETRIC = -1.0  # the symmetry score recorded where no centre of symmetry was found near the match
 
 if TYPE_CHECKING:  # pragma: no cover
     from .joint import JointSettings, _Frames
@@ -324,7 +325,7 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
                     continue
                 if s.refine_symmetric:
                     centre_sym, sg_sym, sym = _symmetric(img, cand.xy, tpl[c][k].sym_half, s)
-                    sw.sym[c][t, k] = sym
+                    sw.sym[c][t, k] = sym if centre_sym is not None else _NOT_SYMMETRIC
                     prof = tpl[c][k].profile
                     if prof is not None and not (centre_sym is not None
                                                  and sym >= tpl[c][k].profile_sym - s.fit_symmetry_drop):
