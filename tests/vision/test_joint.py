@@ -15,6 +15,7 @@ from numpy.testing import assert_allclose
 
 from calib import Status, look_at_camera, project
 from vision.synth.markers import draw_marker
+from vision import TrackerSettings
 from vision.joint import JointSettings, track_joint
 
 T = 14
@@ -242,3 +243,19 @@ def test_a_click_on_a_partly_hidden_marker_stays_where_it_was_made():
     b = res.cameras[1]
     assert b.status[0, 1] == Status.SEEDED
     assert_allclose(b.xy_px[0, 1], truth[1, 0, 1], atol=0.05)
+
+
+def test_a_marker_hidden_in_part_from_its_click_on_is_flagged_in_a_marker_session():
+    """A flat bar covers the right half of marker 0 in camera A in every frame: it is never symmetric there."""
+    cams, paths = _cameras(), _paths()
+    frames, truth = _render(cams, paths)
+    for t in range(T):
+        x, y = np.round(truth[0, t, 0]).astype(int)
+        frames[0][t] = frames[0][t].copy()
+        frames[0][t][y - 10 : y + 11, x + 1 : x + 14] = 0.5
+    session = JointSettings(tracker=TrackerSettings(marker_session_share=0.6))  # 2 of the 3 are whole markers
+    res = track_joint(frames, cams, _seeds(truth), n_landmarks=3, settings=session)
+    a = res.cameras[0]
+    assert not (a.status[1:, 0] == Status.TRACKED).any()  # flagged (or lost): never vouched for
+    assert (a.status[1:, 1:] == Status.TRACKED).all()
+    assert (res.cameras[1].status[1:] == Status.TRACKED).all()  # camera B sees all three whole
