@@ -59,7 +59,7 @@ def run_trial(name: str, options: dict) -> dict:
         bt.log(f"{name}: track_trial(method={method!r})")
         t0 = time.perf_counter()
         tt = kinodigit.track_trial(paths, cameras, seeds, n_landmarks=K, out_dir=folder / "out", rounds=3,
-                                   resume=False, method=method, landmarks=spec.landmarks)
+                                   resume=False, method=method, landmarks=spec.landmarks, fps=spec.fps)
         seconds[method] = time.perf_counter() - t0
         cols[f"track_trial {method}"] = bt._accuracy(tt.xy_px, tt.status, tt.sigma_px, truth)
     table = accuracy_table(cols) + "\n" + bt._extra_rows(cols, [

@@ -244,8 +244,10 @@ def run_track_trial(folder: Path, truth, *, rounds: int, workers: int | None) ->
     cameras, paths = trial_cameras(folder)
     K = truth.visible.shape[2]
     t0 = time.perf_counter()
+    spec = read_trial(folder)
     tt = kinodigit.track_trial(paths, cameras, seeds_for(truth), n_landmarks=K, out_dir=folder / "out",
-                               rounds=rounds, workers=workers, resume=False, method="template")
+                               rounds=rounds, workers=workers, resume=False, method="template", fps=spec.fps,
+                               landmarks=spec.landmarks)
     seconds = time.perf_counter() - t0
     wrong = []
     for c, per in enumerate(tt.anchors):

@@ -139,7 +139,8 @@ def track_inputs(inputs: TrialInputs, *, settings: RunSettings | None = None, wo
     return track_trial([frames_path(inputs.folder, src) for src in spec.cameras], inputs.cameras, per_cam,
                        n_landmarks=len(spec.landmarks), out_dir=inputs.folder / "out", settings=settings.tracker,
                        rounds=settings.multiview_rounds, workers=workers, resume=resume, progress=progress,
-                       method=settings.tracking_method, landmarks=spec.landmarks)
+                       method=settings.tracking_method, landmarks=spec.landmarks, fps=spec.fps,
+                       tracklets=settings.tracklets)
 
 
 def run_trial(folder, *, settings: RunSettings | None = None, progress=None, workers: int | None = None,

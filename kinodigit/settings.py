@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from vision import TrackerSettings
+from vision import TrackerSettings, TrackletSettings
 
 __all__ = ["RunSettings", "RECONSTRUCTION_SMOOTHERS"]
 
@@ -75,6 +75,9 @@ class RunSettings:
         with three or more cameras, else per-camera templates; see
         ``kinodigit.tracking_joint``).
     tracker : vision.TrackerSettings
+    tracklets : vision.TrackletSettings
+        Completion of lost and flagged samples from named marker tracklets
+        (:func:`vision.complete_tracks`; ``enabled=False`` turns it off).
     """
 
     cutoff_hz: float = 10.0
@@ -96,6 +99,7 @@ class RunSettings:
     tracker: TrackerSettings = field(default_factory=TrackerSettings)
     multiview_rounds: int = 3
     tracking_method: str = "auto"
+    tracklets: TrackletSettings = field(default_factory=TrackletSettings)
 
     def __post_init__(self):
         if not (isinstance(self.cutoff_hz, (int, float)) and self.cutoff_hz > 0):

@@ -38,11 +38,21 @@ from pathlib import Path
 import numpy as np
 
 from calib import Status, atomic_write_bytes
-from vision import CachedFrames, JointSettings, TrackerSettings, TrackResult, open_frames, track_camera
+from vision import (
+    CachedFrames,
+    JointSettings,
+    TrackerSettings,
+    TrackletSettings,
+    TrackResult,
+    complete_tracks,
+    open_frames,
+    track_camera,
+)
 
 from .gapclose3d import GapCloseSettings, close_gaps_3d
 from .multiview import MultiviewSettings, find_anchors, seed_templates, verify_runs
 from .reacquire3d import find_anchors_3d, rigid_check
+from .rigid_segments import rigid_segments
 from .tracking_joint import JOINT_METHODS, run_joint
 
 __all__ = ["TrialTracks", "track_trial", "track_summary"]
@@ -133,6 +143,7 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, sett
                 multiview: MultiviewSettings | None = None, rounds: int = 3, workers: int | None = None,
                 resume: bool = True, keep_cache: bool = False, gap_closing: GapCloseSettings | None = None,
                 method: str = "auto", landmarks=None, joint: JointSettings | None = None,
+                fps: float | None = None, tracklets: TrackletSettings | None = None,
                 progress=None) -> TrialTracks:
     """Track every camera of a trial, re-anchor lost landmarks across cameras, cross-check.
 
@@ -173,6 +184,13 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, sett
         The landmark names, for the joint tracker's rigid pairs
         (:func:`kinodigit.rigid_segments.rigid_segments`).
     joint : vision.JointSettings, optional
+    fps : float, optional
+        The frame rate. Given (and with two or more cameras and ``rounds``
+        > 0, or the joint method), the lost and flagged samples are then
+        completed from marker tracklets named by the cameras and the body
+        (:func:`vision.complete_tracks`) before the final cross-check.
+    tracklets : vision.TrackletSettings, optional
+        Settings of that completion (``enabled=False`` turns it off).
     progress : callable (stage, done, total), optional
 
     Returns
@@ -192,7 +210,8 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, sett
         raise ValueError(f"method: 'joint' needs two or more calibrated cameras, got {C}")
     if method == "joint" or (method == "auto" and C >= 3):
         return _joint_trial(frames_paths, cameras, seeds, n_landmarks=n_landmarks, out_dir=Path(out_dir), mv=mv,
-                            landmarks=landmarks, joint=joint, resume=resume, progress=progress)
+                            landmarks=landmarks, joint=joint, resume=resume, progress=progress, fps=fps,
+                            tracklets=tracklets, tracker=s)
     workers = min(C, os.cpu_count() or 1) if workers is None else int(workers)
     if workers < 1:
         raise ValueError(f"workers: expected an integer >= 1, got {workers}")
@@ -301,26 +320,36 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, sett
         finally:
             for f in frames:
                 f.close()
+    xy, st = _stack(results, "xy_px"), _stack(results, "status").copy()
+    sigma, score = _stack(results, "sigma_px"), _stack(results, "score")
+    flagged = np.zeros(st.shape, dtype=bool)
+    if C >= 2 and rounds > 0:
+        flagged = _cross_check(xy, st, sigma, cameras, mv, rigid=mv.rigid_check)
+        if fps is not None and (tracklets is None or tracklets.enabled):
+            t0 = time.perf_counter()
+            frames = [CachedFrames(open_frames(p, camera=n), cache_path=cp)
+                      for p, n, cp in zip(frames_paths, names, caches)]
+            try:
+                done = complete_tracks(frames, cameras, xy, st, sigma, score, fps=fps,
+                                       rigid=rigid_segments(landmarks) if landmarks is not None else None,
+                                       settings=tracklets, tracker=s)
+            finally:
+                for f in frames:
+                    f.close()
+            xy, st, sigma, score = done.xy_px, done.status, done.sigma_px, done.score
+            flagged = (flagged & ~done.filled) | _cross_check(xy, st, sigma, cameras, mv, rigid=mv.rigid_check)
+            timings["tracklets"] = time.perf_counter() - t0
     if not keep_cache:
         for cp in caches:
             cp.unlink(missing_ok=True)
             cp.with_name(cp.name + ".json").unlink(missing_ok=True)
-    xy, st = _stack(results, "xy_px"), _stack(results, "status").copy()
-    sigma = _stack(results, "sigma_px")
-    flagged = np.zeros(st.shape, dtype=bool)
-    if C >= 2 and rounds > 0:
-        flagged = verify_runs(xy, st, sigma, cameras, settings=mv)  # clicks are never overruled
-        st[flagged] = int(Status.PREDICTED)
-        if mv.rigid_check:  # two cameras on one wrong marker agree; the body does not
-            flagged |= rigid_check(xy, st, cameras)
-        st[flagged] = int(Status.PREDICTED)
     skipped = tuple(f"camera {names[c]!r}: {msg}" for c in range(C) for msg in results[c].skipped)
-    return TrialTracks(xy, _stack(results, "score"), sigma, st, _stack(results, "fb_gap_px"), flagged,
+    return TrialTracks(xy, score, sigma, st, _stack(results, "fb_gap_px"), flagged,
                        tuple(anchors), skipped, done_rounds, timings)
 
 
 def _joint_trial(frames_paths, cameras, seeds, *, n_landmarks, out_dir: Path, mv, landmarks, joint, resume,
-                 progress) -> TrialTracks:
+                 progress, fps, tracklets, tracker) -> TrialTracks:
     """``track_trial`` with the joint 3-D tracker, then the run-level cross-check (``verify_runs``)."""
     (out_dir / ".tracking").mkdir(parents=True, exist_ok=True)
     xy, score, sigma, st, gap, skipped, sec = run_joint(
@@ -328,10 +357,29 @@ def _joint_trial(frames_paths, cameras, seeds, *, n_landmarks, out_dir: Path, mv
         fingerprints=[_fingerprint(p) for p in frames_paths], landmarks=landmarks, settings=joint, resume=resume,
         progress=progress)
     st = st.copy()
+    timings = {"track joint": sec}
+    flagged = _cross_check(xy, st, sigma, cameras, mv, rigid=False)
+    if fps is not None and (tracklets is None or tracklets.enabled):
+        t0 = time.perf_counter()
+        names = [cam.name for cam in cameras]
+        frames = [open_frames(p, camera=n) for p, n in zip(frames_paths, names)]
+        done = complete_tracks(frames, cameras, xy, st, sigma, score, fps=fps,
+                               rigid=rigid_segments(landmarks) if landmarks is not None else None,
+                               settings=tracklets, tracker=(joint.tracker if joint is not None else tracker))
+        xy, st, sigma, score = done.xy_px, done.status, done.sigma_px, done.score
+        flagged = (flagged & ~done.filled) | _cross_check(xy, st, sigma, cameras, mv, rigid=False)
+        timings["tracklets"] = time.perf_counter() - t0
+    return TrialTracks(xy, score, sigma, st, gap, flagged, tuple({} for _ in cameras), skipped, 0, timings)
+
+
+def _cross_check(xy, st, sigma, cameras, mv: MultiviewSettings, *, rigid: bool) -> np.ndarray:
+    """The run-level cross-check (``verify_runs``, then ``rigid_check``): the samples it flags, set ``PREDICTED`` in ``st``."""
     flagged = verify_runs(xy, st, sigma, cameras, settings=mv)  # clicks are never overruled
     st[flagged] = int(Status.PREDICTED)
-    return TrialTracks(xy, score, sigma, st, gap, flagged, tuple({} for _ in cameras), skipped, 0,
-                       {"track joint": sec})
+    if rigid:  # two cameras on one wrong marker agree; the body does not
+        flagged |= rigid_check(xy, st, cameras)
+        st[flagged] = int(Status.PREDICTED)
+    return flagged
 
 
 def _stack(results, name):

@@ -24,6 +24,9 @@ from .track import KEY_STATUSES, TrackResult, track_camera
 from .track_settings import TrackerSettings
 from .joint import JointSettings, JointTrackResult, track_joint
 from .video import VideoFrames
+from .tracklets import Tracklet, detect_markers, link_tracklets
+from .tracklet_labels import TrackletSettings, name_tracklets
+from .tracklet_fill import TrackletReport, complete_tracks
 
 __all__ = [
     "FrameError",
@@ -55,6 +58,13 @@ __all__ = [
     "retrack_camera",
     "rigid_pairs",
     "KEY_STATUSES",
+    "Tracklet",
+    "detect_markers",
+    "link_tracklets",
+    "TrackletSettings",
+    "TrackletReport",
+    "complete_tracks",
+    "name_tracklets",
     "CachedFrames",
     "LANDMARKS",
     "SynthSettings",

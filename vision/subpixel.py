@@ -283,11 +283,11 @@ _NAN2 = (math.nan, math.nan)
 
 def _window_std(window: np.ndarray, th: int, tw: int) -> np.ndarray:
     """Standard deviation of every (th, tw) sub-window (the valid correlation positions)."""
-    w64 = window.astype(np.float64)
+    w32 = window.astype(np.float32) - np.float32(np.mean(window))  # centred, so float32 keeps the precision
     hh, hw = th // 2, tw // 2
     rows, cols = window.shape[0] - th + 1, window.shape[1] - tw + 1
-    mean = cv2.blur(w64, (tw, th), borderType=cv2.BORDER_CONSTANT)[hh : hh + rows, hw : hw + cols]
-    mean_sq = cv2.blur(w64 * w64, (tw, th), borderType=cv2.BORDER_CONSTANT)[hh : hh + rows, hw : hw + cols]
+    mean = cv2.blur(w32, (tw, th), borderType=cv2.BORDER_CONSTANT)[hh : hh + rows, hw : hw + cols]
+    mean_sq = cv2.blur(w32 * w32, (tw, th), borderType=cv2.BORDER_CONSTANT)[hh : hh + rows, hw : hw + cols]
     return np.sqrt(np.maximum(mean_sq - mean * mean, 0.0))
 
 

@@ -235,7 +235,7 @@ class TrackerSettings:
     fit_min_inliers: float = 0.5
     fit_noise: float = 0.02
     fit_sigma_scale: float = 2.0
-    sigma_scale: float = 0.40
+    sigma_scale: float = 0.35
     sigma_floor_px: float = 0.005
 
     def __post_init__(self):

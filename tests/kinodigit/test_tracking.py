@@ -57,7 +57,7 @@ def test_joint_method_tracks_a_three_camera_trial_saves_and_resumes(tmp_path):
                 read_trial(folder))
     a = track_inputs(load_trial_inputs(folder), settings=RunSettings(tracking_method="joint"), workers=1)
     saved = folder / "out" / ".tracking" / "joint.npz"
-    assert saved.is_file() and a.timings_s.keys() == {"track joint"}
+    assert saved.is_file() and a.timings_s.keys() == {"track joint", "tracklets"}
     conf = np.isin(a.status, (Status.SEEDED, Status.TRACKED)) & truth.visible
     assert conf.sum() > 0.5 * truth.visible.sum()
     tracked = (a.status == Status.TRACKED) & truth.visible
@@ -76,3 +76,27 @@ def test_unknown_tracking_method_is_refused():
 
     with pytest.raises(ValueError, match="tracking_method"):
         RunSettings(tracking_method="magic")
+
+
+def test_tracklet_completion_adds_samples_on_the_right_markers(small_trial):
+    """Two cameras, template tracker: the named tracklets fill lost samples, none on a wrong marker."""
+    from kinodigit import load_truth
+    from vision import TrackletSettings
+
+    truth = load_truth(small_trial)
+    inputs = load_trial_inputs(small_trial)
+    on = track_inputs(inputs, workers=1, resume=False)
+    off = track_inputs(inputs, settings=RunSettings(tracklets=TrackletSettings(enabled=False)), workers=1,
+                       resume=False)
+    assert "tracklets" in on.timings_s and "tracklets" not in off.timings_s
+
+    def confident(tr):
+        return np.isin(tr.status, (Status.SEEDED, Status.TRACKED)) & truth.visible
+
+    assert confident(on).sum() > confident(off).sum()
+    err = np.linalg.norm(on.xy_px - truth.points2d_px, axis=-1)
+    filled = (on.status == Status.TRACKED) & ~np.isin(off.status, (Status.SEEDED, Status.TRACKED))
+    assert filled.sum() >= 100
+    # every filled sample is on its own marker: well under the 2 px of a gross error (issue 3); the
+    # synthetic markers are centred to ~0.1 px (benchmarks/results/tracking.md)
+    assert np.nanmax(err[filled]) < 2.0 and np.sqrt(np.nanmean(err[filled] ** 2)) < 0.3

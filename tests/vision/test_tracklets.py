@@ -1,0 +1,257 @@
+"""Marker detection, tracklet linking and naming (vision.tracklets, vision.tracklet_labels)."""
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from calib import Status, look_at_camera, project
+from vision import (
+    Tracklet,
+    TrackletSettings,
+    complete_tracks,
+    detect_markers,
+    link_tracklets,
+    name_tracklets,
+)
+from vision.frames import ArrayFrames
+
+
+def _disk_image(centres, *, size=(120, 160), radius=4.0, noise=0.0, rng=None):
+    """White disks with a dark ring on grey (like the synthetic markers), anti-aliased by supersampling."""
+    h, w = size
+    ss = 4
+    yy, xx = (np.mgrid[0 : h * ss, 0 : w * ss] + 0.5) / ss - 0.5
+    img = np.full((h * ss, w * ss), 0.5)
+    for x, y in centres:
+        r = np.hypot(xx - x, yy - y)
+        img[r < radius + 1.5] = 0.1
+        img[r < radius] = 0.95
+    img = img.reshape(h, ss, w, ss).mean(axis=(1, 3))
+    if noise:
+        img = img + rng.normal(0, noise, img.shape)
+    return img.astype(np.float32)
+
+
+def _template(radius=4.0, half=8):
+    return _disk_image([(half, half)], size=(2 * half + 1, 2 * half + 1), radius=radius)
+
+
+def test_detect_markers_finds_every_marker_at_its_subpixel_centre():
+    rng = np.random.default_rng(0)
+    truth = np.array([[30.3, 40.7], [80.0, 60.25], [120.6, 30.1], [50.5, 95.5]])
+    img = _disk_image(truth, noise=3 / 255, rng=rng)
+    det = detect_markers(img, _template(), min_score=0.75, min_separation_px=4)
+    assert det.shape == (4, 4)
+    order = [int(np.argmin(np.hypot(*(truth - d[:2]).T))) for d in det]
+    assert sorted(order) == [0, 1, 2, 3]
+    # the 3x3 quadratic peak fit "pixel-locks": up to ~0.1 px bias at half-pixel offsets, hence 0.15;
+    # complete_tracks then moves each sample to the marker's centre of symmetry (tested below)
+    assert_allclose(det[:, :2], truth[order], atol=0.15)
+    assert (det[:, 2] >= 0.75).all() and (det[:, 3] > 0).all()  # a half-pixel offset costs ~0.15 of score
+    assert np.all(np.diff(det[:, 2]) <= 0)  # highest score first
+
+
+def test_detect_markers_region_and_flat_image():
+    img = _disk_image([(30.0, 40.0), (120.0, 80.0)])
+    det = detect_markers(img, _template(), region_px=(0, 0, 60, 60))
+    assert len(det) == 1 and abs(det[0, 0] - 30.0) < 0.2
+    assert detect_markers(np.full((50, 50), 0.5, np.float32), _template()).shape == (0, 4)
+    assert detect_markers(img, _template(), region_px=(200, 200, 300, 300)).shape == (0, 4)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"image": np.zeros((3, 4, 5))}, "image"),
+    ({"min_score": 1.5}, "min_score"),
+    ({"min_separation_px": -1}, "min_separation_px"),
+])
+def test_detect_markers_bad_input(kwargs, match):
+    args = {"image": _disk_image([(30.0, 40.0)]), "template": _template(), **kwargs}
+    with pytest.raises(ValueError, match=match):
+        detect_markers(args.pop("image"), args.pop("template"), **args)
+
+
+def _dets(points):
+    """Per-frame detection arrays from (T, N, 2) points (NaN: not detected)."""
+    out = []
+    for p in points:
+        p = p[np.isfinite(p[:, 0])]
+        out.append(np.c_[p, np.full(len(p), 0.95), np.full(len(p), 0.05)])
+    return out
+
+
+def test_link_tracklets_follows_accelerating_markers_in_one_piece():
+    t = np.arange(30.0)
+    a = np.c_[10 + 3 * t + 0.05 * t**2, 50 + 0 * t]  # speeding up: the constant-acceleration prediction holds
+    b = np.c_[100 + 0 * t, 20 + 2 * t]
+    trs = link_tracklets(_dets(np.stack([a, b], axis=1)))
+    assert len(trs) == 2 and all(len(tr) == 30 for tr in trs)
+    first = min(trs, key=lambda tr: tr.xy_px[0, 0])
+    assert_allclose(first.xy_px, a)
+    assert first.at(5) == 5 and first.at(30) is None and list(first.frames) == list(range(30))
+
+
+def test_link_tracklets_breaks_where_two_markers_meet_and_never_swaps():
+    t = np.arange(40.0)
+    a = np.c_[20 + 2 * t, 50 + 0 * t]
+    b = np.c_[100 - 2 * t, 52 + 0 * t]  # they pass 2 px apart at t = 20
+    trs = link_tracklets(_dets(np.stack([a, b], axis=1)))
+    for tr in trs:  # every tracklet is one marker throughout
+        da = np.hypot(*(tr.xy_px - a[tr.frames]).T)
+        db = np.hypot(*(tr.xy_px - b[tr.frames]).T)
+        assert (da < 1e-9).all() or (db < 1e-9).all()
+    assert not any(tr.frames[0] < 20 < tr.frames[-1] for tr in trs)  # none runs through the meeting
+    covered = sum(len(tr) for tr in trs)
+    assert covered >= 60  # most of the 80 samples are still in tracklets
+
+
+def test_link_tracklets_gaps_and_min_length():
+    t = np.arange(20.0)
+    a = np.c_[20 + 2 * t, 50 + 0 * t]
+    a[10] = np.nan  # a missed detection ends the tracklet: a gap is bridged by naming, not by linking
+    a[12] = np.nan
+    trs = link_tracklets(_dets(a[:, None]), min_length=3)
+    assert [(int(tr.frames[0]), len(tr)) for tr in trs] == [(0, 10), (13, 7)]  # frame 11 alone is dropped
+    assert link_tracklets([np.zeros((0, 4))] * 5) == []
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"gate_px": -1}, "gate_px"),
+    ({"margin_px": "x"}, "margin_px"),
+    ({"min_length": 0}, "min_length"),
+    ({"min_length": 2.5}, "min_length"),
+])
+def test_link_tracklets_bad_input(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        link_tracklets([], **kwargs)
+
+
+def _two_cameras(size=(1000, 800), focal_px=1500.0):
+    cams = [look_at_camera("A", position_m=(4.0, 0.0, 1.2), target_m=(0.0, 0.0, 1.0), image_size=size,
+                           focal_px=focal_px),
+            look_at_camera("B", position_m=(0.0, 4.0, 1.2), target_m=(0.0, 0.0, 1.0), image_size=size,
+                           focal_px=focal_px)]
+    return cams
+
+
+def _scene(T=40):
+    """Three markers: 0 and 1 on a rigid bar 0.4 m long that turns, 2 moving on its own."""
+    t = np.arange(T) / 100.0
+    ang = 2.0 * t
+    X0 = np.c_[0.1 * t, 0 * t, 1.0 + 0 * t]
+    X1 = X0 + 0.4 * np.c_[np.cos(ang), np.sin(ang), 0 * t]
+    X2 = np.c_[-0.3 + 0 * t, -0.2 + 0.5 * t, 1.3 + 0 * t]
+    return np.stack([X0, X1, X2], axis=1)  # (T, 3, 3)
+
+
+def _tracklet(xy, t0, t1):
+    n = t1 - t0
+    return Tracklet(np.arange(t0, t1), xy[t0:t1].copy(), np.full(n, 0.95), np.full(n, 0.05))
+
+
+def test_name_tracklets_by_votes_and_by_the_other_camera():
+    cams = _two_cameras()
+    X = _scene()
+    T, K = X.shape[:2]
+    xy = np.stack([project(X.reshape(-1, 3), c).reshape(T, K, 2) for c in cams])  # (C, T, K, 2)
+    status = np.full((2, T, K), int(Status.LOST), np.int8)
+    status[:, :10] = int(Status.TRACKED)  # the trackers followed everything for 10 frames
+    status[:, 0] = int(Status.SEEDED)
+    base = np.where((status != Status.LOST)[..., None], xy, np.nan)
+    # camera A: one tracklet per marker throughout; camera B: marker 1's track breaks at frame 15
+    trs = [[_tracklet(xy[0, :, k], 0, T) for k in range(K)],
+           [_tracklet(xy[1, :, 0], 0, T), _tracklet(xy[1, :, 1], 0, 15), _tracklet(xy[1, :, 1], 16, T),
+            _tracklet(xy[1, :, 2], 0, T)]]
+    labels, counts = name_tracklets(trs, cams, base, status, fps=100.0)
+    assert labels == [[0, 1, 2], [0, 1, 1, 2]]
+    # B's second piece of marker 1 never met a tracked sample: the camera A tracklet named it
+    assert counts["by_votes"] == 6 and counts["by_cameras"] == 1 and counts["unnamed"] == 0
+
+
+def test_name_tracklets_by_the_body_when_no_camera_saw_the_marker():
+    cams = _two_cameras()
+    X = _scene(60)
+    T, K = X.shape[:2]
+    xy = np.stack([project(X.reshape(-1, 3), c).reshape(T, K, 2) for c in cams])
+    status = np.full((2, T, K), int(Status.TRACKED), np.int8)
+    status[:, 25:, 1] = int(Status.LOST)  # marker 1 lost by both trackers after frame 25
+    base = np.where((status != Status.LOST)[..., None], xy, np.nan)
+    trs = [[_tracklet(xy[c, :, 0], 0, T), _tracklet(xy[c, :, 2], 0, T), _tracklet(xy[c, :, 1], 0, 20),
+            _tracklet(xy[c, :, 1], 30, T)] for c in range(2)]  # marker 1 hidden in both views at 20-29
+    labels, counts = name_tracklets(trs, cams, base, status, fps=100.0, rigid=[(0, 1)])
+    # the piece after the occlusion keeps marker 0 at the bar's length: it is marker 1, not marker 2
+    assert labels == [[0, 2, 1, 1], [0, 2, 1, 1]] and counts["by_body"] == 2
+    # without the rigid pair and without distance ranges to tell them apart, nothing is named by the body
+    status2 = status.copy()
+    status2[:, :, 2] = int(Status.LOST)
+    base2 = np.where((status2 != Status.LOST)[..., None], xy, np.nan)
+    trs2 = [[_tracklet(xy[c, :, 0], 0, T), _tracklet(xy[c, :, 1], 0, 20), _tracklet(xy[c, :, 1], 30, T)]
+            for c in range(2)]
+    labels2, counts2 = name_tracklets(trs2, cams, base2, status2, fps=100.0, rigid=[(0, 2)])
+    assert labels2 == [[0, 1, -1], [0, 1, -1]] and counts2["by_body"] == 0
+
+
+def test_name_tracklets_refuses_a_tracklet_through_two_landmarks():
+    cams = _two_cameras()
+    X = _scene()
+    T, K = X.shape[:2]
+    xy = np.stack([project(X.reshape(-1, 3), c).reshape(T, K, 2) for c in cams])
+    status = np.full((2, T, K), int(Status.TRACKED), np.int8)
+    swapped = xy[0, :, 0].copy()
+    swapped[20:] = xy[0, 20:, 2]  # a tracklet that jumps from marker 0 to marker 2
+    trs = [[_tracklet(swapped, 0, T)], [_tracklet(xy[1, :, 0], 0, T)]]
+    labels, counts = name_tracklets(trs, cams, xy, status, fps=100.0)
+    assert labels == [[-1], [0]] and counts["conflicted"] == 1
+
+
+def test_complete_tracks_fills_a_lost_marker_from_its_tracklets():
+    rng = np.random.default_rng(3)
+    cams = _two_cameras((400, 320), 600.0)  # small frames: fast to render
+    X = _scene(30)
+    T, K = X.shape[:2]
+    xy = np.stack([project(X.reshape(-1, 3), c).reshape(T, K, 2) for c in cams])
+    imgs = [np.stack([_disk_image(xy[c, t], size=(320, 400), radius=4.0, noise=3 / 255, rng=rng)
+                      for t in range(T)]) for c in range(2)]
+    frames = [ArrayFrames(imgs[c]) for c in range(2)]
+    status = np.full((2, T, K), int(Status.TRACKED), np.int8)
+    status[:, 0] = int(Status.SEEDED)
+    status[1, 12:, 1] = int(Status.LOST)  # camera B's tracker lost marker 1
+    base = np.where((status != Status.LOST)[..., None], xy, np.nan)
+    sigma = np.where(status != Status.LOST, 0.05, np.nan)
+    score = np.where(status != Status.LOST, 0.95, np.nan)
+    rep = complete_tracks(frames, cams, base, status, sigma, score, fps=100.0)
+    assert rep.filled[1, 12:, 1].all() and rep.filled.sum() == T - 12
+    assert (rep.status[1, 12:, 1] == Status.TRACKED).all()
+    # filled samples are refined like tracked ones: centred on the marker to a few hundredths of a pixel
+    assert_allclose(rep.xy_px[1, 12:, 1], xy[1, 12:, 1], atol=0.1)
+    assert (rep.sigma_px[1, 12:, 1] > 0).all()
+    assert (status[1, 12:, 1] == Status.LOST).all()  # the input is not changed
+    off = complete_tracks(frames, cams, base, status, sigma, score, fps=100.0,
+                          settings=TrackletSettings(enabled=False))
+    assert not off.filled.any() and np.array_equal(off.status, status)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"fps": 0}, "fps"),
+    ({"frames": []}, "frames"),
+    ({"status": np.zeros((2, 5, 3), np.int8)}, "expected"),
+])
+def test_complete_tracks_bad_input(kwargs, match):
+    cams = _two_cameras()
+    T, K = 4, 3
+    args = {"frames": [ArrayFrames(np.zeros((T, 80, 100), np.float32))] * 2, "cameras": cams,
+            "xy_px": np.zeros((2, T, K, 2)), "status": np.zeros((2, T, K), np.int8),
+            "sigma_px": np.zeros((2, T, K)), "score": np.zeros((2, T, K)), "fps": 100.0, **kwargs}
+    with pytest.raises(ValueError, match=match):
+        complete_tracks(args.pop("frames"), args.pop("cameras"), args.pop("xy_px"), args.pop("status"),
+                        args.pop("sigma_px"), args.pop("score"), **args)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"detect_score": 2.0}, "detect_score"),
+    ({"pair_rms_px": -1.0}, "pair_rms_px"),
+    ({"range_margin": 1.5}, "range_margin"),
+    ({"min_length": 0}, "min_length"),
+])
+def test_tracklet_settings_bad_values(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        TrackletSettings(**kwargs)

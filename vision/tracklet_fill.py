@@ -1,0 +1,177 @@
+"""Completing tracks from named marker tracklets (:func:`complete_tracks`).
+
+The rules that name a tracklet, and how its samples are used, are those of
+:mod:`vision.tracklet_labels`.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from calib import Status
+
+from .frames import FrameError
+from .subpixel import blob_scale, extract_template, symmetric_centre
+from .track import _Arrays
+from .track_refine import _refine
+from .track_settings import TrackerSettings
+from .tracklet_labels import _CONFIDENT, _FLAGGED, TrackletSettings, name_tracklets
+from .tracklets import detect_markers, link_tracklets
+
+__all__ = ["TrackletReport", "complete_tracks"]
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True, eq=False)
+class TrackletReport:
+    """What :func:`complete_tracks` did.
+
+    Attributes
+    ----------
+    xy_px : (C, T, K, 2) float ndarray
+    status : (C, T, K) int8 ndarray
+    sigma_px : (C, T, K) float ndarray
+    score : (C, T, K) float ndarray
+        The completed tracks (copies; the inputs are not changed).
+    filled : (C, T, K) bool ndarray
+        Samples that came from a named tracklet.
+    counts : dict of str to int
+        ``tracklets``, ``by_votes``, ``by_cameras``, ``by_body``,
+        ``unnamed`` (tracklets), ``conflicted`` (tracklets through two
+        landmarks' samples), ``samples_filled``, ``samples_flagged``.
+    skipped : tuple of str
+        Frames that could not be read.
+    """
+
+    xy_px: np.ndarray
+    status: np.ndarray
+    sigma_px: np.ndarray
+    score: np.ndarray
+    filled: np.ndarray
+    counts: dict = field(default_factory=dict)
+    skipped: tuple = ()
+
+
+def _marker_template(frames, status_c, xy_c):
+    """The template of camera's markers: cut at the click of median blob scale, centred."""
+    clicks = np.argwhere(np.isin(status_c, (int(Status.SEEDED), int(Status.CORRECTED))))
+    cand = []
+    for t, k in clicks[:64]:
+        try:
+            img = np.asarray(frames[int(t)], dtype=np.float32)
+        except FrameError:
+            continue
+        cand.append((blob_scale(img, tuple(xy_c[t, k])), int(t), int(k), img))
+    if not cand:
+        return None
+    med = float(np.median([c[0] for c in cand]))
+    _, t, k, img = min(cand, key=lambda c: abs(c[0] - med))
+    half = int(max(3, round(2 * med)))
+    centre, _ = symmetric_centre(img, tuple(xy_c[t, k]), half_px=half, max_shift_px=2.0)
+    h, w = img.shape
+    if not (half <= centre[0] <= w - 1 - half and half <= centre[1] <= h - 1 - half):
+        return None
+    return extract_template(img, centre, half_px=half), half
+
+
+def _trimmed(score: np.ndarray, drop: float) -> np.ndarray:
+    """(n,) bool: all but the ends of a tracklet that score more than ``drop`` below its median."""
+    ok = score >= np.median(score) - drop
+    keep = np.zeros(score.size, dtype=bool)
+    if ok.any():
+        i, j = int(np.argmax(ok)), score.size - int(np.argmax(ok[::-1]))
+        keep[i:j] = True
+    return keep
+
+
+def complete_tracks(frames, cameras, xy_px, status, sigma_px, score, *, fps: float, rigid=None,
+                    settings: TrackletSettings | None = None,
+                    tracker: TrackerSettings | None = None) -> TrackletReport:
+    """Fill lost and flagged samples of calibrated cameras from named marker tracklets (module docstring).
+
+    Parameters
+    ----------
+    frames : sequence of vision.FrameSource, length C
+        Each camera's frames (a :class:`vision.CachedFrames` reads each once more without decoding).
+    cameras : sequence of calib.Camera, length C
+    xy_px : (C, T, K, 2) float, px
+    status : (C, T, K) int
+        ``calib.Status`` codes; clicks (seeded, corrected) give the marker template.
+    sigma_px, score : (C, T, K) float
+    fps : float
+        Frame rate, for the speed test of rule 3.
+    rigid : iterable of (int, int), optional
+        Landmark pairs on one rigid segment; default: pairs whose 3-D distance is constant.
+    settings : TrackletSettings, optional
+    tracker : vision.TrackerSettings, optional
+        Refinement and ``sigma_px`` of the filled samples (as in :func:`vision.track_camera`).
+
+    Returns
+    -------
+    TrackletReport
+    """
+    s = settings or TrackletSettings()
+    ts = tracker or TrackerSettings()
+    xy = np.array(xy_px, dtype=float)
+    st = np.array(status, dtype=np.int8)
+    sg = np.array(sigma_px, dtype=float)
+    sc = np.array(score, dtype=float)
+    C = len(cameras)
+    if st.ndim != 3 or st.shape[0] != C or xy.shape != (*st.shape, 2) or sg.shape != st.shape or sc.shape != st.shape:
+        raise ValueError(f"xy_px, status, sigma_px, score: expected (C, T, K, 2) and (C, T, K) with C = {C} "
+                         f"cameras, got {xy.shape}, {st.shape}, {sg.shape}, {sc.shape}")
+    if len(frames) != C:
+        raise ValueError(f"frames: expected one frame source per camera ({C}), got {len(frames)}")
+    if not (isinstance(fps, int | float) and not isinstance(fps, bool) and fps > 0):
+        raise ValueError(f"fps: expected a frame rate > 0, got {fps!r}")
+    _, T, K = st.shape
+    filled = np.zeros(st.shape, dtype=bool)
+    if not s.enabled or C < 2:
+        return TrackletReport(xy, st, sg, sc, filled, {"tracklets": 0})
+    skipped: list[str] = []
+    tracklets = []
+    for c in range(C):
+        tpl = _marker_template(frames[c], st[c], xy[c])
+        dets = []
+        for t in range(T if tpl is not None else 0):
+            try:
+                img = np.asarray(frames[c][t], dtype=np.float32)
+            except FrameError as exc:
+                skipped.append(f"camera {cameras[c].name!r}, frame {t}: {exc}")
+                dets.append(np.zeros((0, 4)))
+                continue
+            dets.append(detect_markers(img, tpl[0], min_score=s.detect_score, min_separation_px=max(tpl[1], 2)))
+        tracklets.append(link_tracklets(dets, gate_px=s.gate_px, gate_speed_factor=s.gate_speed_factor,
+                                        first_gate_px=s.first_gate_px, margin_px=s.margin_px,
+                                        min_length=s.min_length) if dets else [])
+    labels, counts = name_tracklets(tracklets, cameras, xy, st, fps=fps, rigid=rigid, settings=s)
+    n_flag = 0
+    for c in range(C):
+        new = _Arrays.empty(T, K)
+        clicks = np.isin(st[c], (int(Status.SEEDED), int(Status.CORRECTED)))
+        new.status[clicks], new.xy[clicks] = st[c][clicks], xy[c][clicks]  # their profiles
+        mine = np.zeros((T, K), dtype=bool)
+        for tr, k in zip(tracklets[c], labels[c]):
+            if k < 0:
+                continue
+            free = ~np.isin(st[c, tr.frames, k], _CONFIDENT if s.replace_flagged else (*_CONFIDENT, _FLAGGED))
+            todo = free & _trimmed(tr.score, s.score_drop)
+            for t, p, q, g in zip(tr.frames[todo], tr.xy_px[todo], tr.score[todo], tr.sigma_px[todo]):
+                new.store(t, k, Status.TRACKED, p, q, g)
+                mine[t, k] = True
+        if not mine.any():
+            continue
+        shape = (frames[c].image_size[1], frames[c].image_size[0])
+        todo = np.flatnonzero(mine.any(axis=1) | clicks[:, mine.any(axis=0)].any(axis=1))  # clicks: the profiles
+        _refine(frames[c], new, None, ts, shape, new.skipped, frames_to_do=todo.tolist())
+        xy[c][mine], st[c][mine], sg[c][mine], sc[c][mine] = new.xy[mine], new.status[mine], new.sigma[mine], \
+            new.score[mine]
+        filled[c] = mine
+        n_flag += int((new.status[mine] != int(Status.TRACKED)).sum())
+    counts.update(samples_filled=int(filled.sum()), samples_flagged=n_flag)
+    logger.info("tracklets: %s", counts)
+    return TrackletReport(xy, st, sg, sc, filled, counts, tuple(skipped))

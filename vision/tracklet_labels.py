@@ -1,0 +1,465 @@
+"""Which landmark each marker tracklet is: from the trackers' own samples, the other cameras and the body.
+
+:func:`complete_tracks` fills what the trackers (:func:`vision.track_camera`,
+:func:`vision.track_joint`) left lost or flagged in calibrated cameras. Every
+camera's markers are detected in every frame and linked into tracklets
+(:mod:`vision.tracklets`); a tracklet gets a landmark's name by three rules,
+in this order, and keeps none when any of them is in doubt:
+
+1. **votes**: the tracklet passes through confident samples (seeded,
+   corrected, tracked) of exactly one landmark (within ``vote_px``), and
+   no confident sample of that landmark in that camera is elsewhere
+   (farther than ``apart_px``) during the tracklet. A tracklet through two
+   landmarks' samples is *conflicted* and never named;
+2. **same marker in two cameras**: two tracklets of different cameras
+   whose points triangulate with an RMS reprojection error below
+   ``pair_rms_px`` over at least ``min_common_frames`` common frames are
+   one marker, unless a third tracklet present at the same frames fits
+   either of them almost as well (below ``min(rival_rms_px,
+   max(rival_ratio * rms, rival_floor_px))``) and is not itself explained
+   by a ``rival_ratio`` times better fit elsewhere. Such pairs are joined,
+   the best first, into groups, unless the join would put two tracklets of
+   one camera at the same frame or two landmarks in one group; a group
+   with the votes of one landmark is that landmark;
+3. **the body**: a group seen by two or more cameras, with no votes, is a
+   3-D trajectory. A landmark it could be must be unseen by those cameras
+   at those frames and within ``max_speed_m_s`` of its own 3-D positions
+   before and after. If only one landmark is left and the group spans
+   ``elimination_frames``, it is that one. Otherwise it is landmark ``k``
+   when ``k``'s rigid partners (the ``rigid`` pairs, or pairs whose 3-D
+   distance is constant) stay at their lengths (RMS deviation at most
+   ``rigid_rms_m`` over ``rigid_min_tests`` frames times partners) and
+   every other candidate is ruled out: it breaks a length by
+   ``rigid_rival_m``, or breaks the range of distances it has had to the
+   other landmarks ``range_margin`` more often than ``k``, or (with no
+   length measured) is not a rigid partner of any of ``k``'s partners at
+   all. Or when ``k`` keeps within those ranges (at most ``range_accept``
+   of at least 30 tests broken) and every other candidate breaks them
+   ``range_margin`` more often. Rules 2 and 3 are repeated while they name
+   new tracklets.
+
+A named tracklet's samples replace the trackers' lost (and, with
+``replace_flagged``, flagged) samples of its landmark; confident ones are
+kept. The ends of a tracklet that score more than ``score_drop`` below its
+median (a marker coming out from behind a limb) are not used. The samples
+are then refined and checked like tracked samples (centre of symmetry, a
+marker's radial profile where it is partly hidden, the calibrated
+``sigma_px``: :mod:`vision.track`) and are ``TRACKED`` or, where a marker
+does not show whole and cannot be fitted, ``PREDICTED`` (flagged).
+
+Measured on the synthetic trials (``benchmarks/results/tracking.md``): with
+two cameras the visible samples tracked without a further click go from
+38 % to 95 %, with no sample more than 2 px off left unflagged.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+
+from calib import Camera, Status, triangulate_linear, undistort_points
+
+from .rigid import pair_lengths, rigid_pairs
+from .tracklets import Tracklet
+
+__all__ = ["TrackletSettings", "name_tracklets"]
+
+
+_CONFIDENT = (int(Status.SEEDED), int(Status.CORRECTED), int(Status.TRACKED))
+_FLAGGED = int(Status.PREDICTED)
+
+
+@dataclass(frozen=True)
+class TrackletSettings:
+    """Parameters of :func:`complete_tracks` (the module docstring says how each acts).
+
+    Attributes
+    ----------
+    detect_score : float
+        Least NCC score of a marker detection (on the synthetic trials, 0.75
+        keeps 99.9 % of the visible markers and 7 false peaks in 2400
+        frames' textured background).
+    gate_px, gate_speed_factor, first_gate_px, margin_px, min_length
+        Tracklet linking (:func:`vision.link_tracklets`).
+    vote_px, apart_px : float
+        A tracklet sample this close to a confident sample is that sample;
+        farther than ``apart_px`` it is another marker, px (in between: the
+        biased peak of a partly hidden marker, no evidence either way).
+    score_drop : float
+        The first and last samples of a named tracklet scoring more than
+        this below the tracklet's median are not used (a marker coming out
+        from behind a limb, or going).
+    pair_rms_px, rival_rms_px, rival_ratio, rival_floor_px : float
+        Two tracklets of different cameras are one marker below
+        ``pair_rms_px`` RMS reprojection error; a third one that fits
+        either of them below ``min(rival_rms_px, max(rival_ratio * rms,
+        rival_floor_px))`` makes the pair ambiguous, px.
+    min_common_frames : int
+        Frames two tracklets must share to be compared.
+    max_speed_m_s : float
+        Fastest a landmark moves between its known 3-D positions and a
+        group's, m/s.
+    rigid_rms_m, rigid_rival_m : float
+        A rigid partner's length kept within this RMS names the group; a
+        rival candidate must break one by ``rigid_rival_m``, m.
+    rigid_min_tests : int
+        Frames times partners the rigid test needs.
+    elimination_frames : int
+        A group seen in 3-D in at least this many frames, for which one
+        landmark alone is left (every other is seen elsewhere then, or too
+        far away), is that landmark.
+    range_accept, range_margin : float
+        Fractions of distance-range tests (see the module docstring).
+    range_slack_m : float
+        A distance more than ``range_slack_m`` plus 10 % of the range outside
+        the range a pair has had breaks it, m.
+    replace_flagged : bool
+        Fill flagged (``PREDICTED``) samples too, not only lost ones.
+    enabled : bool
+        False: :func:`complete_tracks` returns its input unchanged.
+    """
+
+    detect_score: float = 0.75
+    gate_px: float = 3.0
+    gate_speed_factor: float = 0.3
+    first_gate_px: float = 25.0
+    margin_px: float = 4.0
+    min_length: int = 3
+    vote_px: float = 1.5
+    apart_px: float = 4.0
+    score_drop: float = 0.15
+    replace_flagged: bool = True
+    pair_rms_px: float = 0.5
+    rival_rms_px: float = 1.5
+    rival_ratio: float = 3.0
+    rival_floor_px: float = 0.5
+    min_common_frames: int = 3
+    max_speed_m_s: float = 15.0
+    rigid_rms_m: float = 0.02
+    rigid_rival_m: float = 0.06
+    range_accept: float = 0.1
+    range_margin: float = 0.3
+    range_slack_m: float = 0.03
+    rigid_min_tests: int = 5
+    elimination_frames: int = 10
+    enabled: bool = True
+
+    def __post_init__(self):
+        for name in ("gate_px", "gate_speed_factor", "first_gate_px", "margin_px", "vote_px", "apart_px", "score_drop", "pair_rms_px",
+                     "rival_rms_px", "rival_ratio", "rival_floor_px", "max_speed_m_s", "rigid_rms_m", "rigid_rival_m", "range_slack_m"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not v >= 0:
+                raise ValueError(f"{name}: expected a number >= 0, got {v!r}")
+        for name in ("range_accept", "range_margin"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not 0 <= v <= 1:
+                raise ValueError(f"{name}: expected a fraction in [0, 1], got {v!r}")
+        if not -1 <= self.detect_score <= 1:
+            raise ValueError(f"detect_score: expected a number in [-1, 1], got {self.detect_score!r}")
+        for name in ("min_length", "min_common_frames", "rigid_min_tests", "elimination_frames"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"{name}: expected an integer >= 1, got {v!r}")
+
+
+def _triangulate(Q, cameras) -> np.ndarray:
+    """(T, K, 3) m from (C, T, K, 2) px where two or more views are finite (grouped by camera set)."""
+    C, T, K, _ = Q.shape
+    ok = np.isfinite(Q[..., 0])
+    out = np.full((T, K, 3), np.nan)
+    code = sum(ok[c].astype(np.int64) << c for c in range(C))
+    for m in np.unique(code):
+        cams = [c for c in range(C) if (m >> c) & 1]
+        if len(cams) < 2:
+            continue
+        sel = code == m
+        out[sel] = triangulate_linear(Q[cams][:, sel], [cameras[c] for c in cams])
+    return out
+
+
+def _normalised(tr: Tracklet, cam: Camera) -> np.ndarray:
+    """(n, 2) normalised image coordinates (lens distortion removed) of a tracklet's points."""
+    ideal = undistort_points(tr.xy_px, cam)
+    return np.c_[(ideal[:, 0] - cam.cx_px) / cam.fx_px, (ideal[:, 1] - cam.cy_px) / cam.fy_px]
+
+
+def _pair_rms(ta: Tracklet, tb: Tracklet, na, nb, cam_a: Camera, cam_b: Camera, min_common: int):
+    """(RMS reprojection error px, first, last common frame) of two tracklets as one marker, or None.
+
+    Linear two-view triangulation in normalised coordinates ``na, nb``
+    (:func:`_normalised`); the errors are scaled to pixels by the focal
+    lengths (the lens distortion's local scale is ignored: a check, not a
+    measurement).
+    """
+    lo, hi = max(ta.frames[0], tb.frames[0]), min(ta.frames[-1], tb.frames[-1])
+    if hi - lo + 1 < min_common:
+        return None
+    a = na[lo - ta.frames[0]: hi - ta.frames[0] + 1]
+    b = nb[lo - tb.frames[0]: hi - tb.frames[0] + 1]
+    Pa, Pb = np.c_[cam_a.R, cam_a.t], np.c_[cam_b.R, cam_b.t]
+    A = np.stack([a[:, :1] * Pa[2] - Pa[0], a[:, 1:] * Pa[2] - Pa[1],
+                  b[:, :1] * Pb[2] - Pb[0], b[:, 1:] * Pb[2] - Pb[1]], axis=1)  # (n, 4, 4)
+    X = np.linalg.svd(A)[2][:, -1]  # (n, 4) homogeneous
+    err = []
+    for P, q, f in ((Pa, a, cam_a.fx_px), (Pb, b, cam_b.fx_px)):
+        x = X @ P.T
+        with np.errstate(divide="ignore", invalid="ignore"):
+            err.append(f * np.hypot(x[:, 0] / x[:, 2] - q[:, 0], x[:, 1] / x[:, 2] - q[:, 1]))
+    e = np.maximum(*err)
+    if not np.isfinite(e).all():
+        return None
+    return float(np.sqrt(np.mean(e**2))), int(lo), int(hi)
+
+
+def _explained(pair, edge, rms_pair, fits, s: TrackletSettings) -> bool:
+    """Whether a rival pair of an edge is explained: its other tracklet fits a third one far better.
+
+    ``edge = (a, b)`` and the rival ``pair = (a, b2)`` (or ``(a2, b)``):
+    ``b2`` (``a2``) is not a rival when it fits some other tracklet of the
+    first (second) camera, present at the same frames, ``rival_ratio``
+    times better than it fits ``a`` (``b``).
+    """
+    (a, b), (a2, b2) = edge, pair
+    _, lo, hi = fits[pair]
+    if a2 == a:  # b2 competes for a: is b2 someone else's?
+        return any(x != a and y == b2 and r * s.rival_ratio < rms_pair and lo2 <= hi and lo <= hi2
+                   for (x, y), (r, lo2, hi2) in fits.items())
+    return any(y != b and x == a2 and r * s.rival_ratio < rms_pair and lo2 <= hi and lo <= hi2
+               for (x, y), (r, lo2, hi2) in fits.items())
+
+
+class _Groups:
+    """Union-find over tracklets with the two constraints of rule 2."""
+
+    def __init__(self, nodes, tracklets, votes, forbid):
+        self.nodes, self.tr, self.votes, self.forbid = nodes, tracklets, votes, forbid
+        self.parent = list(range(len(nodes)))
+        self.members = {i: [i] for i in range(len(nodes))}
+
+    def find(self, i: int) -> int:
+        while self.parent[i] != i:
+            self.parent[i] = self.parent[self.parent[i]]
+            i = self.parent[i]
+        return i
+
+    def labels(self, root: int) -> set:
+        return set().union(*(self.votes[u] for u in self.members[root]))
+
+    def forbidden(self, root: int) -> set:
+        return set().union(*(self.forbid[u] for u in self.members[root]))
+
+    def join(self, i: int, j: int) -> bool:
+        ri, rj = self.find(i), self.find(j)
+        if ri == rj:
+            return True
+        for u in self.members[ri]:
+            for w in self.members[rj]:
+                (cu, nu), (cw, nw) = self.nodes[u], self.nodes[w]
+                if cu == cw:
+                    a, b = self.tr[cu][nu], self.tr[cw][nw]
+                    if a.frames[0] <= b.frames[-1] and b.frames[0] <= a.frames[-1]:
+                        return False
+        lab = self.labels(ri) | self.labels(rj)
+        if len(lab) > 1 or lab & (self.forbidden(ri) | self.forbidden(rj)):
+            return False
+        self.parent[rj] = ri
+        self.members[ri] += self.members.pop(rj)
+        return True
+
+
+def _known(xy, status, tracklets, nodes, label):
+    """(C, T, K, 2): confident samples plus named tracklets."""
+    Q = np.where(np.isin(status, _CONFIDENT)[..., None], xy, np.nan)
+    for u, k in label.items():
+        c, n = nodes[u]
+        tr = tracklets[c][n]
+        Q[c, tr.frames, k] = tr.xy_px
+    return Q
+
+
+def _group_xyz(members, nodes, tracklets, cameras, shape):
+    C, T = shape
+    Qm = np.full((C, T, 1, 2), np.nan)
+    for u in members:
+        c, n = nodes[u]
+        tr = tracklets[c][n]
+        Qm[c, tr.frames, 0] = tr.xy_px
+    return _triangulate(Qm, cameras)[:, 0]
+
+
+def _body_scores(Xm, F, k, X3, partners, s: TrackletSettings):
+    """(rigid RMS m or None, rigid tests, range-break fraction or None, range tests, partners tested) of group = k."""
+    devs, used = [], set()
+    for j, L, _ in partners.get(k, ()):
+        jj = F[np.isfinite(X3[F, j, 0])]
+        devs += list(np.linalg.norm(Xm[jj] - X3[jj, j], axis=1) - L)
+        if jj.size:
+            used.add(j)
+    n_test = n_break = 0
+    okk = np.isfinite(X3[:, k, 0])
+    for j in range(X3.shape[1]):
+        if j == k:
+            continue
+        both = okk & np.isfinite(X3[:, j, 0])
+        jj = F[np.isfinite(X3[F, j, 0])]
+        if both.sum() < 10 or not jj.size:
+            continue
+        d0 = np.linalg.norm(X3[both, k] - X3[both, j], axis=1)
+        lo, hi = float(d0.min()), float(d0.max())
+        slack = s.range_slack_m + 0.1 * (hi - lo)
+        d = np.linalg.norm(Xm[jj] - X3[jj, j], axis=1)
+        n_test += d.size
+        n_break += int(((d < lo - slack) | (d > hi + slack)).sum())
+    rigid = float(np.sqrt(np.mean(np.square(devs)))) if len(devs) >= 3 else None
+    rng = n_break / n_test if n_test >= 10 else None
+    return rigid, len(devs), rng, n_test, used
+
+
+def _name_by_body(members, nodes, tracklets, cameras, Q, X3, partners, pairs_of, dt_s, s: TrackletSettings):
+    """Rule 3 for one group: the landmark index, or None."""
+    C, T, K, _ = Q.shape
+    Xm = _group_xyz(members, nodes, tracklets, cameras, (C, T))
+    F = np.flatnonzero(np.isfinite(Xm[:, 0]))
+    if F.size < s.min_common_frames:
+        return None
+    scores = {}
+    for k in range(K):
+        if any(np.isfinite(Q[nodes[u][0], tracklets[nodes[u][0]][nodes[u][1]].frames, k, 0]).any() for u in members):
+            continue  # seen elsewhere by one of these cameras at the same time
+        known = np.flatnonzero(np.isfinite(X3[:, k, 0]))
+        before, after = known[known < F[0]], known[known > F[-1]]
+        reach = s.max_speed_m_s * dt_s
+        if before.size and np.linalg.norm(Xm[F[0]] - X3[before[-1], k]) > reach * (F[0] - before[-1]) + 0.05:
+            continue
+        if after.size and np.linalg.norm(Xm[F[-1]] - X3[after[0], k]) > reach * (after[0] - F[-1]) + 0.05:
+            continue
+        scores[k] = _body_scores(Xm, F, k, X3, partners, s)
+    if not scores:
+        return None
+
+    if len(scores) == 1 and F.size >= s.elimination_frames:
+        return next(iter(scores))  # every other landmark is accounted for at these frames
+
+    def beaten(o, k) -> bool:  # candidate o ruled out against k
+        ro, _, vo, _, _ = scores[o]
+        vk = scores[k][2]
+        return ((ro is not None and ro >= s.rigid_rival_m)
+                or (vo is not None and vk is not None and vo >= vk + s.range_margin)
+                or (ro is None and not pairs_of.get(o, set()) & scores[k][4]))  # not on k's partners at all
+
+    rigid = [k for k, v in scores.items() if v[0] is not None]
+    if rigid:
+        k = min(rigid, key=lambda q: scores[q][0])
+        if scores[k][0] <= s.rigid_rms_m and scores[k][1] >= s.rigid_min_tests and all(
+                beaten(o, k) for o in scores if o != k):
+            return k
+    ranged = [k for k, v in scores.items() if v[2] is not None]
+    if ranged:
+        k = min(ranged, key=lambda q: scores[q][2])
+        rk = scores[k][0]
+        if scores[k][2] <= s.range_accept and scores[k][3] >= 30 and (rk is None or rk <= s.rigid_rms_m) and all(
+                scores[o][2] is not None and scores[o][2] >= scores[k][2] + s.range_margin
+                for o in scores if o != k):
+            return k
+    return None
+
+
+def name_tracklets(tracklets, cameras, xy_px, status, *, fps: float, rigid=None,
+                   settings: TrackletSettings | None = None):
+    """The landmark of every tracklet (module docstring, rules 1-3).
+
+    Returns ``(labels, counts)``: per camera a list of landmark indices
+    (-1: unnamed), and the counts of :class:`TrackletReport`.
+    """
+    s = settings or TrackletSettings()
+    C, _, K = status.shape
+    nodes = [(c, n) for c in range(C) for n in range(len(tracklets[c]))]
+    conf = np.isin(status, _CONFIDENT)
+    votes, forbid, conflicted = [], [], 0
+    for c, n in nodes:
+        tr = tracklets[c][n]
+        d = np.hypot(*(xy_px[c, tr.frames] - tr.xy_px[:, None]).transpose(2, 0, 1))  # (n, K)
+        near = conf[c, tr.frames] & (d < s.vote_px)
+        far = conf[c, tr.frames] & (d > s.apart_px)  # between the two: a partly hidden marker's biased peak
+        v, f = set(np.flatnonzero(near.any(axis=0)).tolist()), set(np.flatnonzero(far.any(axis=0)).tolist())
+        if len(v) > 1 or v & f:
+            conflicted += 1
+            v = {-1}  # through two landmarks' samples, or leaves its own: never named
+        votes.append(v)
+        forbid.append(f)
+    groups = _Groups(nodes, tracklets, votes, forbid)
+    for u, v in enumerate(votes):
+        if v == {-1}:
+            groups.forbid[u] = set(range(-1, K))
+    index = {nd: u for u, nd in enumerate(nodes)}
+    edges = []
+    norm = [[_normalised(tr, cameras[c]) for tr in tracklets[c]] for c in range(C)]
+    for c, o in itertools.combinations(range(C), 2):
+        fits = {}
+        for a, ta in enumerate(tracklets[c]):
+            for b, tb in enumerate(tracklets[o]):
+                r = _pair_rms(ta, tb, norm[c][a], norm[o][b], cameras[c], cameras[o], s.min_common_frames)
+                if r is not None and r[0] < s.rival_rms_px:
+                    fits[(a, b)] = r
+        for (a, b), (rms, lo, hi) in fits.items():
+            if rms >= s.pair_rms_px:
+                continue
+            worst = min(s.rival_rms_px, max(s.rival_ratio * rms, s.rival_floor_px))
+            rival = any((a2 == a) != (b2 == b) and lo2 <= hi and lo <= hi2 and rms2 < worst
+                        and not _explained((a2, b2), (a, b), rms2, fits, s)
+                        for (a2, b2), (rms2, lo2, hi2) in fits.items())
+            if not rival:
+                edges.append((rms, index[(c, a)], index[(o, b)]))
+    for _, i, j in sorted(edges):
+        groups.join(i, j)
+    label: dict[int, int] = {}
+    how = {"by_votes": 0, "by_cameras": 0, "by_body": 0}
+
+    def name_groups():
+        for root, mem in list(groups.members.items()):
+            lab = groups.labels(root) - {-1}
+            if len(lab) == 1:
+                k = next(iter(lab))
+                for u in mem:
+                    if u not in label:
+                        label[u] = k
+                        how["by_votes" if votes[u] == {k} else "by_cameras"] += 1
+
+    name_groups()
+    partners_fixed = None
+    if rigid is not None:
+        partners_fixed = list(rigid)
+    for _ in range(10):
+        Q = _known(xy_px, status, tracklets, nodes, label)
+        X3 = _triangulate(Q, cameras)
+        partners = pair_lengths(X3, partners_fixed) if partners_fixed is not None else rigid_pairs(X3)
+        pairs_of: dict[int, set] = {}  # rigid partners known by name, measured or not
+        named = partners_fixed if partners_fixed is not None else [(p, q) for p, v in partners.items() for q, _, _ in v]
+        for p, q in named:
+            pairs_of.setdefault(p, set()).add(q)
+            pairs_of.setdefault(q, set()).add(p)
+        new = 0
+        for root, mem in list(groups.members.items()):
+            if any(u in label for u in mem) or groups.labels(root) - {-1} or -1 in groups.labels(root):
+                continue
+            if len({nodes[u][0] for u in mem}) < 2:
+                continue
+            k = _name_by_body(mem, nodes, tracklets, cameras, Q, X3, partners, pairs_of, 1.0 / fps, s)
+            if k is None or k in groups.forbidden(root):
+                continue
+            for u in mem:
+                label[u] = k
+                groups.votes[u] = {k}
+            how["by_body"] += len(mem)
+            new += 1
+            Q = _known(xy_px, status, tracklets, nodes, label)  # the next group must not take it too
+        if not new:
+            break
+    labels = [[-1] * len(tracklets[c]) for c in range(C)]
+    for u, k in label.items():
+        c, n = nodes[u]
+        labels[c][n] = k
+    counts = {"tracklets": len(nodes), **how, "unnamed": len(nodes) - len(label), "conflicted": conflicted}
+    return labels, counts
