@@ -27,6 +27,7 @@ from .video import VideoFrames
 from .tracklets import Tracklet, detect_markers, link_tracklets
 from .tracklet_labels import TrackletSettings, name_tracklets
 from .tracklet_fill import TrackletReport, complete_tracks
+from .run_extend import extend_runs
 
 __all__ = [
     "FrameError",
@@ -64,6 +65,7 @@ __all__ = [
     "TrackletSettings",
     "TrackletReport",
     "complete_tracks",
+    "extend_runs",
     "name_tracklets",
     "CachedFrames",
     "LANDMARKS",

@@ -19,6 +19,7 @@ from .track import _Arrays
 from .track_refine import _refine
 from .track_settings import TrackerSettings
 from .tracklet_labels import _CONFIDENT, _FLAGGED, TrackletSettings, name_tracklets
+from .run_extend import extend_runs
 from .tracklets import detect_markers, link_tracklets
 
 __all__ = ["TrackletReport", "complete_tracks"]
@@ -42,7 +43,9 @@ class TrackletReport:
     counts : dict of str to int
         ``tracklets``, ``by_votes``, ``by_cameras``, ``by_body``,
         ``unnamed`` (tracklets), ``conflicted`` (tracklets through two
-        landmarks' samples), ``samples_filled``, ``samples_flagged``.
+        landmarks' samples), ``samples_filled`` (all added samples),
+        ``samples_flagged`` (of the tracklets' samples, by the refinement),
+        ``samples_extended`` (by :func:`vision.extend_runs`).
     skipped : tuple of str
         Frames that could not be read.
     """
@@ -149,29 +152,39 @@ def complete_tracks(frames, cameras, xy_px, status, sigma_px, score, *, fps: flo
                                         first_gate_px=s.first_gate_px, margin_px=s.margin_px,
                                         min_length=s.min_length) if dets else [])
     labels, counts = name_tracklets(tracklets, cameras, xy, st, fps=fps, rigid=rigid, settings=s)
-    n_flag = 0
+    n_flag = n_ext = 0
     for c in range(C):
         new = _Arrays.empty(T, K)
         clicks = np.isin(st[c], (int(Status.SEEDED), int(Status.CORRECTED)))
         new.status[clicks], new.xy[clicks] = st[c][clicks], xy[c][clicks]  # their profiles
         mine = np.zeros((T, K), dtype=bool)
+        usual = np.zeros((T, K), dtype=bool)  # the marker scores as it usually does in its tracklet
         for tr, k in zip(tracklets[c], labels[c]):
             if k < 0:
                 continue
             free = ~np.isin(st[c, tr.frames, k], _CONFIDENT if s.replace_flagged else (*_CONFIDENT, _FLAGGED))
             todo = free & _trimmed(tr.score, s.score_drop)
+            med = float(np.median(tr.score))
             for t, p, q, g in zip(tr.frames[todo], tr.xy_px[todo], tr.score[todo], tr.sigma_px[todo]):
                 new.store(t, k, Status.TRACKED, p, q, g)
                 mine[t, k] = True
-        if not mine.any():
-            continue
-        shape = (frames[c].image_size[1], frames[c].image_size[0])
-        todo = np.flatnonzero(mine.any(axis=1) | clicks[:, mine.any(axis=0)].any(axis=1))  # clicks: the profiles
-        _refine(frames[c], new, None, ts, shape, new.skipped, frames_to_do=todo.tolist())
-        xy[c][mine], st[c][mine], sg[c][mine], sc[c][mine] = new.xy[mine], new.status[mine], new.sigma[mine], \
-            new.score[mine]
+                usual[t, k] = q >= med - s.whole_drop
+        if mine.any():
+            shape = (frames[c].image_size[1], frames[c].image_size[0])
+            todo = np.flatnonzero(mine.any(axis=1) | clicks[:, mine.any(axis=0)].any(axis=1))  # clicks: profiles
+            _refine(frames[c], new, None, ts, shape, new.skipped, frames_to_do=todo.tolist())
+            # not symmetric but matching the marker as well as it usually does: a neighbour in the
+            # symmetry test's patch, not a hidden part (a partly hidden marker scores lower)
+            new.status[mine & usual & (new.status == _FLAGGED)] = int(Status.TRACKED)
+            xy[c][mine], st[c][mine], sg[c][mine], sc[c][mine] = new.xy[mine], new.status[mine], \
+                new.sigma[mine], new.score[mine]
+            n_flag += int((new.status[mine] != int(Status.TRACKED)).sum())
         filled[c] = mine
-        n_flag += int((new.status[mine] != int(Status.TRACKED)).sum())
-    counts.update(samples_filled=int(filled.sum()), samples_flagged=n_flag)
+        if s.extend_frames:  # then every run, the trackers' and the tracklets', into the frames around it
+            xy[c], st[c], sg[c], sc[c], more = extend_runs(frames[c], xy[c], st[c], sg[c], sc[c],
+                                                           max_frames=s.extend_frames, settings=ts)
+            filled[c] |= more
+            n_ext += int(more.sum())
+    counts.update(samples_filled=int(filled.sum()), samples_flagged=n_flag, samples_extended=n_ext)
     logger.info("tracklets: %s", counts)
     return TrackletReport(xy, st, sg, sc, filled, counts, tuple(skipped))

@@ -115,8 +115,15 @@ class TrackletSettings:
     range_slack_m : float
         A distance more than ``range_slack_m`` plus 10 % of the range outside
         the range a pair has had breaks it, m.
+    whole_drop : float
+        A filled sample that the refinement finds not symmetric stays
+        tracked when it scores at most this below its tracklet's median (the
+        marker shows whole; a neighbour is in the symmetry test's patch).
     replace_flagged : bool
         Fill flagged (``PREDICTED``) samples too, not only lost ones.
+    extend_frames : int
+        Then extend every run of confident samples by up to this many frames
+        at each end with marker fits (:func:`vision.extend_runs`; 0: not).
     enabled : bool
         False: :func:`complete_tracks` returns its input unchanged.
     """
@@ -130,7 +137,9 @@ class TrackletSettings:
     vote_px: float = 1.5
     apart_px: float = 4.0
     score_drop: float = 0.15
+    whole_drop: float = 0.05
     replace_flagged: bool = True
+    extend_frames: int = 5
     pair_rms_px: float = 0.5
     rival_rms_px: float = 1.5
     rival_ratio: float = 3.0
@@ -147,7 +156,7 @@ class TrackletSettings:
     enabled: bool = True
 
     def __post_init__(self):
-        for name in ("gate_px", "gate_speed_factor", "first_gate_px", "margin_px", "vote_px", "apart_px", "score_drop", "pair_rms_px",
+        for name in ("gate_px", "gate_speed_factor", "first_gate_px", "margin_px", "vote_px", "apart_px", "score_drop", "whole_drop", "pair_rms_px",
                      "rival_rms_px", "rival_ratio", "rival_floor_px", "max_speed_m_s", "rigid_rms_m", "rigid_rival_m", "range_slack_m"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not v >= 0:
@@ -158,6 +167,8 @@ class TrackletSettings:
                 raise ValueError(f"{name}: expected a fraction in [0, 1], got {v!r}")
         if not -1 <= self.detect_score <= 1:
             raise ValueError(f"detect_score: expected a number in [-1, 1], got {self.detect_score!r}")
+        if isinstance(self.extend_frames, bool) or not isinstance(self.extend_frames, int) or self.extend_frames < 0:
+            raise ValueError(f"extend_frames: expected an integer >= 0, got {self.extend_frames!r}")
         for name in ("min_length", "min_common_frames", "rigid_min_tests", "elimination_frames"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:

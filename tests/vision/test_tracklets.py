@@ -10,6 +10,7 @@ from vision import (
     TrackletSettings,
     complete_tracks,
     detect_markers,
+    extend_runs,
     link_tracklets,
     name_tracklets,
 )
@@ -255,3 +256,61 @@ def test_complete_tracks_bad_input(kwargs, match):
 def test_tracklet_settings_bad_values(kwargs, match):
     with pytest.raises(ValueError, match=match):
         TrackletSettings(**kwargs)
+
+
+def _moving_disk_frames(T=12, cover_from=8):
+    """A marker moving 2 px/frame to the right; from frame ``cover_from`` a limb covers more of its right side."""
+    frames, truth = [], []
+    for t in range(T):
+        x = 30.0 + 2.0 * t + 0.3
+        img = _disk_image([(x, 40.2)], size=(80, 120), radius=4.0)
+        if t >= cover_from:
+            img[:, int(round(x)) + 2 - (t - cover_from):] = 0.3  # 2 px of the disk hidden, then one more a frame
+        frames.append(img)
+        truth.append((x, 40.2))
+    return ArrayFrames(np.stack(frames)), np.array(truth)
+
+
+def test_extend_runs_follows_a_marker_going_behind_a_limb_and_stops_when_it_is_gone():
+    frames, truth = _moving_disk_frames()
+    T = len(truth)
+    xy = np.full((T, 1, 2), np.nan)
+    st = np.full((T, 1), int(Status.LOST), np.int8)
+    xy[:8, 0], st[:8, 0] = truth[:8], int(Status.TRACKED)
+    st[0, 0] = int(Status.SEEDED)
+    sigma, score = np.where(st == Status.LOST, np.nan, 0.02), np.where(st == Status.LOST, np.nan, 0.95)
+    out_xy, out_st, out_sg, _, added = extend_runs(frames, xy, st, sigma, score, max_frames=5)
+    n = int(added.sum())
+    # frames 8.. show 5/9, then less of the disk: the fit holds while about half of it agrees
+    assert 1 <= n <= 4 and added[8 : 8 + n, 0].all()
+    assert (out_st[8 : 8 + n, 0] == Status.TRACKED).all() and (out_st[8 + n :, 0] == Status.LOST).all()
+    # the fitted centres of the partly hidden marker: unbiased to a few tenths of a pixel (vision.fit_marker)
+    assert_allclose(out_xy[8 : 8 + n, 0], truth[8 : 8 + n], atol=0.3)
+    assert (out_sg[8 : 8 + n, 0] > 0.02).all()  # less of the marker: a larger sigma
+    assert (st[8:, 0] == Status.LOST).all()  # the input is not changed
+
+
+def test_extend_runs_does_not_take_a_neighbours_marker():
+    frames, truth = _moving_disk_frames(cover_from=99)  # never covered
+    T = len(truth)
+    xy = np.full((T, 2, 2), np.nan)
+    st = np.full((T, 2), int(Status.LOST), np.int8)
+    xy[:8, 0], st[:8, 0] = truth[:8], int(Status.TRACKED)
+    xy[8:, 1], st[8:, 1] = truth[8:], int(Status.TRACKED)  # landmark 1 holds the marker from frame 8 on
+    sigma, score = np.full((T, 2), 0.02), np.full((T, 2), 0.95)
+    *_, added = extend_runs(frames, xy, st, sigma, score)
+    assert not added.any()
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"max_frames": -1}, "max_frames"),
+    ({"search_px": -2.0}, "search_px"),
+    ({"status": np.zeros((3, 2, 1), np.int8)}, "expected"),
+])
+def test_extend_runs_bad_input(kwargs, match):
+    T, K = 4, 2
+    args = {"xy_px": np.zeros((T, K, 2)), "status": np.zeros((T, K), np.int8), "sigma_px": np.zeros((T, K)),
+            "score": np.zeros((T, K)), **kwargs}
+    with pytest.raises(ValueError, match=match):
+        extend_runs(ArrayFrames(np.zeros((T, 20, 20), np.float32)), args.pop("xy_px"), args.pop("status"),
+                    args.pop("sigma_px"), args.pop("score"), **args)
