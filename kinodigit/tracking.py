@@ -352,23 +352,29 @@ def _joint_trial(frames_paths, cameras, seeds, *, n_landmarks, out_dir: Path, mv
                  progress, fps, tracklets, tracker) -> TrialTracks:
     """``track_trial`` with the joint 3-D tracker, then the run-level cross-check (``verify_runs``)."""
     (out_dir / ".tracking").mkdir(parents=True, exist_ok=True)
-    xy, score, sigma, st, gap, skipped, sec = run_joint(
-        frames_paths, cameras, seeds, n_landmarks=n_landmarks, out_dir=out_dir,
-        fingerprints=[_fingerprint(p) for p in frames_paths], landmarks=landmarks, settings=joint, resume=resume,
-        progress=progress)
-    st = st.copy()
-    timings = {"track joint": sec}
-    flagged = _cross_check(xy, st, sigma, cameras, mv, rigid=False)
-    if fps is not None and (tracklets is None or tracklets.enabled):
-        t0 = time.perf_counter()
-        names = [cam.name for cam in cameras]
-        frames = [open_frames(p, camera=n) for p, n in zip(frames_paths, names)]
-        done = complete_tracks(frames, cameras, xy, st, sigma, score, fps=fps,
-                               rigid=rigid_segments(landmarks) if landmarks is not None else None,
-                               settings=tracklets, tracker=(joint.tracker if joint is not None else tracker))
-        xy, st, sigma, score = done.xy_px, done.status, done.sigma_px, done.score
-        flagged = (flagged & ~done.filled) | _cross_check(xy, st, sigma, cameras, mv, rigid=False)
-        timings["tracklets"] = time.perf_counter() - t0
+    complete = fps is not None and (tracklets is None or tracklets.enabled)
+    # the tracker's sweeps and the completion read every frame: decode each once
+    frames = [CachedFrames(open_frames(p, camera=cam.name)) for p, cam in zip(frames_paths, cameras)] if complete \
+        else None
+    try:
+        xy, score, sigma, st, gap, skipped, sec = run_joint(
+            frames_paths, cameras, seeds, n_landmarks=n_landmarks, out_dir=out_dir,
+            fingerprints=[_fingerprint(p) for p in frames_paths], landmarks=landmarks, settings=joint, resume=resume,
+            progress=progress, frames=frames)
+        st = st.copy()
+        timings = {"track joint": sec}
+        flagged = _cross_check(xy, st, sigma, cameras, mv, rigid=False)
+        if complete:
+            t0 = time.perf_counter()
+            done = complete_tracks(frames, cameras, xy, st, sigma, score, fps=fps,
+                                   rigid=rigid_segments(landmarks) if landmarks is not None else None,
+                                   settings=tracklets, tracker=(joint.tracker if joint is not None else tracker))
+            xy, st, sigma, score = done.xy_px, done.status, done.sigma_px, done.score
+            flagged = (flagged & ~done.filled) | _cross_check(xy, st, sigma, cameras, mv, rigid=False)
+            timings["tracklets"] = time.perf_counter() - t0
+    finally:
+        for f in frames or ():
+            f.close()
     return TrialTracks(xy, score, sigma, st, gap, flagged, tuple({} for _ in cameras), skipped, 0, timings)
 
 

@@ -50,7 +50,7 @@ def _key(fingerprints, seeds, n_landmarks, settings: JointSettings, rigid) -> st
 
 
 def run_joint(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, fingerprints, landmarks=None,
-              settings: JointSettings | None = None, resume: bool = True, progress=None):
+              settings: JointSettings | None = None, resume: bool = True, progress=None, frames=None):
     """(xy, score, sigma, status, fb_gap, skipped, seconds) of :func:`vision.track_joint` on a trial's cameras.
 
     ``landmarks``: the trial's landmark names, for the rigid pairs
@@ -70,13 +70,16 @@ def run_joint(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, finger
                             tuple(str(m) for m in z["skipped"]), time.perf_counter() - t0)
         except (OSError, ValueError, KeyError):
             pass
-    # two sweeps read every frame: decode it once (a temporary 16-bit cache per camera, removed on close)
-    frames = [CachedFrames(open_frames(p, camera=cam.name)) for p, cam in zip(frames_paths, cameras)]
+    # two sweeps read every frame: decode it once (a temporary 16-bit cache per camera, removed on close),
+    # unless the caller hands its own (cached) frames
+    own = frames is None
+    if own:
+        frames = [CachedFrames(open_frames(p, camera=cam.name)) for p, cam in zip(frames_paths, cameras)]
     try:
         tick = (lambda done, total: progress("track joint", done, total)) if progress is not None else None
         res = track_joint(frames, cameras, seeds, n_landmarks=n_landmarks, rigid=rigid, settings=s, progress=tick)
     finally:
-        for f in frames:
+        for f in frames if own else ():
             f.close()
     xy = np.stack([r.xy_px for r in res.cameras])
     score = np.stack([r.score for r in res.cameras])

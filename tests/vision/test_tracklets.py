@@ -314,3 +314,15 @@ def test_extend_runs_bad_input(kwargs, match):
     with pytest.raises(ValueError, match=match):
         extend_runs(ArrayFrames(np.zeros((T, 20, 20), np.float32)), args.pop("xy_px"), args.pop("status"),
                     args.pop("sigma_px"), args.pop("score"), **args)
+
+
+def test_detect_markers_coarse_to_fine_finds_what_the_full_search_finds():
+    rng = np.random.default_rng(5)
+    truth = rng.uniform(20, 140, size=(12, 2)) * (1.0, 0.7)
+    truth = truth[[all(np.hypot(*(truth[:i] - p).T) > 14) for i, p in enumerate(truth)]]
+    img = _disk_image(truth, noise=3 / 255, rng=rng)
+    fast = detect_markers(img, _template(), min_separation_px=4)
+    full = detect_markers(img, _template(), min_separation_px=4, coarse_score=None)
+    assert len(fast) == len(full) == len(truth)
+    # the same peaks, refined the same way at full size
+    assert_allclose(np.sort(fast[:, 0]), np.sort(full[:, 0]), atol=1e-9)
