@@ -53,8 +53,9 @@ def _acceptance_accuracy(a: dict) -> list[tuple[str, str, bool]]:
         ("re-acquisition within 3 frames after an occlusion",
          f"{100 * a['reacquired_within_fraction']:.1f} % of {a['n_occlusions']} occlusions "
          f"({a['n_occlusions'] - a['n_reacquired']} never)", a["reacquired_within_fraction"] == 1.0),
-        ("no confident sample with error > 2 px", f"{a['n_gross']} (+{a['n_confident_invisible']} while hidden)",
-         a["n_gross"] == 0 and a["n_confident_invisible"] == 0),
+        ("no confident sample with error > 2 px",
+         f"{a['n_gross']} (+{a['n_gross_invisible']} while hidden; {a['n_confident_invisible']} confident samples "
+         "of markers less than half showing)", a["n_gross"] == 0 and a["n_gross_invisible"] == 0),
         ("sigma calibrated: per-axis errors within 1 / 2 sigma near 68.3 / 95.4 % (here: +-5 / +-3 points)",
          f"{100 * a['axis_within_1sigma']:.1f} / {100 * a['axis_within_2sigma']:.1f} %",
          abs(a["axis_within_1sigma"] - 0.683) <= 0.05 and abs(a["axis_within_2sigma"] - 0.954) <= 0.03),

@@ -18,9 +18,12 @@ Definitions (every count is over cameras, frames and landmarks together):
   (``PREDICTED`` and ``INTERPOLATED`` included).
 * **error**: the 2-D distance ``|xy - truth|`` px.
 * **gross** error: a confident, visible sample with an error above
-  ``gross_px``; a confident sample where the landmark is *not* visible is
-  counted apart (``n_confident_invisible``). Both should be 0: every gross
-  error is flagged.
+  ``gross_px``; a confident sample where the landmark is *not* visible
+  (on the synthetic trials: less than half of the marker shows) is counted
+  apart (``n_confident_invisible``), and so are those of them more than
+  ``gross_px`` from the landmark's true projection (``n_gross_invisible``).
+  ``n_gross`` and ``n_gross_invisible`` should be 0: every gross error is
+  flagged.
 * **sigma calibration**, on the confident visible samples with a finite
   ``sigma_px > 0``: ``sigma_px`` is a per-axis standard deviation, so for
   Gaussian errors each axis error lies within 1 and 2 sigma with
@@ -91,6 +94,8 @@ class TrackingAccuracy:
         Confident visible samples with an error above ``gross_px``.
     n_confident_invisible : int
         Confident samples where the landmark is not visible.
+    n_gross_invisible : int
+        Of those, the ones more than ``gross_px`` from the true projection.
     n_sigma : int
         Confident visible samples with a finite ``sigma_px > 0`` (the sigma
         calibration is over these).
@@ -127,6 +132,7 @@ class TrackingAccuracy:
     gross_px: float
     n_gross: int
     n_confident_invisible: int
+    n_gross_invisible: int
     n_sigma: int
     axis_within_1sigma: float
     axis_within_2sigma: float
@@ -175,6 +181,13 @@ def _occlusion_delays(visible: np.ndarray, confident: np.ndarray) -> tuple[int, 
                 if hit.size:
                     delays.append(int(hit[0]))
     return n_occ, delays
+
+
+def _gross_hidden(xy, truth, hidden, gross_px: float) -> int:
+    """Confident samples where the landmark is hidden that are more than ``gross_px`` from its true projection
+    (one without a true position counts)."""
+    d = np.hypot(*(xy[hidden] - truth[hidden]).T)
+    return int((~(d <= gross_px)).sum())
 
 
 def tracking_accuracy(xy_px, status, sigma_px, truth_xy_px, visible, *, gross_px: float = 2.0,
@@ -294,6 +307,7 @@ def tracking_accuracy(xy_px, status, sigma_px, truth_xy_px, visible, *, gross_px
         gross_px=float(gross_px),
         n_gross=int((err > gross_px).sum()),
         n_confident_invisible=int((confident & ~vis).sum()),
+        n_gross_invisible=_gross_hidden(xy, truth, confident & ~vis, gross_px),
         n_sigma=n_sigma,
         axis_within_1sigma=_fraction((z_axis <= 1.0).sum(), z_axis.size),
         axis_within_2sigma=_fraction((z_axis <= 2.0).sum(), z_axis.size),
@@ -331,6 +345,7 @@ _ROWS = (
     ("max error (px)", lambda a: _px(a.max_px)),
     ("unflagged error > gross", lambda a: f"{a.n_gross:d}"),
     ("confident while hidden", lambda a: f"{a.n_confident_invisible:d}"),
+    ("  of them > gross", lambda a: f"{a.n_gross_invisible:d}"),
     ("|axis err| <= 1 sigma (68.3)", lambda a: _pct(a.axis_within_1sigma)),
     ("|axis err| <= 2 sigma (95.4)", lambda a: _pct(a.axis_within_2sigma)),
     ("radial <= 1.515 sigma (68.3)", lambda a: _pct(a.radial_within_1sigma)),

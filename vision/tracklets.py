@@ -15,7 +15,11 @@ decided elsewhere (:mod:`vision.tracklet_labels`).
 The prediction is the constant-acceleration extrapolation of the last
 three samples (constant velocity from two; the position itself for a
 tracklet of one sample, with the wide ``first_gate_px``); the gate is
-``gate_px + gate_speed_factor * speed``, speed in px per frame.
+``gate_px + gate_speed_factor * speed``, speed in px per frame. A tracklet
+of one sample that fails the nearest test (another marker close by) takes
+the candidate within ``first_gate_px`` whose velocity alone leads to one
+detection of the next frame, if exactly one does (and no other tracklet of
+one sample claims it).
 
 Image points are ``(x, y)`` px, origin at the centre of the top-left
 pixel (``docs/conventions.md``); time is the frame index.
@@ -185,6 +189,15 @@ def _predict(xy: list, speed_factor: float, gate_px: float, first_gate_px: float
     return p, gate_px + speed_factor * float(np.hypot(*v))
 
 
+def _leads_on(first, second, nxt: np.ndarray, gate_px: float, speed_factor: float, margin_px: float) -> bool:
+    """Whether the velocity ``second - first`` predicts exactly one detection of the next frame (within the gate)."""
+    v = second[:2] - first[:2]
+    if not len(nxt):
+        return False
+    e = np.sort(np.hypot(*(nxt[:, :2] - (second[:2] + v)).T))
+    return bool(e[0] <= gate_px + speed_factor * float(np.hypot(*v)) and (e.size == 1 or e[1] >= e[0] + margin_px))
+
+
 def link_tracklets(detections, *, gate_px: float = 3.0, gate_speed_factor: float = 0.3,
                    first_gate_px: float = 25.0, margin_px: float = 4.0, min_length: int = 3) -> list[Tracklet]:
     """Link per-frame detections into unambiguous tracklets (module docstring).
@@ -226,10 +239,11 @@ def link_tracklets(detections, *, gate_px: float = 3.0, gate_speed_factor: float
         raise ValueError(f"min_length: expected an integer >= 1, got {min_length!r}")
     done: list[tuple[int, list]] = []
     active: list[tuple[int, list]] = []  # (first frame, [detection rows])
-    for t, d in enumerate(detections):
-        d = np.asarray(d, dtype=float).reshape(-1, 4)
+    dets = [np.asarray(d, dtype=float).reshape(-1, 4) for d in detections]
+    for t, d in enumerate(dets):
         keep: list[tuple[int, list]] = []
         used: set[int] = set()
+        failed: list[int] = []
         if active and len(d):
             preds = [_predict([r[:2] for r in rows[-3:]], gate_speed_factor, gate_px, first_gate_px)
                      for _, rows in active]
@@ -245,7 +259,26 @@ def link_tracklets(detections, *, gate_px: float = 3.0, gate_speed_factor: float
                     keep.append((t0, [*rows, d[j]]))
                     used.add(j)
                 else:
-                    done.append((t0, rows))
+                    failed.append(i)
+            # a tracklet of one sample has no velocity: near other markers the nearest test fails. Its
+            # second sample is then the one candidate whose velocity leads to a detection in the next frame
+            nxt = dets[t + 1] if t + 1 < len(dets) else np.zeros((0, 4))
+            blocked = {j for i in failed if len(active[i][1]) > 1 for j in np.flatnonzero(D[i] <= preds[i][1])}
+            second: dict[int, list[int]] = {}
+            for i in failed:
+                if len(active[i][1]) == 1:
+                    ok = [j for j in np.flatnonzero(D[i] <= first_gate_px)
+                          if j not in used and j not in blocked and _leads_on(active[i][1][0], d[j], nxt,
+                                                                                gate_px, gate_speed_factor,
+                                                                                margin_px)]
+                    if len(ok) == 1:
+                        second.setdefault(int(ok[0]), []).append(i)
+            for j, (i, *others) in second.items():
+                if not others:
+                    keep.append((active[i][0], [*active[i][1], d[j]]))
+                    used.add(j)
+                    failed.remove(i)
+            done += [active[i] for i in failed]
         else:
             done += active
         active = keep + [(t, [d[j]]) for j in range(len(d)) if j not in used]

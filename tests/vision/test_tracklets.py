@@ -326,3 +326,17 @@ def test_detect_markers_coarse_to_fine_finds_what_the_full_search_finds():
     assert len(fast) == len(full) == len(truth)
     # the same peaks, refined the same way at full size
     assert_allclose(np.sort(fast[:, 0]), np.sort(full[:, 0]), atol=1e-9)
+
+
+def test_link_tracklets_second_sample_chosen_by_where_its_velocity_leads():
+    # marker a moves 5 px/frame to the right; marker b starts 4.5 px away and turns away from it
+    a = np.array([[50.0 + 5 * t, 50.0] for t in range(6)])
+    b = np.array([[53, 54], [52, 58], [47, 60], [42, 62], [37, 64], [32, 66]], dtype=float)
+    trs = link_tracklets(_dets(np.stack([a, b], axis=1)))
+    for tr in trs:  # one marker each
+        assert (np.hypot(*(tr.xy_px - a[tr.frames]).T) < 1e-9).all() or (
+            np.hypot(*(tr.xy_px - b[tr.frames]).T) < 1e-9).all()
+    # at frame 1 both of a's candidates are within 5 and 8.3 px (less than the 4 px margin apart), but only
+    # the true one's velocity leads to a detection at frame 2: a's tracklet starts at its first frame
+    first_a = [tr for tr in trs if np.allclose(tr.xy_px[0], a[tr.frames[0]])]
+    assert len(first_a) == 1 and first_a[0].frames[0] == 0 and len(first_a[0]) == 6
