@@ -1,7 +1,9 @@
 """Completing tracks from named marker tracklets (:func:`complete_tracks`).
 
-The rules that name a tracklet, and how its samples are used, are those of
-:mod:`vision.tracklet_labels`.
+Markers are detected and linked (:mod:`vision.tracklets`), the tracklets
+named (:mod:`vision.tracklet_labels`, which also says how their samples are
+used), and every run is then extended into the frames around it with
+marker fits (:func:`vision.extend_runs`).
 """
 
 from __future__ import annotations
@@ -39,7 +41,7 @@ class TrackletReport:
     score : (C, T, K) float ndarray
         The completed tracks (copies; the inputs are not changed).
     filled : (C, T, K) bool ndarray
-        Samples that came from a named tracklet.
+        Samples that came from a named tracklet or a run's extension.
     counts : dict of str to int
         ``tracklets``, ``by_votes``, ``by_cameras``, ``by_body``,
         ``unnamed`` (tracklets), ``conflicted`` (tracklets through two
@@ -60,19 +62,20 @@ class TrackletReport:
 
 
 def _marker_template(frames, status_c, xy_c):
-    """The template of camera's markers: cut at the click of median blob scale, centred."""
+    """(template, half size) of a camera's markers: cut at the click of median blob scale, centred; or None."""
     clicks = np.argwhere(np.isin(status_c, (int(Status.SEEDED), int(Status.CORRECTED))))
-    cand = []
+    cand = []  # (blob scale, frame, landmark); the frames are read again, not kept
     for t, k in clicks[:64]:
         try:
             img = np.asarray(frames[int(t)], dtype=np.float32)
         except FrameError:
             continue
-        cand.append((blob_scale(img, tuple(xy_c[t, k])), int(t), int(k), img))
+        cand.append((blob_scale(img, tuple(xy_c[t, k])), int(t), int(k)))
     if not cand:
         return None
     med = float(np.median([c[0] for c in cand]))
-    _, t, k, img = min(cand, key=lambda c: abs(c[0] - med))
+    _, t, k = min(cand, key=lambda c: abs(c[0] - med))
+    img = np.asarray(frames[t], dtype=np.float32)
     half = int(max(3, round(2 * med)))
     centre, _ = symmetric_centre(img, tuple(xy_c[t, k]), half_px=half, max_shift_px=2.0)
     h, w = img.shape
@@ -132,6 +135,11 @@ def complete_tracks(frames, cameras, xy_px, status, sigma_px, score, *, fps: flo
     if not (isinstance(fps, int | float) and not isinstance(fps, bool) and fps > 0):
         raise ValueError(f"fps: expected a frame rate > 0, got {fps!r}")
     _, T, K = st.shape
+    if rigid is not None:
+        rigid = [tuple(int(v) for v in pair) for pair in rigid]
+        bad = [pair for pair in rigid if len(pair) != 2 or not all(0 <= v < K for v in pair) or pair[0] == pair[1]]
+        if bad:
+            raise ValueError(f"rigid: expected pairs of two different landmark indices in 0..{K - 1}, got {bad[0]}")
     filled = np.zeros(st.shape, dtype=bool)
     if not s.enabled or C < 2:
         return TrackletReport(xy, st, sg, sc, filled, {"tracklets": 0})

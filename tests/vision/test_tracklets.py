@@ -235,6 +235,8 @@ def test_complete_tracks_fills_a_lost_marker_from_its_tracklets():
     ({"fps": 0}, "fps"),
     ({"frames": []}, "frames"),
     ({"status": np.zeros((2, 5, 3), np.int8)}, "expected"),
+    ({"rigid": [(0, 3)]}, "rigid"),
+    ({"rigid": [(1, 1)]}, "rigid"),
 ])
 def test_complete_tracks_bad_input(kwargs, match):
     cams = _two_cameras()
