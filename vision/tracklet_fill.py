@@ -44,8 +44,9 @@ class TrackletReport:
         Samples that came from a named tracklet or a run's extension.
     counts : dict of str to int
         ``tracklets``, ``by_votes``, ``by_cameras``, ``by_body``,
-        ``unnamed`` (tracklets), ``conflicted`` (tracklets through two
-        landmarks' samples), ``samples_filled`` (all added samples),
+        ``refuted``, ``unnamed`` (tracklets), ``conflicted`` (tracklets through
+        two landmarks' samples), ``doubted`` (the trackers' tracked samples
+        flagged because a tracklet they named was refuted), ``samples_filled`` (all added samples),
         ``samples_flagged`` (of the tracklets' samples, by the refinement),
         ``samples_extended`` (by :func:`vision.extend_runs`).
     skipped : tuple of str
@@ -159,7 +160,8 @@ def complete_tracks(frames, cameras, xy_px, status, sigma_px, score, *, fps: flo
         tracklets.append(link_tracklets(dets, gate_px=s.gate_px, gate_speed_factor=s.gate_speed_factor,
                                         first_gate_px=s.first_gate_px, margin_px=s.margin_px,
                                         min_length=s.min_length) if dets else [])
-    labels, counts = name_tracklets(tracklets, cameras, xy, st, fps=fps, rigid=rigid, settings=s)
+    labels, counts, doubted = name_tracklets(tracklets, cameras, xy, st, fps=fps, rigid=rigid, settings=s)
+    st[doubted] = int(Status.PREDICTED)  # the trackers' samples that named a group found wrong
     n_flag = n_ext = 0
     for c in range(C):
         new = _Arrays.empty(T, K)

@@ -59,7 +59,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from calib import Camera, Status, triangulate_linear, undistort_points
+from calib import Camera, Status, project, triangulate_linear, undistort_points
 
 from .rigid import pair_lengths, rigid_pairs
 from .tracklets import Tracklet
@@ -106,12 +106,21 @@ class TrackletSettings:
         rival candidate must break one by ``rigid_rival_m``, m.
     rigid_min_tests : int
         Frames times partners the rigid test needs.
+    refute_px, min_distance_m : float
+        A named group is un-named when, against what else is known, it
+        disagrees with its landmark's samples in another camera by more
+        than ``refute_px`` (median, px), breaks one of its rigid lengths by
+        ``rigid_rival_m`` or sits within ``min_distance_m`` of another
+        landmark in two frames or more (m).
     elimination_frames : int
         A group seen in 3-D in at least this many frames, for which one
         landmark alone is left (every other is seen elsewhere then, or too
         far away), is that landmark.
     range_accept, range_margin : float
         Fractions of distance-range tests (see the module docstring).
+    range_reject : float
+        A named group seen in 3-D that breaks more than this fraction of
+        at least 30 distance-range tests is un-named.
     range_slack_m : float
         A distance more than ``range_slack_m`` plus 10 % of the range outside
         the range a pair has had breaks it, m.
@@ -149,19 +158,22 @@ class TrackletSettings:
     rigid_rms_m: float = 0.02
     rigid_rival_m: float = 0.06
     range_accept: float = 0.1
+    range_reject: float = 0.85
     range_margin: float = 0.3
     range_slack_m: float = 0.03
     rigid_min_tests: int = 5
+    refute_px: float = 3.0
+    min_distance_m: float = 0.03
     elimination_frames: int = 10
     enabled: bool = True
 
     def __post_init__(self):
         for name in ("gate_px", "gate_speed_factor", "first_gate_px", "margin_px", "vote_px", "apart_px", "score_drop", "whole_drop", "pair_rms_px",
-                     "rival_rms_px", "rival_ratio", "rival_floor_px", "max_speed_m_s", "rigid_rms_m", "rigid_rival_m", "range_slack_m"):
+                     "rival_rms_px", "rival_ratio", "rival_floor_px", "max_speed_m_s", "refute_px", "min_distance_m", "rigid_rms_m", "rigid_rival_m", "range_slack_m"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not v >= 0:
                 raise ValueError(f"{name}: expected a number >= 0, got {v!r}")
-        for name in ("range_accept", "range_margin"):
+        for name in ("range_accept", "range_margin", "range_reject"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not 0 <= v <= 1:
                 raise ValueError(f"{name}: expected a fraction in [0, 1], got {v!r}")
@@ -377,14 +389,119 @@ def _name_by_body(members, nodes, tracklets, cameras, Q, X3, partners, pairs_of,
     return None
 
 
+def _group_errors(mem, k, nodes, tracklets, cameras, Q, X3, partners, s: TrackletSettings) -> str:
+    """Why a group named ``k`` contradicts what else is known (empty if nothing does).
+
+    ``Q``, ``X3``: the 2-D and 3-D positions it is checked against (not its
+    own). The group, seen in 3-D or through one camera, must agree with
+    ``k``'s samples in the other cameras (``refute_px``), keep ``k``'s rigid
+    lengths (``rigid_rival_m``) and its distance ranges to the other
+    landmarks (``range_reject``), and not sit on another landmark
+    (``min_distance_m``).
+    """
+    C, T, K, _ = Q.shape
+    Xm = _group_xyz(mem, nodes, tracklets, cameras, (C, T))
+    own = np.full((C, T, 2), np.nan)
+    for u in mem:
+        c, n = nodes[u]
+        own[c, tracklets[c][n].frames] = tracklets[c][n].xy_px
+    for c in range(C):  # against k's samples in cameras the group is not seen by at those frames
+        for o in range(C):
+            both = np.flatnonzero(np.isfinite(own[c, :, 0]) & np.isfinite(Q[o, :, k, 0]) & ~np.isfinite(own[o, :, 0]))
+            if o == c or both.size < 2:
+                continue
+            X = triangulate_linear(np.stack([own[c, both], Q[o, both, k]]), [cameras[c], cameras[o]])
+            e = np.maximum(np.hypot(*(project(X, cameras[c]) - own[c, both]).T),
+                           np.hypot(*(project(X, cameras[o]) - Q[o, both, k]).T))
+            if np.median(e) > s.refute_px:
+                return f"disagrees with camera {cameras[o].name!r} by {np.median(e):.1f} px"
+    F = np.flatnonzero(np.isfinite(Xm[:, 0]))
+    if F.size:
+        devs = []
+        for j, L, _ in partners.get(k, ()):
+            jj = F[np.isfinite(X3[F, j, 0])]
+            devs += list(np.linalg.norm(Xm[jj] - X3[jj, j], axis=1) - L)
+        if len(devs) >= s.rigid_min_tests and np.sqrt(np.mean(np.square(devs))) > s.rigid_rival_m:
+            return f"breaks a rigid length by {np.sqrt(np.mean(np.square(devs))):.3f} m"
+        _, _, rng, n_rng, _ = _body_scores(Xm, F, k, X3, partners, s)
+        if rng is not None and n_rng >= 30 and rng > s.range_reject:
+            return f"breaks {100 * rng:.0f} % of its distance ranges to the other landmarks"
+        d = np.linalg.norm(X3[F] - Xm[F, None], axis=-1)  # (F, K)
+        d[:, k] = np.inf
+        if (np.nanmin(np.where(np.isfinite(d), d, np.inf), axis=1) < s.min_distance_m).sum() >= 2:
+            return "sits on another landmark"
+    return ""
+
+
+def _refute(groups, label, nodes, tracklets, cameras, xy_px, status, partners_fixed, edges,
+            s: TrackletSettings) -> set:
+    """Un-name every named group that contradicts the groups better supported than it (:func:`_group_errors`).
+
+    A group one of whose tracklets is one marker with a tracklet of a kept
+    group named otherwise (a rule-2 pair) is refuted. Groups are checked in
+    order of support (cameras, then samples); each against the groups kept
+    before it and the trackers' samples that no
+    group still to check passes through, so that of two named alike that
+    disagree, the one seen by more cameras for longer stays. The
+    trackers' tracked samples that named a refuted group (it passes through
+    them) are doubtful too: they are set ``PREDICTED`` in ``status``, in
+    place (clicks are never overruled). Returns the refuted groups' roots.
+    """
+    named = []
+    for root, mem in groups.members.items():
+        ks = {label[u] for u in mem if u in label}
+        if len(ks) == 1:
+            support = (len({nodes[u][0] for u in mem}), sum(len(tracklets[nodes[u][0]][nodes[u][1]]) for u in mem))
+            named.append((support, root, next(iter(ks))))
+    named.sort(key=lambda r: r[0], reverse=True)
+    voters = {}  # root -> [(camera, frames)] of the tracked samples its tracklets pass through
+    for _, root, k in named:
+        voters[root] = []
+        for u in groups.members[root]:
+            c, n = nodes[u]
+            tr = tracklets[c][n]
+            on = np.hypot(*(xy_px[c, tr.frames, k] - tr.xy_px).T) < s.vote_px
+            voters[root].append((c, tr.frames[on & (status[c, tr.frames, k] == int(Status.TRACKED))]))
+    pending = status.copy()  # what a group is checked against: not the samples of groups still to check
+    for _, root, k in named:
+        for c, frames in voters[root]:
+            pending[c, frames, k] = int(Status.LOST)
+    kept: dict[int, int] = {}
+    out = set()
+    for _, root, k in named:
+        mem = groups.members[root]
+        Q = _known(xy_px, pending, tracklets, nodes, kept)
+        X3 = _triangulate(Q, cameras)
+        partners = pair_lengths(X3, partners_fixed) if partners_fixed is not None else rigid_pairs(X3)
+        mine = set(mem)
+        other_marker = any((i in mine and kept.get(j, k) != k) or (j in mine and kept.get(i, k) != k)
+                           for _, i, j in edges)  # one marker with a kept group named otherwise
+        if not other_marker and not _group_errors(mem, k, nodes, tracklets, cameras, Q, X3, partners, s):
+            kept.update({u: k for u in mem})
+            for c, frames in voters[root]:
+                pending[c, frames, k] = status[c, frames, k]
+            continue
+        for u in mem:
+            label.pop(u, None)
+            groups.votes[u] = {-1}
+        for c, frames in voters[root]:
+            status[c, frames, k] = int(Status.PREDICTED)
+        out.add(root)
+    return out
+
+
 def name_tracklets(tracklets, cameras, xy_px, status, *, fps: float, rigid=None,
                    settings: TrackletSettings | None = None):
     """The landmark of every tracklet (module docstring, rules 1-3).
 
-    Returns ``(labels, counts)``: per camera a list of landmark indices
-    (-1: unnamed), and the counts of :class:`TrackletReport`.
+    Returns ``(labels, counts, doubted)``: per camera a list of landmark
+    indices (-1: unnamed), the counts of :class:`vision.TrackletReport`, and
+    the (C, T, K) bool mask of tracked samples that named a group found
+    wrong (refuted; they are doubtful too).
     """
     s = settings or TrackletSettings()
+    given = np.asarray(status)
+    status = given.astype(np.int8, copy=True)  # refuted groups' tracked voters become PREDICTED here
     C, _, K = status.shape
     nodes = [(c, n) for c in range(C) for n in range(len(tracklets[c]))]
     conf = np.isin(status, _CONFIDENT)
@@ -442,6 +559,7 @@ def name_tracklets(tracklets, cameras, xy_px, status, *, fps: float, rigid=None,
     partners_fixed = None
     if rigid is not None:
         partners_fixed = list(rigid)
+    refuted = _refute(groups, label, nodes, tracklets, cameras, xy_px, status, partners_fixed, edges, s)
     for _ in range(10):
         Q = _known(xy_px, status, tracklets, nodes, label)
         X3 = _triangulate(Q, cameras)
@@ -453,7 +571,8 @@ def name_tracklets(tracklets, cameras, xy_px, status, *, fps: float, rigid=None,
             pairs_of.setdefault(q, set()).add(p)
         new = 0
         for root, mem in list(groups.members.items()):
-            if any(u in label for u in mem) or groups.labels(root) - {-1} or -1 in groups.labels(root):
+            if (any(u in label for u in mem) or groups.labels(root) - {-1} or -1 in groups.labels(root)
+                    or root in refuted):
                 continue
             if len({nodes[u][0] for u in mem}) < 2:
                 continue
@@ -468,9 +587,12 @@ def name_tracklets(tracklets, cameras, xy_px, status, *, fps: float, rigid=None,
             Q = _known(xy_px, status, tracklets, nodes, label)  # the next group must not take it too
         if not new:
             break
+        refuted |= _refute(groups, label, nodes, tracklets, cameras, xy_px, status, partners_fixed, edges, s)
     labels = [[-1] * len(tracklets[c]) for c in range(C)]
     for u, k in label.items():
         c, n = nodes[u]
         labels[c][n] = k
-    counts = {"tracklets": len(nodes), **how, "unnamed": len(nodes) - len(label), "conflicted": conflicted}
-    return labels, counts
+    doubted = (status == int(Status.PREDICTED)) & (given == int(Status.TRACKED))
+    counts = {"tracklets": len(nodes), **how, "refuted": sum(len(groups.members[r]) for r in refuted),
+              "unnamed": len(nodes) - len(label), "conflicted": conflicted, "doubted": int(doubted.sum())}
+    return labels, counts, doubted

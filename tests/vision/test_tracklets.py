@@ -162,7 +162,7 @@ def test_name_tracklets_by_votes_and_by_the_other_camera():
     trs = [[_tracklet(xy[0, :, k], 0, T) for k in range(K)],
            [_tracklet(xy[1, :, 0], 0, T), _tracklet(xy[1, :, 1], 0, 15), _tracklet(xy[1, :, 1], 16, T),
             _tracklet(xy[1, :, 2], 0, T)]]
-    labels, counts = name_tracklets(trs, cams, base, status, fps=100.0)
+    labels, counts, _ = name_tracklets(trs, cams, base, status, fps=100.0)
     assert labels == [[0, 1, 2], [0, 1, 1, 2]]
     # B's second piece of marker 1 never met a tracked sample: the camera A tracklet named it
     assert counts["by_votes"] == 6 and counts["by_cameras"] == 1 and counts["unnamed"] == 0
@@ -178,7 +178,7 @@ def test_name_tracklets_by_the_body_when_no_camera_saw_the_marker():
     base = np.where((status != Status.LOST)[..., None], xy, np.nan)
     trs = [[_tracklet(xy[c, :, 0], 0, T), _tracklet(xy[c, :, 2], 0, T), _tracklet(xy[c, :, 1], 0, 20),
             _tracklet(xy[c, :, 1], 30, T)] for c in range(2)]  # marker 1 hidden in both views at 20-29
-    labels, counts = name_tracklets(trs, cams, base, status, fps=100.0, rigid=[(0, 1)])
+    labels, counts, _ = name_tracklets(trs, cams, base, status, fps=100.0, rigid=[(0, 1)])
     # the piece after the occlusion keeps marker 0 at the bar's length: it is marker 1, not marker 2
     assert labels == [[0, 2, 1, 1], [0, 2, 1, 1]] and counts["by_body"] == 2
     # without the rigid pair and without distance ranges to tell them apart, nothing is named by the body
@@ -187,7 +187,7 @@ def test_name_tracklets_by_the_body_when_no_camera_saw_the_marker():
     base2 = np.where((status2 != Status.LOST)[..., None], xy, np.nan)
     trs2 = [[_tracklet(xy[c, :, 0], 0, T), _tracklet(xy[c, :, 1], 0, 20), _tracklet(xy[c, :, 1], 30, T)]
             for c in range(2)]
-    labels2, counts2 = name_tracklets(trs2, cams, base2, status2, fps=100.0, rigid=[(0, 2)])
+    labels2, counts2, _ = name_tracklets(trs2, cams, base2, status2, fps=100.0, rigid=[(0, 2)])
     assert labels2 == [[0, 1, -1], [0, 1, -1]] and counts2["by_body"] == 0
 
 
@@ -200,7 +200,7 @@ def test_name_tracklets_refuses_a_tracklet_through_two_landmarks():
     swapped = xy[0, :, 0].copy()
     swapped[20:] = xy[0, 20:, 2]  # a tracklet that jumps from marker 0 to marker 2
     trs = [[_tracklet(swapped, 0, T)], [_tracklet(xy[1, :, 0], 0, T)]]
-    labels, counts = name_tracklets(trs, cams, xy, status, fps=100.0)
+    labels, counts, _ = name_tracklets(trs, cams, xy, status, fps=100.0)
     assert labels == [[-1], [0]] and counts["conflicted"] == 1
 
 
@@ -342,3 +342,22 @@ def test_link_tracklets_second_sample_chosen_by_where_its_velocity_leads():
     # the true one's velocity leads to a detection at frame 2: a's tracklet starts at its first frame
     first_a = [tr for tr in trs if np.allclose(tr.xy_px[0], a[tr.frames[0]])]
     assert len(first_a) == 1 and first_a[0].frames[0] == 0 and len(first_a[0]) == 6
+
+
+def test_name_tracklets_refutes_a_tracklet_named_by_a_wrong_run_and_doubts_the_run():
+    cams = _two_cameras()
+    X = _scene()
+    T, K = X.shape[:2]
+    xy = np.stack([project(X.reshape(-1, 3), c).reshape(T, K, 2) for c in cams])
+    status = np.full((2, T, K), int(Status.TRACKED), np.int8)
+    base = xy.copy()
+    base[0, 10:30, 0] = xy[0, 10:30, 2]  # camera A's tracker followed marker 2 as landmark 0 ...
+    status[0, 10:, 2] = int(Status.LOST)  # ... and lost landmark 2 there
+    status[0, 30:, 0] = int(Status.LOST)
+    trs = [[_tracklet(xy[0, :, 0], 0, 10), _tracklet(xy[0, :, 2], 10, T), _tracklet(xy[0, :, 1], 0, T)],
+           [_tracklet(xy[1, :, k], 0, T) for k in range(K)]]
+    labels, counts, doubted = name_tracklets(trs, cams, base, status, fps=100.0)
+    # the A tracklet of marker 2 passes through landmark 0's (wrong) samples only, but camera B sees
+    # landmark 0 elsewhere: it is not named 0, and the run that named it is doubted
+    assert labels[0][1] != 0 and counts["refuted"] >= 1
+    assert doubted[0, 10:30, 0].all() and doubted.sum() == 20
