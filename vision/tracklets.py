@@ -127,11 +127,11 @@ def detect_markers(image, template, *, min_score: float = 0.75, min_separation_p
     if coarse_score is not None and min(th, tw) >= 11 and min(x1 - x0, y1 - y0) > 4 * max(th, tw):
         return _detect_coarse_to_fine(img, tpl, (x0, y0, x1, y1), min_score, min_separation_px, coarse_score)
     smap = correlation_map(img, tpl, centre_xy_px=(0.5 * (x0 + x1), 0.5 * (y0 + y1)),
-                           search_radius_px=max(int(math.ceil(0.5 * max(x1 - x0, y1 - y0))), 1))
+                           search_radius_px=max(math.ceil(0.5 * max(x1 - x0, y1 - y0)), 1))
     if smap.failure:
         return np.zeros((0, 4))
     s = smap.scores
-    size = 2 * max(int(math.ceil(min_separation_px)), 1) + 1
+    size = 2 * max(math.ceil(min_separation_px), 1) + 1
     local_max = s >= cv2.dilate(s, np.ones((size, size), np.uint8))
     rows, cols = np.nonzero(local_max & (s >= min_score))
     order = np.argsort(-s[rows, cols], kind="stable")

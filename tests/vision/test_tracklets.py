@@ -144,16 +144,21 @@ def _scene(T=40):
     return np.stack([X0, X1, X2], axis=1)  # (T, 3, 3)
 
 
+def _views(T=40, cameras=None):
+    """Cameras and the (C, T, K, 2) true projections of :func:`_scene`."""
+    cams = cameras or _two_cameras()
+    X = _scene(T)
+    return cams, np.stack([project(X.reshape(-1, 3), c).reshape(T, X.shape[1], 2) for c in cams])
+
+
 def _tracklet(xy, t0, t1):
     n = t1 - t0
     return Tracklet(np.arange(t0, t1), xy[t0:t1].copy(), np.full(n, 0.95), np.full(n, 0.05))
 
 
 def test_name_tracklets_by_votes_and_by_the_other_camera():
-    cams = _two_cameras()
-    X = _scene()
-    T, K = X.shape[:2]
-    xy = np.stack([project(X.reshape(-1, 3), c).reshape(T, K, 2) for c in cams])  # (C, T, K, 2)
+    cams, xy = _views()
+    T, K = xy.shape[1:3]
     status = np.full((2, T, K), int(Status.LOST), np.int8)
     status[:, :10] = int(Status.TRACKED)  # the trackers followed everything for 10 frames
     status[:, 0] = int(Status.SEEDED)
@@ -169,10 +174,8 @@ def test_name_tracklets_by_votes_and_by_the_other_camera():
 
 
 def test_name_tracklets_by_the_body_when_no_camera_saw_the_marker():
-    cams = _two_cameras()
-    X = _scene(60)
-    T, K = X.shape[:2]
-    xy = np.stack([project(X.reshape(-1, 3), c).reshape(T, K, 2) for c in cams])
+    cams, xy = _views(T=60)
+    T, K = xy.shape[1:3]
     status = np.full((2, T, K), int(Status.TRACKED), np.int8)
     status[:, 25:, 1] = int(Status.LOST)  # marker 1 lost by both trackers after frame 25
     base = np.where((status != Status.LOST)[..., None], xy, np.nan)
@@ -192,10 +195,8 @@ def test_name_tracklets_by_the_body_when_no_camera_saw_the_marker():
 
 
 def test_name_tracklets_refuses_a_tracklet_through_two_landmarks():
-    cams = _two_cameras()
-    X = _scene()
-    T, K = X.shape[:2]
-    xy = np.stack([project(X.reshape(-1, 3), c).reshape(T, K, 2) for c in cams])
+    cams, xy = _views()
+    T, K = xy.shape[1:3]
     status = np.full((2, T, K), int(Status.TRACKED), np.int8)
     swapped = xy[0, :, 0].copy()
     swapped[20:] = xy[0, 20:, 2]  # a tracklet that jumps from marker 0 to marker 2
@@ -206,10 +207,8 @@ def test_name_tracklets_refuses_a_tracklet_through_two_landmarks():
 
 def test_complete_tracks_fills_a_lost_marker_from_its_tracklets():
     rng = np.random.default_rng(3)
-    cams = _two_cameras((400, 320), 600.0)  # small frames: fast to render
-    X = _scene(30)
-    T, K = X.shape[:2]
-    xy = np.stack([project(X.reshape(-1, 3), c).reshape(T, K, 2) for c in cams])
+    cams, xy = _views(T=30, cameras=_two_cameras((400, 320), 600.0))  # small frames: fast to render
+    T, K = xy.shape[1:3]
     imgs = [np.stack([_disk_image(xy[c, t], size=(320, 400), radius=4.0, noise=3 / 255, rng=rng)
                       for t in range(T)]) for c in range(2)]
     frames = [ArrayFrames(imgs[c]) for c in range(2)]
@@ -345,10 +344,8 @@ def test_link_tracklets_second_sample_chosen_by_where_its_velocity_leads():
 
 
 def test_name_tracklets_refutes_a_tracklet_named_by_a_wrong_run_and_doubts_the_run():
-    cams = _two_cameras()
-    X = _scene()
-    T, K = X.shape[:2]
-    xy = np.stack([project(X.reshape(-1, 3), c).reshape(T, K, 2) for c in cams])
+    cams, xy = _views()
+    T, K = xy.shape[1:3]
     status = np.full((2, T, K), int(Status.TRACKED), np.int8)
     base = xy.copy()
     base[0, 10:30, 0] = xy[0, 10:30, 2]  # camera A's tracker followed marker 2 as landmark 0 ...
