@@ -86,11 +86,13 @@ from bench_constants import (
     TRACK_TRIAL_ROUNDS,
 )
 from tracking_baselines import (
+    PrimitiveClock,
     run_csrt,
     run_decode,
     run_hold,
     run_ours,
     run_ours_cached,
+    run_ours_run_clicks,
     run_skimage,
 )
 from tracking_report import machine_info, markdown, speed_table
@@ -128,6 +130,8 @@ QUICK = {
 }
 #: The trials of section a (options over BASE_SYNTH): the default two cameras, and three at 120 degrees.
 ACCURACY_TRIALS = {"accuracy": {}, "accuracy-3cam": {"n_cameras": 3, "angle_deg": 120.0}}
+#: The speed section's row for the tracker's cost at full coverage (a click at every visible run's start).
+RUN_CLICKS = "ours, CachedFrames, a click per visible run"
 RENDERED: list[tuple[str, float]] = []  # (trial folder, seconds) rendered by this run (the others were cached)
 
 
@@ -172,6 +176,18 @@ def synthetic_trial(name: str, options: dict) -> tuple[Path, float]:
 def seeds_for(truth) -> list[dict]:
     clicks = simulated_clicks(truth.points2d_px, truth.visible, click_sigma_px=CLICK_SIGMA_PX, seed=CLICK_SEED)
     return seeds_by_camera(clicks, len(truth.cameras))
+
+
+def run_start_seeds(truth) -> list[dict]:
+    """Per camera, a simulated click (truth + N(0, CLICK_SIGMA_PX)) at the first frame of every visible run."""
+    rng = np.random.default_rng(CLICK_SEED)
+    vis = truth.visible
+    starts = vis & ~np.concatenate([np.zeros_like(vis[:, :1]), vis[:, :-1]], axis=1)
+    out: list[dict] = [{} for _ in range(vis.shape[0])]
+    for c, t, k in zip(*np.nonzero(starts)):
+        x, y = truth.points2d_px[c, t, k] + rng.normal(0.0, CLICK_SIGMA_PX, 2)
+        out[c].setdefault(int(k), []).append((int(t), float(x), float(y)))
+    return out
 
 
 def camera_frames(folder: Path, c: int):
@@ -355,8 +371,9 @@ def section_speed(cfg: dict, report: dict) -> tuple[Path, object]:
         "decode only": (run_decode, {}),
         "ours (track_camera)": (run_ours, {"totals": None}),
     }
-    if hasattr(vision, "CachedFrames"):
-        methods["ours, CachedFrames"] = (run_ours_cached, {"decoded": None})
+    run_seeds = run_start_seeds(truth)
+    methods["ours, CachedFrames"] = (run_ours_cached, {"decoded": None})
+    methods[RUN_CLICKS] = (run_ours_run_clicks, {"decoded": None, "run_seeds": None})
     methods |= {
         "skimage match_template": (run_skimage, {"half_px": half, "radius_px": radius}),
         "OpenCV CSRT": (run_csrt, {"half_px": half}),
@@ -371,7 +388,8 @@ def section_speed(cfg: dict, report: dict) -> tuple[Path, object]:
                 if m == "OpenCV CSRT" and rep >= cfg["csrt_repeats"]:
                     continue
                 frames = camera_frames(folder, c)  # opened afresh: frame 0 is decoded on opening, each time
-                kw = {k: (totals[c] if k == "totals" else decoded[c] if k == "decoded" else v) for k, v in kw.items()}
+                kw = {k: (totals[c] if k == "totals" else decoded[c] if k == "decoded"
+                          else run_seeds[c] if k == "run_seeds" else v) for k, v in kw.items()}
                 seconds, out = _timed(fn, frames, per_cam[c], K, **kw)
                 best[m][c] = min(best[m][c], seconds)
                 if out is not None and rep == 0:
@@ -393,7 +411,23 @@ def section_speed(cfg: dict, report: dict) -> tuple[Path, object]:
             xy, st, sig = results[m]
             row["accuracy"] = _accuracy(xy, st, sig, truth).as_dict()
         rows.append(row)
+    primitives = {}
+    for m in ("ours, CachedFrames", RUN_CLICKS):  # one more run each, with the OpenCV calls timed
+        fn, kw = methods[m]
+        calls, secs = {}, {}
+        for c in range(C):
+            kw_c = {k: (run_seeds[c] if k == "run_seeds" else []) for k in kw}
+            with PrimitiveClock() as clock:
+                fn(camera_frames(folder, c), per_cam[c], K, **kw_c)
+            for n in clock.NAMES:
+                calls[n] = calls.get(n, 0) + clock.calls[n]
+                secs[n] = secs.get(n, 0.0) + clock.seconds[n]
+        primitives[m] = {"calls": calls, "seconds": secs,
+                         "pct_of_decode": {n: 100 * v / decode_s for n, v in secs.items()}}
+        log(f"  {m}: " + ", ".join(f"cv2.{n} {calls[n]} calls {secs[n]:.2f} s ({100 * secs[n] / decode_s:.0f} % "
+                                    "of decoding)" for n in clock.NAMES))
     report["speed"] = {"trial": str(folder.relative_to(REPO)), "render_s": rt, "n_cameras": C, "n_frames": T,
+                       "primitives": primitives, "n_run_clicks": sum(len(v) for d in run_seeds for v in d.values()),
                        "n_landmarks": K, "image_size": list(cfg["speed_image_size"]),
                        "baseline_template_half_px": half, "baseline_search_radius_px": radius,
                        "ours_frames_decoded_per_camera": n_decoded,

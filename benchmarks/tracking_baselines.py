@@ -1,7 +1,9 @@
 """The trackers compared in ``bench_tracking.py``'s speed section, each in the same decode-and-track loop.
 
 ``run_decode`` only decodes; ``run_ours`` / ``run_ours_cached`` are
-``vision.track_camera`` on a plain and a decode-once frame source; the
+``vision.track_camera`` on a plain and a decode-once frame source
+(``run_ours_run_clicks``: with a click at every visible run's start), and
+:class:`PrimitiveClock` times the OpenCV calls inside a run; the
 baselines start at each landmark's click and run forward: ``run_hold``
 holds the click, ``run_skimage`` matches the click's template with
 ``skimage.feature.match_template`` around the last position (sub-pixel by
@@ -49,6 +51,53 @@ def run_ours_cached(frames, seeds, K, *, decoded: list):
     finally:
         cached.close()
     return r.xy_px, r.status, r.sigma_px
+
+
+def run_ours_run_clicks(frames, seeds, K, *, decoded: list, run_seeds: dict):
+    """``run_ours_cached`` seeded with a click at the start of every visible run (``run_seeds``), not ``seeds``.
+
+    Nearly every visible sample is then tracked, so this is the tracker's
+    cost at the coverage the issue asks for, without the completion stage.
+    """
+    return run_ours_cached(frames, run_seeds, K, decoded=decoded)
+
+
+class PrimitiveClock:
+    """Time spent inside the OpenCV calls the tracker's matching is made of, while the context is open.
+
+    ``cv2.matchTemplate`` (the correlation) and ``cv2.blur`` (the contrast
+    check's window means) are wrapped for the duration; ``calls`` and
+    ``seconds`` per name. The wrapper's own cost (two ``perf_counter``
+    calls) is well under a microsecond per call.
+    """
+
+    NAMES = ("matchTemplate", "blur")
+
+    def __enter__(self):
+        import time
+
+        self.calls = dict.fromkeys(self.NAMES, 0)
+        self.seconds = dict.fromkeys(self.NAMES, 0.0)
+        self._orig = {n: getattr(cv2, n) for n in self.NAMES}
+
+        def wrap(name, fn):
+            def timed(*a, **kw):
+                t0 = time.perf_counter()
+                try:
+                    return fn(*a, **kw)
+                finally:
+                    self.seconds[name] += time.perf_counter() - t0
+                    self.calls[name] += 1
+            return timed
+
+        for n, fn in self._orig.items():
+            setattr(cv2, n, wrap(n, fn))
+        return self
+
+    def __exit__(self, *exc):
+        for n, fn in self._orig.items():
+            setattr(cv2, n, fn)
+        return False
 
 
 def run_hold(frames, seeds, K):

@@ -164,6 +164,19 @@ def markdown(report: dict) -> str:
                 f"skimage searches {sp['baseline_search_radius_px']} px around the last position, refines with "
                 "`vision.subpixel_peak` and never flags; CSRT flags only when its `update` fails.", "",
                 speed_table(sp)]
+        prim = sp.get("primitives")
+        if prim:
+            out += ["", "Time inside the OpenCV calls that the matching is made of, measured in one more run of "
+                    "each (`cv2.matchTemplate`: the correlation; `cv2.blur`: the contrast check), as a share of "
+                    "the decode-only time. The second row clicks every landmark at the first frame of each of its "
+                    f"visible runs ({sp['n_run_clicks']} clicks), so nearly every visible sample is tracked: "
+                    "the cost of tracking at the coverage asked for, without the completion stage.", "",
+                    "| method | cv2.matchTemplate calls | s | % of decoding | cv2.blur calls | s | % of decoding |",
+                    "|---|---|---|---|---|---|---|"]
+            for m, p in prim.items():
+                out.append(f"| {m} | " + " | ".join(
+                    f"{p['calls'][n]} | {p['seconds'][n]:.2f} | {p['pct_of_decode'][n]:.0f} %"
+                    for n in ("matchTemplate", "blur")) + " |")
     if "scaling" in report:
         sc = report["scaling"]
         out += ["", "## c. Scaling to 2 processes", "",
