@@ -130,8 +130,8 @@ QUICK = {
 }
 #: The trials of section a (options over BASE_SYNTH): the default two cameras, and three at 120 degrees.
 ACCURACY_TRIALS = {"accuracy": {}, "accuracy-3cam": {"n_cameras": 3, "angle_deg": 120.0}}
-#: The speed section's row for the tracker's cost at full coverage (a click at every visible run's start).
-RUN_CLICKS = "ours, CachedFrames, a click per visible run"
+#: The speed section's row for the tracker's cost at full coverage (a click in every visible run).
+RUN_CLICKS = "ours, CachedFrames, a click in every visible run"
 RENDERED: list[tuple[str, float]] = []  # (trial folder, seconds) rendered by this run (the others were cached)
 
 
@@ -179,14 +179,23 @@ def seeds_for(truth) -> list[dict]:
 
 
 def run_start_seeds(truth) -> list[dict]:
-    """Per camera, a simulated click (truth + N(0, CLICK_SIGMA_PX)) at the first frame of every visible run."""
+    """Per camera, a simulated click (truth + N(0, CLICK_SIGMA_PX)) in the middle frame of every visible run.
+
+    The middle, not the first frame: at a run's first frame the marker is
+    often still half behind a limb, where an operator would not click.
+    """
     rng = np.random.default_rng(CLICK_SEED)
     vis = truth.visible
-    starts = vis & ~np.concatenate([np.zeros_like(vis[:, :1]), vis[:, :-1]], axis=1)
-    out: list[dict] = [{} for _ in range(vis.shape[0])]
-    for c, t, k in zip(*np.nonzero(starts)):
-        x, y = truth.points2d_px[c, t, k] + rng.normal(0.0, CLICK_SIGMA_PX, 2)
-        out[c].setdefault(int(k), []).append((int(t), float(x), float(y)))
+    C, T, K = vis.shape
+    out: list[dict] = [{} for _ in range(C)]
+    for c in range(C):
+        for k in range(K):
+            padded = np.concatenate([[False], vis[c, :, k], [False]])
+            edges = np.flatnonzero(padded[1:] != padded[:-1])
+            for a, b in zip(edges[::2], edges[1::2]):
+                t = int((a + b - 1) // 2)
+                x, y = truth.points2d_px[c, t, k] + rng.normal(0.0, CLICK_SIGMA_PX, 2)
+                out[c].setdefault(k, []).append((t, float(x), float(y)))
     return out
 
 

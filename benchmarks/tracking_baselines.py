@@ -2,7 +2,7 @@
 
 ``run_decode`` only decodes; ``run_ours`` / ``run_ours_cached`` are
 ``vision.track_camera`` on a plain and a decode-once frame source
-(``run_ours_run_clicks``: with a click at every visible run's start), and
+(``run_ours_run_clicks``: with a click in every visible run), and
 :class:`PrimitiveClock` times the OpenCV calls inside a run; the
 baselines start at each landmark's click and run forward: ``run_hold``
 holds the click, ``run_skimage`` matches the click's template with
@@ -54,7 +54,7 @@ def run_ours_cached(frames, seeds, K, *, decoded: list):
 
 
 def run_ours_run_clicks(frames, seeds, K, *, decoded: list, run_seeds: dict):
-    """``run_ours_cached`` seeded with a click at the start of every visible run (``run_seeds``), not ``seeds``.
+    """``run_ours_cached`` seeded with a click in every visible run (``run_seeds``), not ``seeds``.
 
     Nearly every visible sample is then tracked, so this is the tracker's
     cost at the coverage the issue asks for, without the completion stage.

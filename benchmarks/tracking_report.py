@@ -168,7 +168,7 @@ def markdown(report: dict) -> str:
         if prim:
             out += ["", "Time inside the OpenCV calls that the matching is made of, measured in one more run of "
                     "each (`cv2.matchTemplate`: the correlation; `cv2.blur`: the contrast check), as a share of "
-                    "the decode-only time. The second row clicks every landmark at the first frame of each of its "
+                    "the decode-only time. The second row clicks every landmark in the middle frame of each of its "
                     f"visible runs ({sp['n_run_clicks']} clicks), so nearly every visible sample is tracked: "
                     "the cost of tracking at the coverage asked for, without the completion stage.", "",
                     "| method | cv2.matchTemplate calls | s | % of decoding | cv2.blur calls | s | % of decoding |",

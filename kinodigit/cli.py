@@ -128,6 +128,7 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "cmd_track",
     "calibrate",
     "export",
+    "cmd_review",
 )
 
 

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import tomli_w
 
-from calib import atomic_write_text
+from calib import Status, atomic_write_text
 
 __all__ = [
     "TRIAL_FORMAT_VERSION",
@@ -37,6 +37,8 @@ __all__ = [
 
 TRIAL_FORMAT_VERSION = 1
 SEEDS_COLUMNS = ("camera", "frame", "landmark", "x_px", "y_px")
+#: The values of the optional ``status`` column of ``seeds.csv`` (empty means ``seeded``).
+SEED_STATUSES = {"seeded": int(Status.SEEDED), "corrected": int(Status.CORRECTED)}
 
 
 class TrialError(ValueError):
@@ -86,7 +88,11 @@ class TrialSpec:
 
 @dataclass(frozen=True)
 class Seed:
-    """One manual click: ``camera`` and ``landmark`` are indices into the trial's lists."""
+    """One manual click: ``camera`` and ``landmark`` are indices into the trial's lists.
+
+    ``status`` is ``Status.SEEDED`` (a seed) or ``Status.CORRECTED`` (a
+    person's correction of a tracked sample); both are key frames.
+    """
 
     camera: int
     frame: int
@@ -94,6 +100,7 @@ class Seed:
     x_px: float
     y_px: float
     line: int = 0
+    status: int = int(Status.SEEDED)
 
 
 def _load_toml(path: Path) -> dict:
@@ -283,6 +290,9 @@ def read_seeds(folder, spec: TrialSpec) -> tuple[Seed, ...]:
             raise TrialError(
                 f"{where}: landmark {row['landmark']!r} is not in trial.toml (expected one of {', '.join(lms)})"
             )
+        kind = row.get("status", "") or "seeded"
+        if kind not in SEED_STATUSES:
+            raise TrialError(f"{where}: status: expected {' or '.join(SEED_STATUSES)} (or empty), got {kind!r}")
         seed = Seed(
             cams[row["camera"]],
             _int(row["frame"], "frame", where),
@@ -290,6 +300,7 @@ def read_seeds(folder, spec: TrialSpec) -> tuple[Seed, ...]:
             _float(row["x_px"], "x_px", where),
             _float(row["y_px"], "y_px", where),
             line,
+            SEED_STATUSES[kind],
         )
         key = (seed.camera, seed.frame, seed.landmark)
         if key in seen:
@@ -305,20 +316,35 @@ def read_seeds(folder, spec: TrialSpec) -> tuple[Seed, ...]:
 
 
 def write_seeds(folder, seeds, spec: TrialSpec) -> Path:
-    """Write ``folder/seeds.csv`` atomically, sorted by camera (trial order), frame, landmark."""
-    lines = [",".join(SEEDS_COLUMNS)]
+    """Write ``folder/seeds.csv`` atomically, sorted by camera (trial order), frame, landmark.
+
+    The ``status`` column (``seeded`` or ``corrected``) is written when any
+    seed is a correction.
+    """
+    names = {v: k for k, v in SEED_STATUSES.items()}
+    bad = [s.status for s in seeds if s.status not in names]
+    if bad:
+        raise ValueError(f"seeds: status: expected Status.SEEDED or Status.CORRECTED, got {bad[0]!r}")
+    with_status = any(s.status != Status.SEEDED for s in seeds)  # the column is written once there is a correction
+    lines = [",".join((*SEEDS_COLUMNS, "status") if with_status else SEEDS_COLUMNS)]
     for s in sorted(seeds, key=lambda s: (s.camera, s.frame, s.landmark)):
         lines.append(
-            f"{spec.cameras[s.camera].name},{s.frame},{spec.landmarks[s.landmark]},{s.x_px!r},{s.y_px!r}"
+            f"{spec.cameras[s.camera].name},{s.frame},{spec.landmarks[s.landmark]},{float(s.x_px)!r},"
+            f"{float(s.y_px)!r}" + (f",{names[s.status]}" if with_status else "")
         )
     return atomic_write_text(Path(folder) / "seeds.csv", "\n".join(lines) + "\n")
 
 
-def seeds_by_camera(seeds, n_cameras: int) -> list[dict[int, list[tuple[int, float, float]]]]:
-    """Group seeds for the tracker: per camera, ``landmark -> [(frame, x_px, y_px), ...]``."""
-    out: list[dict[int, list[tuple[int, float, float]]]] = [{} for _ in range(n_cameras)]
+def seeds_by_camera(seeds, n_cameras: int) -> list[dict[int, list[tuple]]]:
+    """Group seeds for the tracker: per camera, ``landmark -> [(frame, x_px, y_px), ...]``.
+
+    A correction is ``(frame, x_px, y_px, Status.CORRECTED)``: the tracker
+    keeps that status for the key frame.
+    """
+    out: list[dict[int, list[tuple]]] = [{} for _ in range(n_cameras)]
     for s in seeds:
-        out[s.camera].setdefault(s.landmark, []).append((s.frame, s.x_px, s.y_px))
+        key = (s.frame, s.x_px, s.y_px) if s.status == Status.SEEDED else (s.frame, s.x_px, s.y_px, int(s.status))
+        out[s.camera].setdefault(s.landmark, []).append(key)
     for per_cam in out:
         for clicks in per_cam.values():
             clicks.sort()

@@ -30,15 +30,17 @@ __all__ = ["retrack_camera"]
 
 
 def retrack_camera(frames, result: TrackResult, seeds, *, landmark: int, frame: int, xy_px,
-                   status: int = int(Status.CORRECTED), settings: TrackerSettings | None = None) -> TrackResult:
+                   status: int = int(Status.CORRECTED), settings: TrackerSettings | None = None,
+                   progress=None) -> TrackResult:
     """Re-track one landmark from a corrected point, leaving every other sample as it was.
 
     The correction becomes a key frame (``status``, default ``CORRECTED``).
     From it the landmark is tracked forwards and backwards until the next
     key frame of that landmark in each direction, or until the new track
     agrees with the old one (both confident, within ``fb_tolerance_px``)
-    in two consecutive frames; samples beyond are kept. Other landmarks'
-    confident samples are places taken, as during tracking.
+    in two consecutive frames; those two and the samples beyond are kept as
+    they were. Other landmarks' confident samples are places taken, as
+    during tracking.
 
     Parameters
     ----------
@@ -56,6 +58,9 @@ def retrack_camera(frames, result: TrackResult, seeds, *, landmark: int, frame: 
     status : int
         ``Status.CORRECTED`` (a person's correction) or another key status.
     settings : TrackerSettings, optional
+    progress : callable (done, total), optional
+        Called after each frame a pass processes (``total`` is the number
+        of frames: an upper bound, since the passes stop early).
 
     Returns
     -------
@@ -74,7 +79,7 @@ def retrack_camera(frames, result: TrackResult, seeds, *, landmark: int, frame: 
     >>> new.status[:, 0].tolist(), new.xy_px[:, 0, 0].round(2).tolist()
     ([1, 3, 3, 2, 3, 3], [20.0, 21.5, 23.0, 24.5, 26.0, 27.5])
     """
-    s, n_frames, size = _check_common(frames, settings, result.n_landmarks, None)
+    s, n_frames, size = _check_common(frames, settings, result.n_landmarks, progress)
     if not isinstance(result, TrackResult):
         raise TypeError(f"result: expected a TrackResult, got {type(result).__name__}")
     if result.n_frames != n_frames:
@@ -97,8 +102,15 @@ def retrack_camera(frames, result: TrackResult, seeds, *, landmark: int, frame: 
     others = _Arrays(old.xy.copy(), old.score.copy(), old.sigma.copy(), old.status.copy())
     others.status[:, k] = int(Status.MISSING)
     changed = [f]
+    done = [0]
+
+    def tick():
+        done[0] += 1
+        if progress is not None:
+            progress(min(done[0], n_frames), n_frames)
+
     for step in (1, -1):
-        agree = [0]
+        agree = [0, None]  # frames in a row the new track agrees with the old one, and the first of them
 
         def stop(j, t, arr, step=step, agree=agree):
             if t == f:
@@ -108,12 +120,15 @@ def retrack_camera(frames, result: TrackResult, seeds, *, landmark: int, frame: 
             ok = (arr.status[t, j] == Status.TRACKED and old.status[t, j] in CONFIDENT
                   and math.dist(arr.xy[t, j], old.xy[t, j]) <= s.fb_tolerance_px)
             agree[0] = agree[0] + 1 if ok else 0
+            agree[1] = (t if agree[0] == 1 else agree[1]) if ok else None
             return agree[0] >= 2
 
         part = _run_pass(frames, {k: keys_k}, start=f, step=step, shape=shape, settings=s, other=others,
-                         stop=stop, skipped=skipped)
+                         stop=stop, skipped=skipped, tick=tick)
+        kept_from = agree[1] if agree[0] >= 2 else None  # the old samples it agreed with stay as they were
         t = f + step
-        while 0 <= t < n_frames and t not in keys_k and part.status[t, k] != Status.MISSING:
+        while (0 <= t < n_frames and t not in keys_k and t != kept_from
+               and part.status[t, k] != Status.MISSING):
             new.store(t, k, part.status[t, k], part.xy[t, k], part.score[t, k], part.sigma[t, k])
             changed.append(t)
             t += step

@@ -32,3 +32,38 @@ def small_trial(small_trial_template, tmp_path):
     dest = tmp_path / "trial"
     shutil.copytree(small_trial_template, dest)
     return dest
+
+
+@pytest.fixture(scope="session")
+def tracked_trial_template(small_trial_template, tmp_path_factory):
+    """The small trial with ``out/tracks2d.csv`` from ``vision.track_camera`` per camera (for the review tests)."""
+    import numpy as np
+
+    from kinodigit import read_seeds, seeds_by_camera, write_tracks2d
+    from kinodigit.trial import frames_path
+    from vision import open_frames, track_camera
+
+    dest = tmp_path_factory.mktemp("tracked") / "trial"
+    shutil.copytree(small_trial_template, dest)
+    spec = read_trial(dest)
+    truth = load_truth(dest)
+    per_cam = seeds_by_camera(read_seeds(dest, spec), len(spec.cameras))
+    C, T, K = truth.visible.shape
+    xy, score, sigma = np.full((C, T, K, 2), np.nan), np.full((C, T, K), np.nan), np.full((C, T, K), np.nan)
+    status = np.zeros((C, T, K), np.int8)
+    for c, src in enumerate(spec.cameras):
+        frames = open_frames(frames_path(dest, src), camera=src.name)
+        r = track_camera(frames, per_cam[c], n_landmarks=K)
+        frames.close()
+        xy[c], score[c], sigma[c], status[c] = r.xy_px, r.score, r.sigma_px, r.status
+    (dest / "out").mkdir(exist_ok=True)
+    write_tracks2d(dest / "out" / "tracks2d.csv", spec, xy, score, sigma, status)
+    return dest
+
+
+@pytest.fixture
+def tracked_trial(tracked_trial_template, tmp_path):
+    """A private copy of the tracked small trial."""
+    dest = tmp_path / "tracked"
+    shutil.copytree(tracked_trial_template, dest)
+    return dest

@@ -1,5 +1,6 @@
 import pytest
 
+from calib import Status
 from kinodigit import (
     CameraSource,
     Seed,
@@ -7,6 +8,7 @@ from kinodigit import (
     TrialSpec,
     read_seeds,
     read_trial,
+    seeds_by_camera,
     write_seeds,
     write_trial,
 )
@@ -31,6 +33,19 @@ def test_seeds_round_trip_exact(tmp_path):
     assert sorted((s.camera, s.frame, s.landmark, s.x_px, s.y_px) for s in back) == sorted(
         (s.camera, s.frame, s.landmark, s.x_px, s.y_px) for s in seeds
     )
+
+
+def test_seeds_with_corrections_round_trip_and_reach_the_tracker_as_key_frames(tmp_path):
+    seeds = [Seed(1, 4, 2, 10.125, 20.5), Seed(1, 9, 2, 11.0, 21.0, status=int(Status.CORRECTED))]
+    write_seeds(tmp_path, seeds, SPEC)
+    assert (tmp_path / "seeds.csv").read_text().splitlines()[0].endswith(",status")
+    back = read_seeds(tmp_path, SPEC)
+    assert [(s.frame, s.status) for s in back] == [(4, int(Status.SEEDED)), (9, int(Status.CORRECTED))]
+    assert seeds_by_camera(back, 2)[1] == {2: [(4, 10.125, 20.5), (9, 11.0, 21.0, int(Status.CORRECTED))]}
+    write_seeds(tmp_path, seeds[:1], SPEC)  # seeds only: the documented five columns
+    assert (tmp_path / "seeds.csv").read_text().splitlines()[0] == "camera,frame,landmark,x_px,y_px"
+    with pytest.raises(ValueError, match="seeds: status: expected Status.SEEDED or Status.CORRECTED, got 3"):
+        write_seeds(tmp_path, [Seed(0, 0, 0, 1.0, 1.0, status=int(Status.TRACKED))], SPEC)
 
 
 def test_seeds_bom_and_windows_line_ends(tmp_path):
@@ -89,6 +104,8 @@ HEADER = "camera,frame,landmark,x_px,y_px\n"
         ("camera,frame,landmark,x,y\n", "missing columns x_px, y_px"),
         ("", "empty file"),
         (HEADER, "no seeds"),
+        ("camera,frame,landmark,x_px,y_px,status\nA,0,r_wrist,1,2,tracked\n",
+         "line 2: status: expected seeded or corrected \\(or empty\\), got 'tracked'"),
     ],
 )
 def test_bad_seeds(tmp_path, text, match):

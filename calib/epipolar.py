@@ -1,0 +1,116 @@
+"""Epipolar curves: where a point seen by one camera can be in another camera's image.
+
+A point at ``(x, y)`` px in camera A lies on A's viewing ray; every world
+point of that ray projects into camera B onto A's epipolar line in B. With
+lens distortion the "line" is a curve, so it is returned as a polyline. The
+part of the ray from ``near_m`` to ``far_m`` that is in front of B has a
+straight ideal (undistorted) image in B; that segment is clipped to the
+field where B's distortion model holds (1.2 times the ideal radius of the
+image corners: the polynomial folds back beyond), sampled evenly, distorted
+and kept where it falls in B's image.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from calib.camera import (
+    Camera,
+    _check_camera,
+    _distort_normalized,
+    _from_normalized,
+    pixel_rays,
+    undistort_points,
+)
+
+__all__ = ["epipolar_curve"]
+
+
+def epipolar_curve(point_px, camera_from: Camera, camera_to: Camera, *, near_m: float = 0.5,
+                   far_m: float = 1000.0, n_points: int = 200, margin_px: float = 0.0) -> np.ndarray:
+    """Epipolar curve in ``camera_to`` of a point seen by ``camera_from``.
+
+    Parameters
+    ----------
+    point_px : (2,) float, px
+        Distorted image point ``(x, y)`` in ``camera_from`` (origin at the
+        centre of the top-left pixel).
+    camera_from, camera_to : Camera
+        The camera that sees the point and the camera to draw in.
+    near_m, far_m : float, m
+        Range of distances along the viewing ray (``0 < near_m < far_m``).
+    n_points : int
+        Samples along the ray (>= 2).
+    margin_px : float, px
+        Keep projected samples up to this far outside ``camera_to``'s image.
+
+    Returns
+    -------
+    (N, 2) float ndarray, px
+        Distorted image points of ``camera_to`` in order of increasing
+        distance; empty (``(0, 2)``) when no part of the ray is seen.
+
+    Examples
+    --------
+    >>> from calib import look_at_camera, project
+    >>> a = look_at_camera("A", position_m=(10, 0, 1), target_m=(0, 0, 1), focal_px=800, image_size=(640, 480))
+    >>> b = look_at_camera("B", position_m=(0, 10, 1), target_m=(0, 0, 1), focal_px=800, image_size=(640, 480))
+    >>> pt = project(np.array([[0.0, 0.0, 1.0]]), a)[0]   # the origin, seen by A
+    >>> curve = epipolar_curve(pt, a, b)
+    >>> q = project(np.array([[0.0, 0.0, 1.0]]), b)[0]    # ... and by B: on the curve (a line, no distortion)
+    >>> (u, v), w = curve[-1] - curve[0], q - curve[0]
+    >>> round(float(abs(u * w[1] - v * w[0]) / np.hypot(u, v)), 6)
+    0.0
+    """
+    cam_a, cam_b = _check_camera(camera_from), _check_camera(camera_to)
+    p = np.asarray(point_px, dtype=float)
+    if p.shape != (2,) or not np.all(np.isfinite(p)):
+        raise ValueError(f"point_px: expected a finite (x, y) point in px, got {point_px!r}")
+    if not (math.isfinite(near_m) and math.isfinite(far_m) and 0 < near_m < far_m):
+        raise ValueError(f"near_m, far_m: expected 0 < near_m < far_m, got {near_m!r}, {far_m!r}")
+    if isinstance(n_points, bool) or not isinstance(n_points, int) or n_points < 2:
+        raise ValueError(f"n_points: expected an integer >= 2, got {n_points!r}")
+    if not (math.isfinite(margin_px) and margin_px >= 0):
+        raise ValueError(f"margin_px: expected a number >= 0, got {margin_px!r}")
+    direction = pixel_rays(p, cam_a)
+    P0 = cam_b.R @ cam_a.center_m + cam_b.t  # the ray in camera B coordinates: P0 + lam * D
+    D = cam_b.R @ direction
+    lo, hi, eps = near_m, far_m, 1e-6
+    if abs(D[2]) < 1e-15:
+        if P0[2] <= eps:
+            return np.zeros((0, 2))
+    elif D[2] > 0:
+        lo = max(lo, (eps - P0[2]) / D[2])
+    else:
+        hi = min(hi, (eps - P0[2]) / D[2])
+    if not lo < hi:
+        return np.zeros((0, 2))  # the ray is behind camera B
+    # between lo and hi the ray's ideal image in B is the straight segment n0 -> n1 (no pole: z > 0)
+    n0, n1 = (P0[:2] + lo * D[:2]) / (P0[2] + lo * D[2]), (P0[:2] + hi * D[:2]) / (P0[2] + hi * D[2])
+    # keep the part within 1.2 times the widest ideal radius of B's image corners: the distortion
+    # polynomial folds back farther out, and nothing there is in the image
+    w, h = cam_b.image_size
+    corners = undistort_points(np.array([[-0.5, -0.5], [w - 0.5, -0.5], [-0.5, h - 0.5], [w - 0.5, h - 0.5]]), cam_b)
+    r_max = 1.2 * np.max(np.hypot((corners[:, 0] - cam_b.cx_px) / cam_b.fx_px,
+                                  (corners[:, 1] - cam_b.cy_px) / cam_b.fy_px))
+    d = n1 - n0
+    qa, qb, qc = d @ d, 2.0 * (n0 @ d), n0 @ n0 - r_max**2
+    if qa < 1e-30:
+        s0, s1 = (0.0, 1.0) if qc <= 0 else (1.0, 0.0)
+    else:
+        disc = qb * qb - 4 * qa * qc
+        if disc <= 0:
+            return np.zeros((0, 2))
+        root = math.sqrt(disc)
+        s0, s1 = max((-qb - root) / (2 * qa), 0.0), min((-qb + root) / (2 * qa), 1.0)
+    if not s0 < s1:
+        return np.zeros((0, 2))
+    ideal = n0 + np.linspace(s0, s1, n_points)[:, None] * d
+    if cam_b.has_distortion:
+        ideal = _distort_normalized(ideal, cam_b.dist12)
+    img = _from_normalized(ideal, cam_b)
+    inside = ((img[:, 0] >= -0.5 - margin_px) & (img[:, 0] <= w - 0.5 + margin_px)
+              & (img[:, 1] >= -0.5 - margin_px) & (img[:, 1] <= h - 0.5 + margin_px) & np.all(np.isfinite(img), 1))
+    return img[inside]

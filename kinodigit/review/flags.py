@@ -1,0 +1,94 @@
+"""The samples a person should look at, in the order the review page steps through them.
+
+:func:`flagged_samples` turns a trial's 2-D tracks (and, when a run has
+made them, its 3-D points and segment-length checks) into a list of runs of
+doubtful samples: lost, flagged by the tracker (a doubtful match, a
+forward-backward disagreement, a run the other cameras contradict: status
+``predicted``), tracked with a large ``sigma_px``, a large ray gap, or a
+segment-length outlier.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from calib import Status
+
+__all__ = ["flagged_samples"]
+
+
+def _runs(mask: np.ndarray):
+    """(start, length) of the runs of True in a 1-D bool array."""
+    padded = np.concatenate([[False], mask, [False]])
+    edges = np.flatnonzero(padded[1:] != padded[:-1])
+    return [(int(a), int(b - a)) for a, b in zip(edges[::2], edges[1::2])]
+
+
+def flagged_samples(status, sigma_px, *, ray_gap_m=None, segment_frames=None, max_sigma_px: float = 0.5,
+                    max_ray_gap_m: float = 0.02) -> list[dict]:
+    """Runs of samples to review, ordered by frame, then camera, then landmark.
+
+    Parameters
+    ----------
+    status : (C, T, K) int ndarray
+        Sample statuses (``calib.Status`` codes) of every camera.
+    sigma_px : (C, T, K) float ndarray, px
+        The tracker's uncertainty of each sample.
+    ray_gap_m : (T, K) float ndarray, m, optional
+        Ray gap of each triangulated point (NaN where none).
+    segment_frames : mapping landmark index -> iterable of frames, optional
+        Frames where a segment of that landmark broke the segment-length check.
+    max_sigma_px : float, px
+        A tracked sample with a larger ``sigma_px`` is flagged "uncertain".
+    max_ray_gap_m : float, m
+        A point whose rays pass farther apart is flagged "ray gap".
+
+    Returns
+    -------
+    list of dict
+        ``{"camera": c or None (3-D flags), "landmark": k, "frame": first
+        frame, "frames": run length, "why": "lost" | "flagged" |
+        "uncertain" | "ray gap" | "segment length"}``. Lost runs are only
+        listed for landmarks tracked somewhere in that camera.
+
+    Examples
+    --------
+    >>> st = np.full((1, 6, 1), int(Status.TRACKED)); st[0, 2:4, 0] = int(Status.LOST)
+    >>> [(f["frame"], f["frames"], f["why"]) for f in flagged_samples(st, np.full((1, 6, 1), 0.1))]
+    [(2, 2, 'lost')]
+    """
+    st = np.asarray(status)
+    sg = np.asarray(sigma_px, dtype=float)
+    if st.ndim != 3 or sg.shape != st.shape:
+        raise ValueError(f"status, sigma_px: expected two (C, T, K) arrays of one shape, got {st.shape} and {sg.shape}")
+    if not (math.isfinite(max_sigma_px) and max_sigma_px > 0):
+        raise ValueError(f"max_sigma_px: expected a number > 0, got {max_sigma_px!r}")
+    C, T, K = st.shape
+    out = []
+    tracked = np.isin(st, (int(Status.SEEDED), int(Status.CORRECTED), int(Status.TRACKED)))
+    for c in range(C):
+        for k in range(K):
+            if not tracked[c, :, k].any():
+                continue
+            checks = (("lost", st[c, :, k] == int(Status.LOST)), ("flagged", st[c, :, k] == int(Status.PREDICTED)),
+                      ("uncertain", (st[c, :, k] == int(Status.TRACKED)) & (sg[c, :, k] > max_sigma_px)))
+            for why, mask in checks:
+                out += [{"camera": c, "landmark": k, "frame": a, "frames": n, "why": why} for a, n in _runs(mask)]
+    if ray_gap_m is not None:
+        gap = np.asarray(ray_gap_m, dtype=float)
+        if gap.shape != (T, K):
+            raise ValueError(f"ray_gap_m: expected shape ({T}, {K}), got {gap.shape}")
+        with np.errstate(invalid="ignore"):
+            big = gap > max_ray_gap_m
+        for k in range(K):
+            out += [{"camera": None, "landmark": k, "frame": a, "frames": n, "why": "ray gap"}
+                    for a, n in _runs(big[:, k])]
+    for k, frames in (segment_frames or {}).items():
+        mask = np.zeros(T, bool)
+        mask[[f for f in frames if 0 <= f < T]] = True
+        out += [{"camera": None, "landmark": int(k), "frame": a, "frames": n, "why": "segment length"}
+                for a, n in _runs(mask)]
+    out.sort(key=lambda f: (f["frame"], -1 if f["camera"] is None else f["camera"], f["landmark"], f["why"]))
+    return out

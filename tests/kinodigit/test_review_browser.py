@@ -1,0 +1,174 @@
+"""The review page in Debian's Chromium, driven by Playwright: clicks land where they are made, and are kept.
+
+``.ci/run`` installs Chromium; without it these tests are skipped (and
+``.ci/run`` fails first, so CI never skips them).
+"""
+
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from kinodigit import load_truth, read_seeds, read_trial, read_tracks2d, write_tracks2d
+from kinodigit.review import ReviewServer
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (.ci/run installs it)")
+
+
+@pytest.fixture
+def page_on(tracked_trial):
+    from playwright.sync_api import sync_playwright
+
+    server = ReviewServer(tracked_trial).start()
+    errors = []
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox", "--disable-gpu"])
+        page = browser.new_page(viewport={"width": 1280, "height": 860})
+        page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.goto(server.url)
+        page.wait_for_function("window.kd && window.kd.ready === true", timeout=30_000)
+        try:
+            yield page, tracked_trial, errors
+        finally:
+            browser.close()
+            server.stop()
+
+
+def _settle(page):
+    """Wait until every edit the page sent has been answered."""
+    page.wait_for_function("window.kd.pending === 0", timeout=30_000)
+
+
+def _seed(folder, camera, frame, landmark):
+    spec = read_trial(folder)
+    rows = [(s.x_px, s.y_px) for s in read_seeds(folder, spec) if (s.camera, s.frame, s.landmark) ==
+            (camera, frame, landmark)]
+    return rows[0] if rows else None
+
+
+def _goto(page, *, frame, landmark):
+    """Camera A (the page opens on it), ``frame`` typed into the frame box, ``landmark`` selected."""
+    page.evaluate(f"window.kd.landmark = {landmark}")
+    page.fill("#frame", str(frame))
+    page.press("#frame", "Enter")
+    page.wait_for_function(f"window.kd.frame === {frame}")
+
+
+@pytest.mark.parametrize("zoom", [1.0, 2.5, 4.0, 8.0])
+def test_a_click_lands_in_seeds_csv_within_half_a_pixel_at_any_zoom(page_on, zoom):
+    page, folder, errors = page_on
+    frame, landmark = 7, 4
+    _goto(page, frame=frame, landmark=landmark)
+    target = (201.37, 143.81)  # an arbitrary sub-pixel image point
+    page.evaluate(f"window.kd.setZoom({zoom}, 200, 150)")
+    cx, cy = page.evaluate(f"window.kd.imageToClient({target[0]}, {target[1]})")
+    page.mouse.click(cx, cy)
+    _settle(page)
+    got = _seed(folder, 0, frame, landmark)
+    assert got is not None, page.inner_text("#status")
+    # the mouse lands on a whole CSS pixel at most 0.5 screen px from the target: 0.5 / zoom image px per axis
+    assert_allclose(got, target, rtol=0, atol=0.5 / zoom + 1e-6)
+    assert errors == []
+
+
+def test_undo_two_quick_clicks_reload_and_flagged_stepping(page_on, tmp_path):
+    page, folder, errors = page_on
+    _goto(page, frame=3, landmark=0)
+    page.evaluate("window.kd.setZoom(2, 250, 180)")
+    for lm, (x, y) in ((0, (240.2, 170.6)), (1, (262.9, 190.1))):  # two clicks without waiting in between
+        page.evaluate(f"window.kd.landmark = {lm}")
+        cx, cy = page.evaluate(f"window.kd.imageToClient({x}, {y})")
+        page.mouse.click(cx, cy)
+    _settle(page)
+    assert_allclose(_seed(folder, 0, 3, 0), (240.2, 170.6), atol=0.25)  # 0.5 / zoom 2
+    assert_allclose(_seed(folder, 0, 3, 1), (262.9, 190.1), atol=0.25)
+    page.keyboard.press("z")  # undo the second
+    _settle(page)
+    assert _seed(folder, 0, 3, 1) is None and _seed(folder, 0, 3, 0) is not None
+    page.keyboard.press("Shift+ArrowRight")  # nudge the selected landmark's click (landmark 1: no click here) ...
+    _settle(page)
+    page.evaluate("window.kd.landmark = 0")
+    page.keyboard.press("Shift+ArrowRight")  # ... and landmark 0's by +0.25 px
+    _settle(page)
+    x0 = _seed(folder, 0, 3, 0)[0]
+    page.reload()
+    page.wait_for_function("window.kd && window.kd.ready === true", timeout=30_000)
+    shown = page.evaluate("Array.from(window.kd.clicks.entries())")
+    spec = read_trial(folder)
+    on_disk = {f"{s.camera}/{s.frame}/{s.landmark}": (s.x_px, s.y_px) for s in read_seeds(folder, spec)}
+    assert {k: (v["x_px"], v["y_px"]) for k, v in shown} == on_disk
+    assert on_disk["0/3/0"][0] == x0
+    flagged = page.evaluate("window.kd.flagged")
+    assert len(flagged) >= 2
+    page.keyboard.press("f")
+    page.keyboard.press("f")
+    page.wait_for_function(f"window.kd.flagIndex === 1 && window.kd.frame === {flagged[1]['frame']}")
+    assert page.evaluate("window.kd.landmark") == flagged[1]["landmark"]
+    page.keyboard.press("Shift+F")
+    page.wait_for_function(f"window.kd.flagIndex === 0 && window.kd.frame === {flagged[0]['frame']}")
+    assert errors == []
+
+
+def test_retrack_from_a_correction_and_a_click_during_it(page_on):
+    page, folder, errors = page_on
+    spec = read_trial(folder)
+    truth = load_truth(folder)
+    T = truth.visible.shape[1]
+    path = folder / "out" / "tracks2d.csv"
+    xy, score, sigma, status = read_tracks2d(path, spec, T)
+    conf = np.isin(status[0], (1, 3))
+    k = int(np.argmax(conf.sum(axis=0)))
+    f = 12
+    xy[0, f:, k] += (4.0, -3.0)  # a mistrack from frame f on
+    write_tracks2d(path, spec, xy, score, sigma, status)
+    page.reload()
+    page.wait_for_function("window.kd && window.kd.ready === true", timeout=30_000)
+    before = path.read_text().splitlines()
+    _goto(page, frame=f, landmark=k)
+    page.evaluate(f"window.kd.setZoom(6, {truth.points2d_px[0, f, k, 0]}, {truth.points2d_px[0, f, k, 1]})")
+    cx, cy = page.evaluate(f"window.kd.imageToClient({truth.points2d_px[0, f, k, 0]}, {truth.points2d_px[0, f, k, 1]})")
+    page.mouse.click(cx, cy)
+    page.keyboard.press("r")  # re-track, and at once a click on another landmark at another frame
+    other = (k + 1) % 23
+    page.evaluate(f"window.kd.landmark = {other}")
+    cx2, cy2 = page.evaluate(f"window.kd.imageToClient({truth.points2d_px[0, f, k, 0] + 3}, "
+                             f"{truth.points2d_px[0, f, k, 1] + 2})")
+    page.mouse.click(cx2, cy2)
+    page.wait_for_function("window.kd.job && window.kd.job.state !== 'running' && window.kd.pending === 0",
+                           timeout=60_000)
+    assert page.evaluate("window.kd.job.state") == "done", page.evaluate("window.kd.job")
+    assert _seed(folder, 0, f, other) is not None  # the click made during the re-track is saved
+    after = path.read_text().splitlines()
+    changed = [after[i].split(",") for i, (a, b) in enumerate(zip(before, after)) if a != b]
+    assert changed and {(r[0], r[2]) for r in changed} == {("A", spec.landmarks[k])}
+    assert min(int(r[1]) for r in changed) == f  # only from the corrected frame on
+    new_xy, _, _, new_st = read_tracks2d(path, spec, T)
+    ok = truth.visible[0, f:, k] & np.isin(new_st[0, f:, k], (1, 2, 3))
+    assert ok.sum() >= 5
+    assert np.max(np.hypot(*(new_xy[0, f:, k] - truth.points2d_px[0, f:, k])[ok].T)) < 0.5
+    assert errors == []
+
+
+def test_screenshot_of_the_page(page_on):
+    """Saved for a person to look at: in ``KINODIGIT_SCREENSHOT_DIR`` if set (``docs/images`` in the README)."""
+    page, folder, errors = page_on
+    truth = load_truth(folder)
+    _goto(page, frame=10, landmark=9)
+    x, y = truth.points2d_px[0, 10, 9]
+    page.evaluate(f"window.kd.setZoom(1.6, {x}, {y})")
+    page.mouse.move(*page.evaluate(f"window.kd.imageToClient({x + 1.2}, {y - 0.7})"))
+    page.wait_for_timeout(300)
+    out = Path(os.environ.get("KINODIGIT_SCREENSHOT_DIR", folder))
+    out.mkdir(parents=True, exist_ok=True)
+    shot = page.screenshot(path=str(out / "review.png"))
+    assert shot[:8] == b"\x89PNG\r\n\x1a\n" and len(shot) > 50_000
+    # the page draws the landmarks: their labels are on the canvas where the tracks put them
+    drawn = page.evaluate("window.kd.info.landmarks.filter((_, k) => { const p = window.kd.pointOf(0, 10, k);"
+                          " return p && Number.isFinite(p.x); }).length")
+    assert drawn >= 10
+    assert errors == []

@@ -1,0 +1,249 @@
+"""The review server: token, paths, loopback only, the API over the store, re-track, a killed server."""
+
+import json
+import os
+import re
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+import urllib.error
+import urllib.request
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from kinodigit import load_truth, read_seeds, read_trial, read_tracks2d, write_tracks2d
+from kinodigit.review import ReviewServer, create_app
+
+TOKEN = "t" * 32
+
+
+@pytest.fixture
+def client(tracked_trial):
+    app = create_app(tracked_trial, token=TOKEN)
+    return app.test_client(), tracked_trial
+
+
+def _h():
+    return {"X-Kinodigit-Token": TOKEN}
+
+
+@pytest.mark.parametrize("path", ["/", "/static/review.js", "/api/trial", "/api/frame/0/0", "/api/tracks/0",
+                                  "/api/clicks", "/api/flagged", "/api/epipolar/0/0/0"])
+def test_requests_without_the_token_are_refused(client, path):
+    c, _ = client
+    assert c.get(path).status_code == 403
+    assert c.get(path + ("&" if "?" in path else "?") + "token=wrong" + "x" * 27).status_code == 403
+    assert c.get(path, headers=_h()).status_code == 200
+    assert c.get(path + "?token=" + TOKEN).status_code == 200
+
+
+@pytest.mark.parametrize("path", ["/static/../trial.toml", "/static/..%2Ftrial.toml", "/static/%2e%2e/seeds.csv",
+                                  "/static/trial.toml", "/api/frame/0/../../trial.toml", "/../../etc/passwd",
+                                  "/static/..\\seeds.csv"])
+def test_paths_outside_the_page_are_refused(client, path):
+    c, _ = client
+    r = c.get(path, headers=_h())
+    assert r.status_code in (403, 404)
+    assert b"format_version" not in r.data and b"camera,frame" not in r.data
+
+
+def test_clicks_are_saved_before_the_answer_and_undo_restores(client):
+    c, folder = client
+    spec = read_trial(folder)
+    r = c.post("/api/click", json={"camera": 1, "frame": 4, "landmark": 2, "x_px": 100.125, "y_px": 80.5},
+               headers=_h())
+    assert r.status_code == 200, r.json
+    row = [s for s in read_seeds(folder, spec) if (s.camera, s.frame, s.landmark) == (1, 4, 2)]
+    assert [(s.x_px, s.y_px) for s in row] == [(100.125, 80.5)]
+    assert r.json["edit"]["after"]["status"] == "corrected"  # landmark 2 already has its click in camera 1
+    assert c.post("/api/undo", json={}, headers=_h()).json["edit"]["n"] == r.json["edit"]["n"]
+    assert not [s for s in read_seeds(folder, spec) if (s.camera, s.frame, s.landmark) == (1, 4, 2)]
+
+
+@pytest.mark.parametrize("route, body, code, match", [
+    ("/api/click", {"camera": 5, "frame": 0, "landmark": 0, "x_px": 1.0, "y_px": 1.0}, 400, "camera: expected an index"),
+    ("/api/click", {"camera": 0, "frame": 0, "landmark": 0, "x_px": 1e6, "y_px": 1.0}, 400, "x_px: expected a number"),
+    ("/api/click", {"camera": 0, "frame": 0, "landmark": 0, "y_px": 1.0}, 400, "x_px: expected a number"),
+    ("/api/delete", {"camera": 0, "frame": 9, "landmark": 22}, 404, "no click of landmark"),
+    ("/api/retrack", {"camera": 0, "frame": 9, "landmark": 22}, 404, "no click of landmark .* to re-track from"),
+    ("/api/retrack", {"camera": 0, "frame": 999, "landmark": 0}, 400, "frame: expected an index"),
+])
+def test_bad_edits_get_a_message(client, route, body, code, match):
+    c, _ = client
+    r = c.post(route, json=body, headers=_h())
+    assert r.status_code == code and re.search(match, r.json["error"]), r.json
+
+
+def test_a_non_json_body_and_a_large_body_are_refused(client):
+    c, folder = client
+    before = (folder / "seeds.csv").read_bytes()
+    assert c.post("/api/click", data="x=1", headers=_h()).status_code == 400
+    assert c.post("/api/click", data=b"{" + b" " * 100_000 + b"}", headers={**_h(), "Content-Type":
+                  "application/json"}).status_code == 413
+    assert (folder / "seeds.csv").read_bytes() == before
+
+
+def test_frames_tracks_and_epipolar_curves(client):
+    c, folder = client
+    info = c.get("/api/trial", headers=_h()).json
+    assert info["calibrated"] and info["cameras"][0]["width"] == 512 and len(info["landmarks"]) == 23
+    png = c.get("/api/frame/1/3", headers=_h()).data
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    tr = c.get("/api/tracks/0", headers=_h()).json
+    assert len(tr["xy_px"]) == info["n_frames"] and len(tr["status"][0]) == 23
+    truth = load_truth(folder)
+    t, k = 5, int(np.flatnonzero(truth.visible[0, 5] & truth.visible[1, 5])[0])
+    c.post("/api/click", json={"camera": 0, "frame": t, "landmark": k, "x_px": float(truth.points2d_px[0, t, k, 0]),
+                               "y_px": float(truth.points2d_px[0, t, k, 1])}, headers=_h())
+    curves = c.get(f"/api/epipolar/1/{t}/{k}", headers=_h()).json["curves"]
+    assert [cv["camera"] for cv in curves] == [0]
+    pts = np.array(curves[0]["points"])
+    seg = pts[1:] - pts[:-1]
+    q = truth.points2d_px[1, t, k]
+    u = np.clip(np.einsum("ij,ij->i", q - pts[:-1], seg) / np.einsum("ij,ij->i", seg, seg), 0, 1)
+    dist = np.min(np.hypot(*(pts[:-1] + u[:, None] * seg - q).T))
+    assert dist < 0.5  # the true view in B lies on the curve of A's exact point (true calibration)
+
+
+def test_retrack_changes_only_that_landmark_from_the_correction_on(client):
+    c, folder = client
+    spec = read_trial(folder)
+    truth = load_truth(folder)
+    T = truth.visible.shape[1]
+    path = folder / "out" / "tracks2d.csv"
+    xy, score, sigma, status = read_tracks2d(path, spec, T)
+    conf = np.isin(status[0], (1, 3))  # seeded, tracked
+    k = int(np.argmax(conf.sum(axis=0)))
+    f = 12
+    assert conf[6:, k].all()
+    xy[0, f:, k] += (4.0, -3.0)  # a mistrack from frame f on
+    write_tracks2d(path, spec, xy, score, sigma, status)
+    before = path.read_text().splitlines()
+    x, y = truth.points2d_px[0, f, k]
+    c.post("/api/click", json={"camera": 0, "frame": f, "landmark": k, "x_px": float(x), "y_px": float(y)},
+           headers=_h())
+    job = c.post("/api/retrack", json={"camera": 0, "frame": f, "landmark": k}, headers=_h()).json["job"]
+    for _ in range(600):
+        s = c.get(f"/api/job/{job}", headers=_h()).json
+        if s["state"] != "running":
+            break
+        time.sleep(0.05)
+    assert s["state"] == "done", s
+    after = path.read_text().splitlines()
+    changed = [i for i, (a, b) in enumerate(zip(before, after)) if a != b]
+    rows = [after[i].split(",") for i in changed]
+    assert {(r[0], r[2]) for r in rows} == {("A", spec.landmarks[k])}
+    assert min(int(r[1]) for r in rows) == f and s["changed"][0] == f
+    new_xy, _, _, new_st = read_tracks2d(path, spec, T)
+    vis = truth.visible[0, f:, k] & np.isin(new_st[0, f:, k], (1, 2, 3))
+    err = np.hypot(*(new_xy[0, f:, k] - truth.points2d_px[0, f:, k])[vis].T)
+    assert vis.sum() >= 5 and np.max(err) < 0.5  # back on the marker (synthetic truth; tracker RMS ~0.05 px)
+
+
+def _free_addresses():
+    """This machine's non-loopback IPv4 addresses (empty if it has none)."""
+    out = set()
+    try:
+        for info in socket.getaddrinfo(socket.gethostname(), None, socket.AF_INET):
+            out.add(info[4][0])
+    except OSError:
+        pass
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        try:
+            s.connect(("10.255.255.255", 1))  # no packet is sent: this only picks the outgoing interface
+            out.add(s.getsockname()[0])
+        except OSError:
+            pass
+    return sorted(a for a in out if not a.startswith("127."))
+
+
+def test_the_server_listens_on_loopback_only(tracked_trial):
+    server = ReviewServer(tracked_trial).start()
+    try:
+        with urllib.request.urlopen(server.url, timeout=10) as r:
+            assert r.status == 200
+        with pytest.raises(urllib.error.HTTPError, match="403"):
+            urllib.request.urlopen(f"http://127.0.0.1:{server.port}/api/trial", timeout=10)
+        for addr in _free_addresses():
+            with socket.socket() as s:
+                s.settimeout(2)
+                assert s.connect_ex((addr, server.port)) != 0, f"reachable on {addr}"
+        assert server._server.server_address[0] == "127.0.0.1"
+    finally:
+        server.stop()
+
+
+def _post(base, token, route, body):
+    req = urllib.request.Request(base + route, data=json.dumps(body).encode(), method="POST",
+                                 headers={"Content-Type": "application/json", "X-Kinodigit-Token": token})
+    with urllib.request.urlopen(req, timeout=10) as r:
+        return json.loads(r.read())
+
+
+def _start_cli_server(folder):
+    proc = subprocess.Popen([sys.executable, "-m", "kinodigit.cli", "review", str(folder), "--no-browser"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    line = proc.stdout.readline()
+    m = re.search(r"(http://127\.0\.0\.1:\d+)/\?token=(\S+)", line)
+    assert m, (line, proc.stderr.read() if proc.poll() is not None else "")
+    return proc, m.group(1), m.group(2)
+
+
+def test_a_killed_server_never_loses_or_corrupts_a_saved_click(tracked_trial):
+    """Clicks sent as fast as the server takes them; SIGKILL at a random moment, three times."""
+    spec = read_trial(tracked_trial)
+    rng = np.random.default_rng(11)
+    acknowledged = {}
+    for round_ in range(3):
+        proc, base, token = _start_cli_server(tracked_trial)
+        stop = threading.Event()
+
+        in_flight = []
+
+        def clicker():
+            while not stop.is_set():
+                key = (round_ % 2, int(rng.integers(0, 30)), int(rng.integers(0, 23)))
+                xy = (float(rng.uniform(10, 500)), float(rng.uniform(10, 370)))
+                in_flight[:] = [(key, xy)]
+                try:
+                    _post(base, token, "/api/click", {"camera": key[0], "frame": key[1], "landmark": key[2],
+                                                      "x_px": xy[0], "y_px": xy[1]})
+                except (OSError, urllib.error.URLError):
+                    return  # the server is gone: this click was never acknowledged
+                acknowledged[key] = xy
+                in_flight.clear()
+
+        th = threading.Thread(target=clicker)
+        th.start()
+        time.sleep(float(rng.uniform(0.5, 1.5)))
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=10)
+        stop.set()
+        th.join(timeout=20)
+        proc.stdout.close()
+        proc.stderr.close()
+        on_disk = {(s.camera, s.frame, s.landmark): (s.x_px, s.y_px) for s in read_seeds(tracked_trial, spec)}
+        for key, xy in acknowledged.items():
+            assert key in on_disk, f"round {round_}: acknowledged click {key} lost"
+            # the acknowledged value, or the click in flight at the kill, which may have been saved
+            assert on_disk[key] == xy or [(key, on_disk[key])] == in_flight, (round_, key, xy, on_disk[key])
+        for key, xy in in_flight:
+            if on_disk.get(key) == xy:
+                acknowledged[key] = xy
+    assert len(acknowledged) > 20
+    proc, base, token = _start_cli_server(tracked_trial)  # a restarted server shows the same state
+    try:
+        with urllib.request.urlopen(f"{base}/api/clicks?token={token}", timeout=10) as r:
+            shown = {(c["camera"], c["frame"], c["landmark"]): (c["x_px"], c["y_px"]) for c in json.loads(r.read())["clicks"]}
+        for key, xy in acknowledged.items():
+            assert_allclose(shown[key], xy, rtol=0, atol=0)  # exact: repr round-trip of the saved floats
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=10)
+        proc.stdout.close()
+        proc.stderr.close()
