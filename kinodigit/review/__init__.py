@@ -7,7 +7,7 @@ undoable edit log), :func:`retrack_click` (re-track from a click) and
 functions.
 """
 
-from .flags import flagged_samples
+from .flags import flagged_samples, read_3d_flags
 from .retrack import read_or_empty_tracks, retrack_click
 from .server import ReviewServer, create_app, serve_review
 from .store import EDITS_FILE, EDITS_FORMAT_VERSION, Click, Edit, ReviewStore
@@ -21,6 +21,7 @@ __all__ = [
     "ReviewServer",
     "create_app",
     "flagged_samples",
+    "read_3d_flags",
     "read_or_empty_tracks",
     "retrack_click",
     "serve_review",

@@ -10,13 +10,19 @@ segment-length outlier.
 
 from __future__ import annotations
 
+import csv
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 
 from calib import Status
+from kinematics import RIGID_SEGMENTS
 
-__all__ = ["flagged_samples"]
+from ..trial import TrialError
+
+__all__ = ["flagged_samples", "read_3d_flags"]
 
 
 def _runs(mask: np.ndarray):
@@ -92,3 +98,45 @@ def flagged_samples(status, sigma_px, *, ray_gap_m=None, segment_frames=None, ma
                 for a, n in _runs(mask)]
     out.sort(key=lambda f: (f["frame"], -1 if f["camera"] is None else f["camera"], f["landmark"], f["why"]))
     return out
+
+
+def read_3d_flags(folder, landmarks, n_frames: int):
+    """The 3-D checks of the trial's last ``kinodigit run``, for :func:`flagged_samples`.
+
+    Returns
+    -------
+    ray_gap_m : (T, K) float ndarray, m, or None
+        From ``out/points3d.csv`` (None if there is none yet).
+    segment_frames : dict landmark index -> list of frames
+        From ``summary.json``'s ``segment_lengths``: both ends of every
+        segment the length check flagged, at its flagged frames.
+    """
+    out = Path(folder) / "out"
+    index = {n: i for i, n in enumerate(landmarks)}
+    gap = None
+    path = out / "points3d.csv"
+    if path.is_file():
+        gap = np.full((n_frames, len(index)), np.nan)
+        with open(path, newline="", encoding="utf-8") as fh:
+            for line, row in enumerate(csv.DictReader(fh), start=2):
+                try:
+                    t, k = int(row["frame"]), index[row["landmark"]]
+                    v = row["ray_gap_m"].strip()
+                except (KeyError, ValueError, AttributeError):
+                    raise TrialError(f"{path}: line {line}: expected frame, landmark and ray_gap_m of "
+                                     "docs/trial-format.md") from None
+                if 0 <= t < n_frames and v:
+                    gap[t, k] = float(v)
+    segments = {}
+    path = out / "summary.json"
+    if path.is_file():
+        try:
+            lengths = json.loads(path.read_text(encoding="utf-8")).get("segment_lengths") or {}
+        except ValueError as exc:
+            raise TrialError(f"{path}: not valid JSON ({exc})") from None
+        ends = {name: (a, b) for name, a, b in RIGID_SEGMENTS}
+        for name, entry in lengths.items():
+            for lm in ends.get(name, ()):
+                if lm in index and isinstance(entry, dict):
+                    segments.setdefault(index[lm], set()).update(int(f) for f in entry.get("flagged_frames", []))
+    return gap, {k: sorted(v) for k, v in segments.items()}

@@ -25,7 +25,7 @@ import numpy as np
 from calib import Status, epipolar_curve, read_calibration, status_names
 
 from ..trial import frames_path, read_trial
-from .flags import flagged_samples
+from .flags import flagged_samples, read_3d_flags
 from .retrack import read_or_empty_tracks, retrack_click
 from .store import ReviewStore
 
@@ -155,7 +155,7 @@ def create_app(folder, *, token: str):
             _index(camera, len(trial.frames), "camera")
         except ValueError as exc:
             return bad(exc, 404)
-        xy, score, sigma, status = trial.tracks()
+        xy, _, sigma, status = trial.tracks()
         pts = np.round(xy[camera], 4)
         return jsonify({"xy_px": [[None if not np.isfinite(p[0]) else [float(p[0]), float(p[1])] for p in row]
                                   for row in pts],
@@ -259,7 +259,8 @@ def create_app(folder, *, token: str):
     @app.get("/api/flagged")
     def flagged():
         _, _, sigma, status = trial.tracks()
-        return jsonify({"flagged": flagged_samples(status, sigma)})
+        gap, segments = read_3d_flags(trial.folder, trial.spec.landmarks, trial.n_frames)
+        return jsonify({"flagged": flagged_samples(status, sigma, ray_gap_m=gap, segment_frames=segments)})
 
     @app.get("/api/epipolar/<int:camera>/<int:frame>/<int:landmark>")
     def epipolar(camera: int, frame: int, landmark: int):

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from kinodigit import load_truth, read_seeds, read_trial, read_tracks2d, write_tracks2d
+from kinodigit import load_truth, read_seeds, read_tracks2d, read_trial, write_tracks2d
 from kinodigit.review import ReviewServer
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -155,20 +155,32 @@ def test_retrack_from_a_correction_and_a_click_during_it(page_on):
 
 
 def test_screenshot_of_the_page(page_on):
-    """Saved for a person to look at: in ``KINODIGIT_SCREENSHOT_DIR`` if set (``docs/images`` in the README)."""
+    """Saved for a person to look at: in ``KINODIGIT_SCREENSHOT_DIR`` if set (``docs/images`` in the README).
+
+    Zoomed on a landmark both cameras track at that frame, so its epipolar
+    curve from camera B is drawn; the curve passes through the landmark.
+    """
     page, folder, errors = page_on
+    spec = read_trial(folder)
     truth = load_truth(folder)
-    _goto(page, frame=10, landmark=9)
-    x, y = truth.points2d_px[0, 10, 9]
-    page.evaluate(f"window.kd.setZoom(1.6, {x}, {y})")
-    page.mouse.move(*page.evaluate(f"window.kd.imageToClient({x + 1.2}, {y - 0.7})"))
+    _, _, _, st = read_tracks2d(folder / "out" / "tracks2d.csv", spec, truth.visible.shape[1])
+    t = 10
+    both = np.flatnonzero(np.isin(st[0, t], (1, 3)) & np.isin(st[1, t], (1, 3)))
+    k = int(both[np.argmin(np.abs(both - 9))])  # near the arm
+    _goto(page, frame=t, landmark=k)
+    page.wait_for_function("window.kd.curves.length === 1", timeout=10_000)
+    p = page.evaluate(f"window.kd.pointOf(0, {t}, {k})")
+    curve = np.array(page.evaluate("window.kd.curves[0].points"))
+    seg = curve[1:] - curve[:-1]
+    q = np.array([p["x"], p["y"]])
+    u = np.clip(np.einsum("ij,ij->i", q - curve[:-1], seg) / np.einsum("ij,ij->i", seg, seg), 0, 1)
+    # true calibration; both tracks within ~0.1 px of the truth, so the point is within a pixel of the curve
+    assert np.min(np.hypot(*(curve[:-1] + u[:, None] * seg - q).T)) < 1.0
+    page.evaluate(f"window.kd.setZoom(3.5, {p['x']}, {p['y']})")
+    page.mouse.move(*page.evaluate(f"window.kd.imageToClient({p['x'] + 1.2}, {p['y'] - 0.7})"))
     page.wait_for_timeout(300)
     out = Path(os.environ.get("KINODIGIT_SCREENSHOT_DIR", folder))
     out.mkdir(parents=True, exist_ok=True)
     shot = page.screenshot(path=str(out / "review.png"))
     assert shot[:8] == b"\x89PNG\r\n\x1a\n" and len(shot) > 50_000
-    # the page draws the landmarks: their labels are on the canvas where the tracks put them
-    drawn = page.evaluate("window.kd.info.landmarks.filter((_, k) => { const p = window.kd.pointOf(0, 10, k);"
-                          " return p && Number.isFinite(p.x); }).length")
-    assert drawn >= 10
     assert errors == []

@@ -1,8 +1,8 @@
 """The review server: token, paths, loopback only, the API over the store, re-track, a killed server."""
 
 import json
-import os
 import re
+import shutil
 import signal
 import socket
 import subprocess
@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from kinodigit import load_truth, read_seeds, read_trial, read_tracks2d, write_tracks2d
+from kinodigit import load_truth, read_seeds, read_tracks2d, read_trial, write_tracks2d
 from kinodigit.review import ReviewServer, create_app
 
 TOKEN = "t" * 32
@@ -205,7 +205,7 @@ def test_a_killed_server_never_loses_or_corrupts_a_saved_click(tracked_trial):
 
         in_flight = []
 
-        def clicker():
+        def clicker(base=base, token=token, stop=stop, in_flight=in_flight, round_=round_):
             while not stop.is_set():
                 key = (round_ % 2, int(rng.integers(0, 30)), int(rng.integers(0, 23)))
                 xy = (float(rng.uniform(10, 500)), float(rng.uniform(10, 370)))
@@ -247,3 +247,50 @@ def test_a_killed_server_never_loses_or_corrupts_a_saved_click(tracked_trial):
         proc.wait(timeout=10)
         proc.stdout.close()
         proc.stderr.close()
+
+
+@pytest.mark.parametrize("args, match", [
+    (["review", "no-such-trial", "--no-browser"], "no-such-trial: no such trial folder"),
+    (["review", ".", "--no-browser", "--port", "70000"], "--port: expected 0..65535, got 70000"),
+])
+def test_review_command_bad_input(args, match, capsys):
+    from kinodigit.cli import main
+
+    assert main(args) == 2
+    assert re.search(match, capsys.readouterr().err)
+
+
+def test_review_command_on_a_folder_without_trial_toml(tmp_path, capsys):
+    from kinodigit.cli import main
+
+    assert main(["review", str(tmp_path), "--no-browser"]) == 2
+    assert "trial.toml" in capsys.readouterr().err
+
+
+def test_seeding_a_fresh_trial_from_the_page(small_trial):
+    """No seeds.csv and no tracks yet: the first clicks create seeds.csv, a re-track creates tracks2d.csv."""
+    (small_trial / "seeds.csv").unlink()
+    shutil.rmtree(small_trial / "out", ignore_errors=True)
+    c = create_app(small_trial, token=TOKEN).test_client()
+    assert c.get("/api/clicks", headers=_h()).json["clicks"] == []
+    assert set(c.get("/api/tracks/0", headers=_h()).json["status"][0]) == {"missing"}
+    truth = load_truth(small_trial)
+    k = 0
+    t = int(np.flatnonzero(truth.visible[0, :, k])[0])
+    x, y = truth.points2d_px[0, t, k]
+    r = c.post("/api/click", json={"camera": 0, "frame": t, "landmark": k, "x_px": float(x), "y_px": float(y)},
+               headers=_h())
+    assert r.json["edit"]["after"]["status"] == "seeded"
+    job = c.post("/api/retrack", json={"camera": 0, "frame": t, "landmark": k}, headers=_h()).json["job"]
+    for _ in range(600):
+        s = c.get(f"/api/job/{job}", headers=_h()).json
+        if s["state"] != "running":
+            break
+        time.sleep(0.05)
+    assert s["state"] == "done", s
+    spec = read_trial(small_trial)
+    xy, _, _, st = read_tracks2d(small_trial / "out" / "tracks2d.csv", spec, truth.visible.shape[1])
+    ok = np.isin(st[0, :, k], (1, 3)) & truth.visible[0, :, k]
+    assert ok.sum() >= 10 and s["done"] > 0
+    assert np.max(np.hypot(*(xy[0, :, k] - truth.points2d_px[0, :, k])[ok].T)) < 0.5
+    assert (st[1] == 0).all() and (st[0, :, 1:] == 0).all()  # nothing else was touched (all missing)

@@ -210,3 +210,20 @@ def test_epipolar_curve_of_a_camera_behind_is_empty():
     a = look_at_camera("A", position_m=(10, 0, 1), target_m=(0, 0, 1), focal_px=800, image_size=(640, 480))
     b = look_at_camera("B", position_m=(20, 0, 1), target_m=(30, 0, 1), focal_px=800, image_size=(640, 480))
     assert_allclose(epipolar_curve((320.0, 240.0), a, b).shape, (0, 2))  # exact: no sample in front of B
+
+
+def test_3d_flags_are_read_from_the_last_run(tmp_path):
+    from kinodigit.review import read_3d_flags
+
+    (tmp_path / "out").mkdir()
+    assert read_3d_flags(tmp_path, ("r_elbow", "r_wrist"), 3) == (None, {})  # no run yet
+    rows = ["frame,landmark,ray_gap_m", "0,r_elbow,0.001", "1,r_elbow,0.05", "2,r_wrist,"]
+    (tmp_path / "out" / "points3d.csv").write_text("\n".join(rows) + "\n")
+    (tmp_path / "out" / "summary.json").write_text(json.dumps(
+        {"segment_lengths": {"r_forearm": {"median_m": 0.3, "flagged_frames": [2]}}}))
+    gap, seg = read_3d_flags(tmp_path, ("r_elbow", "r_wrist"), 3)
+    assert_allclose(gap, [[0.001, np.nan], [0.05, np.nan], [np.nan, np.nan]])  # exact: the file's values
+    assert seg == {0: [2], 1: [2]}  # both ends of the forearm
+    (tmp_path / "out" / "points3d.csv").write_text("frame,landmark,ray_gap_m\n0,nose,0.1\n")
+    with pytest.raises(TrialError, match=r"points3d.csv: line 2: expected frame, landmark and ray_gap_m"):
+        read_3d_flags(tmp_path, ("r_elbow", "r_wrist"), 3)

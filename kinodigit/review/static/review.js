@@ -13,11 +13,12 @@ const COLOURS = {
   interpolated: "#cddc39", lost: "#ff5252", missing: "#888888",
 };
 const LOUPE_ZOOM = 8;
+const UNCERTAIN_PX = 0.5;  // a tracked sample with a larger sigma_px is drawn dashed (and listed as flagged)
 
 const kd = {  // the page's state; exposed as window.kd for tests
   info: null, camera: 0, frame: 0, landmark: 0, scale: 1, ox: 0, oy: 0,
   tracks: {}, clicks: new Map(), flagged: [], flagIndex: -1, curves: [], images: new Map(),
-  cursor: null, queue: Promise.resolve(), pending: 0, lastEdit: null, job: null,
+  cursor: null, queue: Promise.resolve(), pending: 0, lastEdit: null, job: null, labels: true,
 };
 window.kd = kd;
 
@@ -183,12 +184,15 @@ function draw() {
     const selected = k === kd.landmark;
     ctx.strokeStyle = colour;
     ctx.lineWidth = selected ? 2.5 : 1.5;
+    if (p.sigma != null && p.sigma > UNCERTAIN_PX) ctx.setLineDash([3, 3]);  // confidence: dashed = uncertain
     ctx.beginPath();
     ctx.arc(cx, cy, selected ? 9 : 6, 0, 2 * Math.PI);
     ctx.stroke();
+    ctx.setLineDash([]);
     ctx.beginPath();  // a cross at the exact point
     ctx.moveTo(cx - 3, cy); ctx.lineTo(cx + 3, cy); ctx.moveTo(cx, cy - 3); ctx.lineTo(cx, cy + 3);
     ctx.stroke();
+    if (!kd.labels && !selected) return;
     ctx.fillStyle = "rgba(0,0,0,0.65)";
     const label = name + (p.clicked ? " *" : "");
     const w = ctx.measureText(label).width;
@@ -407,6 +411,7 @@ window.addEventListener("keydown", (e) => {
     F: () => gotoFlag(kd.flagIndex - 1),
     Delete: deleteClick, Backspace: deleteClick,
     z: undo, r: retrack, "0": fit,
+    l: () => { kd.labels = !kd.labels; draw(); },
     "+": () => zoomAt(canvas.width / 2, canvas.height / 2, 1.25),
     "-": () => zoomAt(canvas.width / 2, canvas.height / 2, 0.8),
   };
