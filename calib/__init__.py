@@ -55,7 +55,7 @@ from .dlt import (
     dlt_project,
     dlt_to_convention,
 )
-from .epipolar import epipolar_curve
+from .epipolar import distance_to_curve, epipolar_curve
 from .ellipse import Ellipse, ellipse_conic, ellipse_points, fit_ellipse
 from .fileio import atomic_write_bytes, atomic_write_text
 from .interchange import (
@@ -99,6 +99,7 @@ __all__ = [
     "undistort_points",
     "pixel_rays",
     "epipolar_curve",
+    "distance_to_curve",
     "look_at_camera",
     "camera_to_dlt",
     "camera_from_dlt",

@@ -25,7 +25,7 @@ from calib.camera import (
     undistort_points,
 )
 
-__all__ = ["epipolar_curve"]
+__all__ = ["epipolar_curve", "distance_to_curve"]
 
 
 def epipolar_curve(point_px, camera_from: Camera, camera_to: Camera, *, near_m: float = 0.5,
@@ -114,3 +114,39 @@ def epipolar_curve(point_px, camera_from: Camera, camera_to: Camera, *, near_m: 
     inside = ((img[:, 0] >= -0.5 - margin_px) & (img[:, 0] <= w - 0.5 + margin_px)
               & (img[:, 1] >= -0.5 - margin_px) & (img[:, 1] <= h - 0.5 + margin_px) & np.all(np.isfinite(img), 1))
     return img[inside]
+
+
+def distance_to_curve(point_px, curve_px) -> float:
+    """Distance from an image point to a polyline (e.g. an :func:`epipolar_curve`), px.
+
+    Parameters
+    ----------
+    point_px : (2,) float, px
+    curve_px : (N, 2) float, px
+        The polyline's vertices in order (N >= 1).
+
+    Returns
+    -------
+    float, px
+        The shortest distance to any of its segments; ``inf`` for an empty
+        curve.
+
+    Examples
+    --------
+    >>> distance_to_curve((1.0, 1.0), np.array([[0.0, 0.0], [2.0, 0.0]]))
+    1.0
+    """
+    q = np.asarray(point_px, dtype=float)
+    c = np.asarray(curve_px, dtype=float)
+    if q.shape != (2,) or not np.all(np.isfinite(q)):
+        raise ValueError(f"point_px: expected a finite (x, y) point in px, got {point_px!r}")
+    if c.ndim != 2 or c.shape[1] != 2:
+        raise ValueError(f"curve_px: expected shape (N, 2), got {c.shape}")
+    if c.shape[0] == 0:
+        return math.inf
+    if c.shape[0] == 1:
+        return float(np.hypot(*(c[0] - q)))
+    a, seg = c[:-1], c[1:] - c[:-1]
+    n2 = np.einsum("ij,ij->i", seg, seg)
+    u = np.clip(np.einsum("ij,ij->i", q - a, seg) / np.where(n2 > 0, n2, 1.0), 0.0, 1.0)
+    return float(np.min(np.hypot(*(a + u[:, None] * seg - q).T)))

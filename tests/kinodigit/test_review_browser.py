@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+from calib import distance_to_curve
 from kinodigit import load_truth, read_seeds, read_tracks2d, read_trial, write_tracks2d
 from kinodigit.review import ReviewServer
 
@@ -171,11 +172,8 @@ def test_screenshot_of_the_page(page_on):
     page.wait_for_function("window.kd.curves.length === 1", timeout=10_000)
     p = page.evaluate(f"window.kd.pointOf(0, {t}, {k})")
     curve = np.array(page.evaluate("window.kd.curves[0].points"))
-    seg = curve[1:] - curve[:-1]
-    q = np.array([p["x"], p["y"]])
-    u = np.clip(np.einsum("ij,ij->i", q - curve[:-1], seg) / np.einsum("ij,ij->i", seg, seg), 0, 1)
     # true calibration; both tracks within ~0.1 px of the truth, so the point is within a pixel of the curve
-    assert np.min(np.hypot(*(curve[:-1] + u[:, None] * seg - q).T)) < 1.0
+    assert distance_to_curve((p["x"], p["y"]), curve) < 1.0
     page.evaluate(f"window.kd.setZoom(3.5, {p['x']}, {p['y']})")
     page.mouse.move(*page.evaluate(f"window.kd.imageToClient({p['x'] + 1.2}, {p['y'] - 0.7})"))
     page.wait_for_timeout(300)

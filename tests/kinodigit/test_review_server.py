@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+from calib import distance_to_curve
 from kinodigit import load_truth, read_seeds, read_tracks2d, read_trial, write_tracks2d
 from kinodigit.review import ReviewServer, create_app
 
@@ -102,12 +103,8 @@ def test_frames_tracks_and_epipolar_curves(client):
                                "y_px": float(truth.points2d_px[0, t, k, 1])}, headers=_h())
     curves = c.get(f"/api/epipolar/1/{t}/{k}", headers=_h()).json["curves"]
     assert [cv["camera"] for cv in curves] == [0]
-    pts = np.array(curves[0]["points"])
-    seg = pts[1:] - pts[:-1]
-    q = truth.points2d_px[1, t, k]
-    u = np.clip(np.einsum("ij,ij->i", q - pts[:-1], seg) / np.einsum("ij,ij->i", seg, seg), 0, 1)
-    dist = np.min(np.hypot(*(pts[:-1] + u[:, None] * seg - q).T))
-    assert dist < 0.5  # the true view in B lies on the curve of A's exact point (true calibration)
+    # the true view in B lies on the curve of A's exact point (true calibration; 0.01 px rounding in the JSON)
+    assert distance_to_curve(truth.points2d_px[1, t, k], np.array(curves[0]["points"])) < 0.5
 
 
 def test_retrack_changes_only_that_landmark_from_the_correction_on(client):

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from calib import Status, epipolar_curve, look_at_camera, project
+from calib import Status, distance_to_curve, epipolar_curve, look_at_camera, project
 from kinodigit import TrialError, TrialSpec, read_seeds
 from kinodigit.review import EDITS_FILE, Click, ReviewStore, flagged_samples
 from kinodigit.trial import CameraSource
@@ -185,11 +185,9 @@ def test_epipolar_curve_passes_through_the_other_views_of_points_on_the_ray():
     pa, pb = project(pts, a), project(pts, b)
     for p, q in zip(pa, pb):
         curve = epipolar_curve(p, a, b, n_points=2000)
-        seg = curve[1:] - curve[:-1]
-        u = np.clip(np.einsum("ij,ij->i", q - curve[:-1], seg) / np.einsum("ij,ij->i", seg, seg), 0, 1)
         # distance to the drawn polyline: its chords stray < 0.05 px from the true curve at this density
-        assert np.min(np.hypot(*(curve[:-1] + u[:, None] * seg - q).T)) < 0.05
-        assert np.all(np.hypot(*seg.T) < 40)  # no jump: the far field does not fold back into the image
+        assert distance_to_curve(q, curve) < 0.05
+        assert np.all(np.hypot(*np.diff(curve, axis=0).T) < 40)  # no jump: the far field does not fold back
 
 
 @pytest.mark.parametrize("kw, match", [
@@ -227,3 +225,17 @@ def test_3d_flags_are_read_from_the_last_run(tmp_path):
     (tmp_path / "out" / "points3d.csv").write_text("frame,landmark,ray_gap_m\n0,nose,0.1\n")
     with pytest.raises(TrialError, match=r"points3d.csv: line 2: expected frame, landmark and ray_gap_m"):
         read_3d_flags(tmp_path, ("r_elbow", "r_wrist"), 3)
+
+
+@pytest.mark.parametrize("args, match", [
+    (((np.inf, 0.0), np.zeros((2, 2))), "point_px: expected a finite"),
+    (((0.0, 0.0), np.zeros((2, 3))), r"curve_px: expected shape \(N, 2\)"),
+])
+def test_distance_to_curve_bad_input(args, match):
+    with pytest.raises(ValueError, match=match):
+        distance_to_curve(*args)
+
+
+def test_distance_to_curve_of_a_point_and_of_nothing():
+    assert distance_to_curve((3.0, 4.0), np.zeros((1, 2))) == 5.0  # exact: a 3-4-5 triangle
+    assert distance_to_curve((3.0, 4.0), np.zeros((0, 2))) == np.inf
