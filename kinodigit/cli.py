@@ -129,6 +129,7 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "calibrate",
     "export",
     "cmd_review",
+    "cmd_bench",
 )
 
 

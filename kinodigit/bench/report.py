@@ -1,0 +1,317 @@
+"""The benchmark report: ``OUT/report.html`` (self-contained, plots embedded) and the same figures as CSV.
+
+Every number in the report comes from the :class:`ScenarioResult` objects of
+the run that writes it; nothing is typed in.
+"""
+
+from __future__ import annotations
+
+import base64
+import csv
+import html
+import io
+import json
+import math
+import os
+import platform
+import subprocess
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from calib import atomic_write_bytes, atomic_write_text
+from kinematics import residual_analysis
+
+from .paper import table1_rows, table2_rows, table3_rows
+from .runner import METHODS
+
+__all__ = ["write_report", "machine_info", "scenario_rows"]
+
+_LABELS = {"ours": "kinodigit (tracked, one click per landmark and camera)",
+           "manual": "manual digitizing, paper's operator error",
+           "paper": "paper's processing of our tracks (ray midpoint, Gram 3-point)"}
+_COLOURS = {"ours": "#1f77b4", "manual": "#d62728", "paper": "#2ca02c"}
+#: Lines of the stick figure besides the rigid segments: the trunk and the head.
+_TRUNK_LINES = (("r_shoulder", "l_shoulder"), ("r_hip", "l_hip"), ("r_shoulder", "r_hip"), ("l_shoulder", "l_hip"),
+                ("cervicale", "head_vertex"), ("suprasternale", "navel"))
+_COLUMNS = ("scenario", "factor", "value", "calibration", "method", "n_cameras", "n_frames", "clicks",
+            "2d_px_rms", "2d_px_p95", "2d_px_max", "lost_fraction", "unflagged_gross", "3d_mm_rms", "3d_mm_p95",
+            "3d_mm_max", "3d_smoothed_mm_rms", "com_mm_rms", "com_mm_max", "velocity_m_s_rms",
+            "acceleration_m_s2_rms", "com_velocity_m_s_rms", "com_acceleration_m_s2_rms", "segment_sd_mm",
+            "segment_sd_true_mm", "com_frames")
+
+
+def machine_info() -> dict:
+    """The machine and software the run used (named in the report)."""
+    import cv2
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    try:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=5,
+                                cwd=Path(__file__).resolve().parent).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        commit = ""
+    return {"cpu": cpu, "cpus": os.cpu_count(), "python": platform.python_version(), "numpy": np.__version__,
+            "opencv": cv2.__version__, "platform": platform.platform(), "git_commit": commit or "unknown"}
+
+
+def _fmt(v, digits=3) -> str:
+    if isinstance(v, bool):
+        return str(v)
+    if isinstance(v, int | np.integer):
+        return str(int(v))
+    if isinstance(v, float | np.floating):
+        return "" if not math.isfinite(v) else f"{v:.{digits}g}" if abs(v) >= 1000 else f"{v:.{digits}f}"
+    return str(v)
+
+
+def scenario_rows(results) -> list[dict]:
+    """One row per scenario and method (the columns of ``scenarios.csv``)."""
+    rows = []
+    for r in results:
+        for m in METHODS:
+            met = r.metrics[m]
+            row = {"scenario": r.scenario.name, "factor": r.scenario.factor, "value": r.scenario.value,
+                   "calibration": r.scenario.calibration, "method": m, "n_cameras": r.n_cameras,
+                   "n_frames": r.n_frames}
+            row.update({c: met.get(c, math.nan) for c in _COLUMNS if c not in row})
+            rows.append(row)
+    return rows
+
+
+def _write_csv(path: Path, columns, rows) -> None:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(columns)
+    for row in rows:
+        w.writerow([_fmt(row[c], 6) if isinstance(row[c], float) else row[c] for c in columns])
+    atomic_write_text(path, buf.getvalue())
+
+
+def _png(fig) -> str:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    return base64.b64encode(buf.getvalue()).decode("ascii")
+
+
+def _figure(w=6.4, h=3.6):
+    from matplotlib.figure import Figure  # no pyplot: no global state
+
+    fig = Figure(figsize=(w, h))
+    return fig, fig.add_subplot(1, 1, 1)
+
+
+def _versus(results, factor: str, base_value: float, xlabel: str, out: Path, name: str):
+    """3-D RMS error against one factor (its scenarios and the base), per method: (png, csv rows)."""
+    pts = [(base_value, r) for r in results if r.scenario.factor == "base"]
+    pts += [(float(r.scenario.value), r) for r in results if r.scenario.factor == factor]
+    if len(pts) < 2:
+        return None
+    pts.sort(key=lambda p: p[0])
+    fig, ax = _figure()
+    rows = []
+    for m in METHODS:
+        y = [p[1].metrics[m]["3d_mm_rms"] for p in pts]
+        ax.plot([p[0] for p in pts], y, "o-", color=_COLOURS[m], label=_LABELS[m])
+        rows += [{"x": p[0], "method": m, "3d_mm_rms": v} for p, v in zip(pts, y)]
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("3-D RMS error (mm, unsmoothed)")
+    ax.set_yscale("log")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    _write_csv(out / f"{name}.csv", ("x", "method", "3d_mm_rms"), rows)
+    return _png(fig)
+
+
+def _landmarks_figure(r, out: Path):
+    K = len(r.landmarks)
+    fig, ax = _figure(9.5, 3.8)
+    width = 0.27
+    rows = []
+    for i, m in enumerate(METHODS):
+        v = r.per_landmark_mm[m]
+        ax.bar(np.arange(K) + (i - 1) * width, v, width, color=_COLOURS[m], label=_LABELS[m])
+        rows += [{"landmark": n, "method": m, "rms_mm": float(x)} for n, x in zip(r.landmarks, v)]
+    ax.set_xticks(np.arange(K))
+    ax.set_xticklabels(r.landmarks, rotation=70, fontsize=7)
+    ax.set_ylabel("3-D RMS error (mm)")
+    ax.set_yscale("log")
+    ax.grid(True, axis="y", alpha=0.3)
+    ax.legend(fontsize=7)
+    _write_csv(out / "fig_landmarks.csv", ("landmark", "method", "rms_mm"), rows)
+    return _png(fig)
+
+
+def _stick_figure(r, out: Path):
+    from kinematics import RIGID_SEGMENTS
+
+    idx = {n: i for i, n in enumerate(r.landmarks)}
+    lines = [(a, b) for _, a, b in RIGID_SEGMENTS] + list(_TRUNK_LINES)
+    pairs = [(idx[a], idx[b]) for a, b in lines if a in idx and b in idx]
+    fig, ax = _figure(7.5, 4.0)
+    rows = []
+    for n, t in enumerate(r.plots["stick_frames"]):
+        shift = 1.5 * n  # side by side
+        for label, pts, style in (("truth", r.plots["stick_truth_m"][n], "-"),
+                                  ("ours", r.plots["stick_ours_m"][n], "--")):
+            colour = "#999999" if label == "truth" else _COLOURS["ours"]
+            for a, b in pairs:
+                ax.plot([pts[a, 0] - pts[:, 0].mean() + shift, pts[b, 0] - pts[:, 0].mean() + shift],
+                        [pts[a, 2], pts[b, 2]], style, color=colour, lw=2 if label == "truth" else 1.2)
+            rows += [{"frame": t, "series": label, "landmark": r.landmarks[k], "x_m": pts[k, 0], "y_m": pts[k, 1],
+                      "z_m": pts[k, 2]} for k in range(len(r.landmarks))]
+        ax.text(shift, -0.15, f"frame {t}", ha="center", fontsize=8)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m, centred per frame)")
+    ax.set_ylabel("z (m)")
+    ax.set_title("grey: truth; dashed: kinodigit (smoothed)", fontsize=9)
+    _write_csv(out / "fig_stick.csv", ("frame", "series", "landmark", "x_m", "y_m", "z_m"), rows)
+    return _png(fig)
+
+
+def _residual_figure(r, out: Path):
+    raw = r.plots["raw_ours_m"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        ra = residual_analysis(raw.reshape(raw.shape[0], -1), fps=r.plots["fps"])
+        mean_res = 1000.0 * np.nanmean(ra.residuals, axis=1)
+    fig, ax = _figure()
+    ax.plot(ra.freqs_hz, mean_res, color=_COLOURS["ours"])
+    cut = float(np.nanmedian(ra.cutoff_hz))
+    ax.axvline(cut, color="k", ls=":", label=f"median chosen cut-off {cut:.1f} Hz")
+    ax.set_xlabel("Butterworth cut-off (Hz)")
+    ax.set_ylabel("RMS residual (mm), mean over coordinates")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    _write_csv(out / "fig_residual.csv", ("cutoff_hz", "mean_residual_mm"),
+               [{"cutoff_hz": float(f), "mean_residual_mm": float(v)} for f, v in zip(ra.freqs_hz, mean_res)])
+    return _png(fig)
+
+
+def _reprojection_figure(r, out: Path):
+    rms = r.plots["reproj_rms_px"]
+    fig, ax = _figure()
+    ax.plot(np.arange(rms.size), rms, color=_COLOURS["ours"])
+    ax.set_xlabel("frame")
+    ax.set_ylabel("RMS reprojection error over landmarks (px)")
+    ax.grid(True, alpha=0.3)
+    _write_csv(out / "fig_reprojection.csv", ("frame", "reproj_rms_px"),
+               [{"frame": t, "reproj_rms_px": float(v)} for t, v in enumerate(rms)])
+    return _png(fig)
+
+
+def _table(header, rows) -> str:
+    head = "".join(f"<th>{html.escape(str(h))}</th>" for h in header)
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(_fmt(v))}</td>" for v in row) + "</tr>" for row in rows)
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def write_report(results, out_dir, *, command: str, wall_s: float, machine: dict | None = None) -> Path:
+    """Write ``report.html``, ``scenarios.csv``, ``calibration.csv``, ``timings.csv`` and ``fig_*.csv``.
+
+    Parameters
+    ----------
+    results : sequence of ScenarioResult
+        The run's scenarios, the base first.
+    out_dir : path
+    command : str
+        The command that made the run (shown in the report).
+    wall_s : float, s
+        The run's wall time.
+    machine : dict, optional
+        Default :func:`machine_info`.
+
+    Returns
+    -------
+    pathlib.Path
+        The report's path.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    machine = machine or machine_info()
+    rows = scenario_rows(results)
+    _write_csv(out / "scenarios.csv", _COLUMNS, rows)
+    cal_rows = [{"scenario": r.scenario.name, "camera": cam, **v} for r in results for cam, v in r.calibration.items()]
+    cal_cols = ("scenario", "camera", "centre_error_m", "centre_error_pct", "focal_error_pct",
+                "landmark_reprojection_rms_px")
+    _write_csv(out / "calibration.csv", cal_cols, cal_rows)
+    stages = sorted({s for r in results for s in r.timings_s})
+    _write_csv(out / "timings.csv", ("scenario", *stages),
+               [{"scenario": r.scenario.name, **{s: r.timings_s.get(s, math.nan) for s in stages}} for r in results])
+    base = results[0]
+    figures = [("3-D error against the angle between the cameras",
+                _versus(results, "angle_deg", 90.0, "angle between the cameras (deg)", out, "fig_angle")),
+               ("3-D error against image noise",
+                _versus(results, "noise_sigma", 3.0, "image noise (grey levels of 255)", out, "fig_noise")),
+               (f"3-D error per landmark ({base.scenario.name})", _landmarks_figure(base, out)),
+               (f"Reconstructed motion over the truth ({base.scenario.name})", _stick_figure(base, out)),
+               (f"Residual analysis of the raw 3-D trajectories ({base.scenario.name})", _residual_figure(base, out)),
+               (f"Reprojection error per frame ({base.scenario.name})", _reprojection_figure(base, out))]
+    main_cols = ("scenario", "method", "clicks", "2d_px_rms", "lost_fraction", "unflagged_gross", "3d_mm_rms",
+                 "3d_mm_p95", "3d_mm_max", "com_mm_rms", "velocity_m_s_rms", "acceleration_m_s2_rms",
+                 "com_velocity_m_s_rms", "com_acceleration_m_s2_rms", "segment_sd_mm", "segment_sd_true_mm")
+    parts = [
+        "<!doctype html><html lang='en'><head><meta charset='utf-8'><title>kinodigit benchmark</title>",
+        "<link rel='icon' href='data:,'><style>body{font:14px/1.4 system-ui,sans-serif;margin:24px;max-width:1200px}"
+        "table{border-collapse:collapse;font-size:12px;margin:8px 0 20px}td,th{border:1px solid #ccc;"
+        "padding:2px 6px;text-align:right}th{background:#f2f2f2}td:first-child,td:nth-child(2){text-align:left}"
+        "img{max-width:100%;border:1px solid #ddd;margin:6px 0 18px}code{background:#f4f4f4;padding:0 3px}</style>"
+        "</head><body>",
+        "<h1>kinodigit benchmark</h1>",
+        f"<p>Command: <code>{html.escape(command)}</code>; {len(results)} scenarios in {wall_s / 60:.1f} min. "
+        f"Machine: {html.escape(json.dumps(machine))}. Every number below was computed in this run.</p>",
+        "<h2>Errors against the ground truth</h2>",
+        "<p>Per scenario (one factor changed from the base) and method. 2-D: the samples each method vouches for; "
+        "3-D: unsmoothed triangulated points; velocity and acceleration: smoothed; segment SD: the standard "
+        "deviation of rigid segment lengths over the frames, mean over segments (the paper's Table 3 statistic; "
+        "the truth's own is the last column). Methods: " + "; ".join(f"<b>{m}</b>: {html.escape(_LABELS[m])}"
+                                                                      for m in METHODS) + ".</p>",
+        _table(main_cols, [[row[c] for c in main_cols] for row in rows]),
+    ]
+    if cal_rows:
+        parts += ["<h2>Estimated calibration</h2><p>DLT from the trial's clicked control points (0.5 px click "
+                  "noise) against the true cameras; reprojection: the true 3-D landmarks through both.</p>",
+                  _table(cal_cols, [[r[c] for c in cal_cols] for r in cal_rows])]
+    parts += ["<h2>Wall time per stage (s)</h2>",
+              _table(("scenario", *stages), [[r.scenario.name, *[r.timings_s.get(s, math.nan) for s in stages]]
+                                            for r in results])]
+    t3 = base.plots.get("table3", {})
+    parts += [
+        "<h2>The paper's tables, recomputed</h2>",
+        "<p>Table 1: relative length distortion between the two field margins of a plane turned by beta from the "
+        "perpendicular to the optical axis, half field a = 2.5 deg (<code>calib.margin_length_distortion</code>). "
+        "Table 2: scale error of a pattern tilted by beta (<code>calib.tilt_scale_error</code>, 1 - cos beta). "
+        "A misprint is more than one unit of the printed last digit away.</p>",
+        _table(("beta (deg)", "printed d (%)", "computed d (%)", "rounds to the print", "misprint"),
+               [[r["beta_deg"], r["printed_pct"], r["computed_pct"], r["rounds_to_print"], r["misprint"]]
+                for r in table1_rows()]),
+        _table(("tilt (deg)", "printed eps (%)", "computed eps (%)", "rounds to the print", "misprint"),
+               [[r["tilt_deg"], r["printed_pct"], r["computed_pct"], r["rounds_to_print"], r["misprint"]]
+                for r in table2_rows()]),
+        "<p>Table 3: the left forearm's length over the frames (mm). The paper's digitized film (14 frames, 8 of "
+        "them printed) beside this run's base scenario (every frame with both points; the synthetic forearm is "
+        f"rigid, {_fmt(t3.get('truth', (math.nan,) * 2)[0])} mm). The printed sigma cannot be the spread of the "
+        "printed values: the 8 shown alone spread 2 to 4 times more, and the paper's own maximal deviations are "
+        "7 to 9 printed sigmas.</p>",
+        _table(("column", "paper: mean", "paper: sigma", "paper: SD of the 8 printed values",
+                "paper: max deviation (mm)", "max deviation / sigma", "ours: mean", "ours: SD"),
+               [[r["column"], r["printed_mean_mm"], r["printed_sigma_mm"], r["shown_sd_mm"], r["max_dev_mm"],
+                 r["max_dev_over_sigma"], r["ours_mean_mm"], r["ours_sd_mm"]] for r in table3_rows(t3)]),
+    ]
+    parts.append("<h2>Figures</h2><p>The data of each figure is in the <code>fig_*.csv</code> beside this file.</p>")
+    for title, png in figures:
+        if png is not None:
+            parts.append(f"<h3>{html.escape(title)}</h3><img alt='{html.escape(title)}' "
+                         f"src='data:image/png;base64,{png}'>")
+    parts.append("</body></html>")
+    path = out / "report.html"
+    atomic_write_bytes(path, "\n".join(parts).encode("utf-8"))
+    return path

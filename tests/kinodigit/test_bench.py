@@ -1,0 +1,110 @@
+"""``kinodigit bench`` on a reduced matrix: the report, its CSV files and its figures come from the run."""
+
+import csv
+import math
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from kinodigit.bench import METHODS, QUICK_OPTIONS, Scenario, operator_sigma_px, run_bench, scenario_matrix
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+TINY = {**QUICK_OPTIONS, "duration_s": 0.15, "image_size": (640, 480)}
+
+
+@pytest.fixture(scope="module")
+def bench(tmp_path_factory):
+    out = tmp_path_factory.mktemp("bench")
+    scenarios = [Scenario("base", "base", "", tuple(sorted(TINY.items()))),
+                 Scenario("noise_sigma=6.0", "noise_sigma", 6.0, tuple(sorted({**TINY, "noise_sigma": 6.0}.items()))),
+                 Scenario("calibration=estimated", "calibration", "estimated", tuple(sorted(TINY.items())),
+                          "estimated")]
+    results, report = run_bench(out, scenarios=scenarios, command="pytest reduced matrix")
+    return results, report, out
+
+
+def _csv(path):
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_the_matrices():
+    full = scenario_matrix()
+    assert full[0].name == "base" and len({s.name for s in full}) == len(full) == 12
+    assert {s.factor for s in full} >= {"angle_deg", "distance_m", "noise_sigma", "blur_sigma_px", "k1", "fps",
+                                        "n_cameras", "calibration"}
+    assert all(dict(s.options)["noise_sigma"] in (1.0, 3.0, 6.0) for s in full)
+    assert [s.synth_settings().angle_deg for s in full if s.factor == "angle_deg"] == [30.0, 60.0, 120.0]
+
+
+def test_operator_error_follows_the_paper():
+    # 2 mm on a 520 mm wide digitizer image (10.4 mm film x 50) as the 95th percentile of the radial error
+    assert_allclose(operator_sigma_px(520.0), 2.0 / math.sqrt(-2 * math.log(0.05)), rtol=1e-12)
+
+
+def test_report_files_and_numbers_come_from_the_run(bench):
+    results, report, out = bench
+    assert report == out / "report.html" and report.stat().st_size > 20_000
+    rows = _csv(out / "scenarios.csv")
+    assert [(r["scenario"], r["method"]) for r in rows] == [(res.scenario.name, m) for res in results for m in METHODS]
+    for r in rows:
+        res = next(x for x in results if x.scenario.name == r["scenario"])
+        for col in ("3d_mm_rms", "com_mm_rms", "2d_px_rms", "segment_sd_mm"):
+            v = res.metrics[r["method"]][col]
+            if math.isfinite(v):
+                assert_allclose(float(r[col]), v, rtol=1e-5)  # the CSV keeps 6 significant digits
+            else:
+                assert r[col] == ""
+    for name in ("fig_noise", "fig_landmarks", "fig_stick", "fig_residual", "fig_reprojection", "calibration",
+                 "timings"):
+        assert (out / f"{name}.csv").stat().st_size > 0
+    cal = _csv(out / "calibration.csv")
+    assert [c["camera"] for c in cal] == ["A", "B"] and all(float(c["centre_error_pct"]) < 10 for c in cal)
+
+
+def test_the_manual_baseline_has_the_operator_error_it_was_given(bench):
+    """Truth by construction: manual clicks are truth + N(0, sigma) per axis, so their radial RMS is sigma * sqrt(2)."""
+    results, _, _ = bench
+    for res in results:
+        m = res.metrics["manual"]
+        sig = operator_sigma_px(640.0)
+        assert_allclose(m["operator_sigma_px"], sig)
+        # ~650 clicks: the RMS of a chi distribution with 2 degrees of freedom is within a few % of sqrt(2) sigma
+        assert_allclose(m["2d_px_rms"], math.sqrt(2) * sig, rtol=0.08)
+        assert m["clicks"] > 10 * res.metrics["ours"]["clicks"]  # every visible sample, against one per landmark
+        assert res.metrics["ours"]["2d_px_rms"] < m["2d_px_rms"]  # the tracker beats the paper's operator
+
+
+def test_paper_processing_shares_our_tracks_but_not_our_3d(bench):
+    results, _, _ = bench
+    base = results[0]
+    assert base.metrics["paper"]["2d_px_rms"] == base.metrics["ours"]["2d_px_rms"]
+    assert base.metrics["paper"]["3d_mm_rms"] != base.metrics["ours"]["3d_mm_rms"]
+    assert np.all(np.isfinite(base.per_landmark_mm["ours"]) | np.isnan(base.per_landmark_mm["ours"]))
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (.ci/run installs it)")
+def test_report_renders_in_chromium_with_every_plot(bench):
+    from playwright.sync_api import sync_playwright
+
+    _, report, out = bench
+    errors = []
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox", "--disable-gpu"])
+        page = browser.new_page(viewport={"width": 1280, "height": 900})
+        page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.goto(report.as_uri())
+        page.wait_for_load_state("load")
+        imgs = page.evaluate("Array.from(document.images).map(i => [i.complete, i.naturalWidth, i.alt])")
+        assert len(imgs) >= 5 and all(c and w > 100 for c, w, _ in imgs), imgs
+        assert page.locator("table").count() >= 3
+        shots = Path(os.environ.get("KINODIGIT_SCREENSHOT_DIR", out))
+        shots.mkdir(parents=True, exist_ok=True)
+        page.screenshot(path=str(shots / "bench-report.png"), full_page=True)
+        browser.close()
+    assert errors == []
