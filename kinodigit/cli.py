@@ -130,6 +130,7 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "export",
     "cmd_review",
     "cmd_bench",
+    "cmd_report",
 )
 
 

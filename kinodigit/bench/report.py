@@ -6,23 +6,26 @@ the run that writes it; nothing is typed in.
 
 from __future__ import annotations
 
-import base64
-import csv
 import html
-import io
 import json
 import math
-import os
-import platform
-import subprocess
 import warnings
 from pathlib import Path
 
 import numpy as np
 
-from calib import atomic_write_bytes, atomic_write_text
+from calib import atomic_write_bytes
 from kinematics import residual_analysis
 
+from ..htmlreport import (
+    STYLE,
+    figure,
+    fmt_cell,
+    html_table,
+    machine_info,
+    png_base64,
+    write_csv,
+)
 from .paper import table1_rows, table2_rows, table3_rows
 from .runner import METHODS
 
@@ -36,41 +39,11 @@ _COLOURS = {"ours": "#1f77b4", "manual": "#d62728", "paper": "#2ca02c"}
 _TRUNK_LINES = (("r_shoulder", "l_shoulder"), ("r_hip", "l_hip"), ("r_shoulder", "r_hip"), ("l_shoulder", "l_hip"),
                 ("cervicale", "head_vertex"), ("suprasternale", "navel"))
 _COLUMNS = ("scenario", "factor", "value", "calibration", "method", "n_cameras", "n_frames", "clicks",
-            "2d_px_rms", "2d_px_p95", "2d_px_max", "lost_fraction", "unflagged_gross", "3d_mm_rms", "3d_mm_p95",
-            "3d_mm_max", "3d_smoothed_mm_rms", "com_mm_rms", "com_mm_max", "velocity_m_s_rms",
+            "2d_px_rms", "2d_px_p95", "2d_px_max", "lost_fraction", "unflagged_gross", "3d_mm_n", "3d_mm_rms",
+            "3d_mm_p95", "3d_mm_max", "3d_measured_mm_n", "3d_measured_mm_rms", "3d_measured_mm_p95",
+            "3d_measured_mm_max", "3d_smoothed_mm_rms", "com_mm_rms", "com_mm_max", "velocity_m_s_rms",
             "acceleration_m_s2_rms", "com_velocity_m_s_rms", "com_acceleration_m_s2_rms", "segment_sd_mm",
             "segment_sd_true_mm", "com_frames")
-
-
-def machine_info() -> dict:
-    """The machine and software the run used (named in the report)."""
-    import cv2
-
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    try:
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=5,
-                                cwd=Path(__file__).resolve().parent).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        commit = ""
-    return {"cpu": cpu, "cpus": os.cpu_count(), "python": platform.python_version(), "numpy": np.__version__,
-            "opencv": cv2.__version__, "platform": platform.platform(), "git_commit": commit or "unknown"}
-
-
-def _fmt(v, digits=3) -> str:
-    if isinstance(v, bool):
-        return str(v)
-    if isinstance(v, int | np.integer):
-        return str(int(v))
-    if isinstance(v, float | np.floating):
-        return "" if not math.isfinite(v) else f"{v:.{digits}g}" if abs(v) >= 1000 else f"{v:.{digits}f}"
-    return str(v)
 
 
 def scenario_rows(results) -> list[dict]:
@@ -87,28 +60,6 @@ def scenario_rows(results) -> list[dict]:
     return rows
 
 
-def _write_csv(path: Path, columns, rows) -> None:
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(columns)
-    for row in rows:
-        w.writerow([_fmt(row[c], 6) if isinstance(row[c], float) else row[c] for c in columns])
-    atomic_write_text(path, buf.getvalue())
-
-
-def _png(fig) -> str:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
-    return base64.b64encode(buf.getvalue()).decode("ascii")
-
-
-def _figure(w=6.4, h=3.6):
-    from matplotlib.figure import Figure  # no pyplot: no global state
-
-    fig = Figure(figsize=(w, h))
-    return fig, fig.add_subplot(1, 1, 1)
-
-
 def _versus(results, factor: str, base_value: float, xlabel: str, out: Path, name: str):
     """3-D RMS error against one factor (its scenarios and the base), per method: (png, csv rows)."""
     pts = [(base_value, r) for r in results if r.scenario.factor == "base"]
@@ -116,7 +67,7 @@ def _versus(results, factor: str, base_value: float, xlabel: str, out: Path, nam
     if len(pts) < 2:
         return None
     pts.sort(key=lambda p: p[0])
-    fig, ax = _figure()
+    fig, ax = figure()
     rows = []
     for m in METHODS:
         y = [p[1].metrics[m]["3d_mm_rms"] for p in pts]
@@ -127,13 +78,13 @@ def _versus(results, factor: str, base_value: float, xlabel: str, out: Path, nam
     ax.set_yscale("log")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7)
-    _write_csv(out / f"{name}.csv", ("x", "method", "3d_mm_rms"), rows)
-    return _png(fig)
+    write_csv(out / f"{name}.csv", ("x", "method", "3d_mm_rms"), rows)
+    return png_base64(fig)
 
 
 def _landmarks_figure(r, out: Path):
     K = len(r.landmarks)
-    fig, ax = _figure(9.5, 3.8)
+    fig, ax = figure(9.5, 3.8)
     width = 0.27
     rows = []
     for i, m in enumerate(METHODS):
@@ -146,8 +97,8 @@ def _landmarks_figure(r, out: Path):
     ax.set_yscale("log")
     ax.grid(True, axis="y", alpha=0.3)
     ax.legend(fontsize=7)
-    _write_csv(out / "fig_landmarks.csv", ("landmark", "method", "rms_mm"), rows)
-    return _png(fig)
+    write_csv(out / "fig_landmarks.csv", ("landmark", "method", "rms_mm"), rows)
+    return png_base64(fig)
 
 
 def _stick_figure(r, out: Path):
@@ -156,7 +107,7 @@ def _stick_figure(r, out: Path):
     idx = {n: i for i, n in enumerate(r.landmarks)}
     lines = [(a, b) for _, a, b in RIGID_SEGMENTS] + list(_TRUNK_LINES)
     pairs = [(idx[a], idx[b]) for a, b in lines if a in idx and b in idx]
-    fig, ax = _figure(7.5, 4.0)
+    fig, ax = figure(7.5, 4.0)
     rows = []
     for n, t in enumerate(r.plots["stick_frames"]):
         shift = 1.5 * n  # side by side
@@ -173,8 +124,8 @@ def _stick_figure(r, out: Path):
     ax.set_xlabel("x (m, centred per frame)")
     ax.set_ylabel("z (m)")
     ax.set_title("grey: truth; dashed: kinodigit (smoothed)", fontsize=9)
-    _write_csv(out / "fig_stick.csv", ("frame", "series", "landmark", "x_m", "y_m", "z_m"), rows)
-    return _png(fig)
+    write_csv(out / "fig_stick.csv", ("frame", "series", "landmark", "x_m", "y_m", "z_m"), rows)
+    return png_base64(fig)
 
 
 def _residual_figure(r, out: Path):
@@ -183,7 +134,7 @@ def _residual_figure(r, out: Path):
         warnings.simplefilter("ignore", RuntimeWarning)
         ra = residual_analysis(raw.reshape(raw.shape[0], -1), fps=r.plots["fps"])
         mean_res = 1000.0 * np.nanmean(ra.residuals, axis=1)
-    fig, ax = _figure()
+    fig, ax = figure()
     ax.plot(ra.freqs_hz, mean_res, color=_COLOURS["ours"])
     cut = float(np.nanmedian(ra.cutoff_hz))
     ax.axvline(cut, color="k", ls=":", label=f"median chosen cut-off {cut:.1f} Hz")
@@ -191,27 +142,21 @@ def _residual_figure(r, out: Path):
     ax.set_ylabel("RMS residual (mm), mean over coordinates")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
-    _write_csv(out / "fig_residual.csv", ("cutoff_hz", "mean_residual_mm"),
+    write_csv(out / "fig_residual.csv", ("cutoff_hz", "mean_residual_mm"),
                [{"cutoff_hz": float(f), "mean_residual_mm": float(v)} for f, v in zip(ra.freqs_hz, mean_res)])
-    return _png(fig)
+    return png_base64(fig)
 
 
 def _reprojection_figure(r, out: Path):
     rms = r.plots["reproj_rms_px"]
-    fig, ax = _figure()
+    fig, ax = figure()
     ax.plot(np.arange(rms.size), rms, color=_COLOURS["ours"])
     ax.set_xlabel("frame")
     ax.set_ylabel("RMS reprojection error over landmarks (px)")
     ax.grid(True, alpha=0.3)
-    _write_csv(out / "fig_reprojection.csv", ("frame", "reproj_rms_px"),
+    write_csv(out / "fig_reprojection.csv", ("frame", "reproj_rms_px"),
                [{"frame": t, "reproj_rms_px": float(v)} for t, v in enumerate(rms)])
-    return _png(fig)
-
-
-def _table(header, rows) -> str:
-    head = "".join(f"<th>{html.escape(str(h))}</th>" for h in header)
-    body = "".join("<tr>" + "".join(f"<td>{html.escape(_fmt(v))}</td>" for v in row) + "</tr>" for row in rows)
-    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+    return png_base64(fig)
 
 
 def write_report(results, out_dir, *, command: str, wall_s: float, machine: dict | None = None) -> Path:
@@ -238,13 +183,13 @@ def write_report(results, out_dir, *, command: str, wall_s: float, machine: dict
     out.mkdir(parents=True, exist_ok=True)
     machine = machine or machine_info()
     rows = scenario_rows(results)
-    _write_csv(out / "scenarios.csv", _COLUMNS, rows)
+    write_csv(out / "scenarios.csv", _COLUMNS, rows)
     cal_rows = [{"scenario": r.scenario.name, "camera": cam, **v} for r in results for cam, v in r.calibration.items()]
     cal_cols = ("scenario", "camera", "centre_error_m", "centre_error_pct", "focal_error_pct",
                 "landmark_reprojection_rms_px")
-    _write_csv(out / "calibration.csv", cal_cols, cal_rows)
+    write_csv(out / "calibration.csv", cal_cols, cal_rows)
     stages = sorted({s for r in results for s in r.timings_s})
-    _write_csv(out / "timings.csv", ("scenario", *stages),
+    write_csv(out / "timings.csv", ("scenario", *stages),
                [{"scenario": r.scenario.name, **{s: r.timings_s.get(s, math.nan) for s in stages}} for r in results])
     base = results[0]
     figures = [("3-D error against the angle between the cameras",
@@ -255,33 +200,31 @@ def write_report(results, out_dir, *, command: str, wall_s: float, machine: dict
                (f"Reconstructed motion over the truth ({base.scenario.name})", _stick_figure(base, out)),
                (f"Residual analysis of the raw 3-D trajectories ({base.scenario.name})", _residual_figure(base, out)),
                (f"Reprojection error per frame ({base.scenario.name})", _reprojection_figure(base, out))]
-    main_cols = ("scenario", "method", "clicks", "2d_px_rms", "lost_fraction", "unflagged_gross", "3d_mm_rms",
-                 "3d_mm_p95", "3d_mm_max", "com_mm_rms", "velocity_m_s_rms", "acceleration_m_s2_rms",
+    main_cols = ("scenario", "method", "clicks", "2d_px_rms", "lost_fraction", "unflagged_gross", "3d_mm_n",
+                 "3d_mm_rms", "3d_mm_p95", "3d_mm_max", "3d_measured_mm_n", "3d_measured_mm_rms", "com_frames",
+                 "com_mm_rms", "velocity_m_s_rms", "acceleration_m_s2_rms",
                  "com_velocity_m_s_rms", "com_acceleration_m_s2_rms", "segment_sd_mm", "segment_sd_true_mm")
     parts = [
         "<!doctype html><html lang='en'><head><meta charset='utf-8'><title>kinodigit benchmark</title>",
-        "<link rel='icon' href='data:,'><style>body{font:14px/1.4 system-ui,sans-serif;margin:24px;max-width:1200px}"
-        "table{border-collapse:collapse;font-size:12px;margin:8px 0 20px}td,th{border:1px solid #ccc;"
-        "padding:2px 6px;text-align:right}th{background:#f2f2f2}td:first-child,td:nth-child(2){text-align:left}"
-        "img{max-width:100%;border:1px solid #ddd;margin:6px 0 18px}code{background:#f4f4f4;padding:0 3px}</style>"
-        "</head><body>",
+        f"<link rel='icon' href='data:,'><style>{STYLE}</style></head><body>",
         "<h1>kinodigit benchmark</h1>",
         f"<p>Command: <code>{html.escape(command)}</code>; {len(results)} scenarios in {wall_s / 60:.1f} min. "
         f"Machine: {html.escape(json.dumps(machine))}. Every number below was computed in this run.</p>",
         "<h2>Errors against the ground truth</h2>",
         "<p>Per scenario (one factor changed from the base) and method. 2-D: the samples each method vouches for; "
-        "3-D: unsmoothed triangulated points; velocity and acceleration: smoothed; segment SD: the standard "
+        "3-D: unsmoothed points, gap-filled ones included (3d_mm, n points) and left out (3d_measured_mm: the "
+        "triangulated points only, to compare methods with and without gap filling); velocity and acceleration: smoothed; segment SD: the standard "
         "deviation of rigid segment lengths over the frames, mean over segments (the paper's Table 3 statistic; "
         "the truth's own is the last column). Methods: " + "; ".join(f"<b>{m}</b>: {html.escape(_LABELS[m])}"
                                                                       for m in METHODS) + ".</p>",
-        _table(main_cols, [[row[c] for c in main_cols] for row in rows]),
+        html_table(main_cols, [[row[c] for c in main_cols] for row in rows]),
     ]
     if cal_rows:
         parts += ["<h2>Estimated calibration</h2><p>DLT from the trial's clicked control points (0.5 px click "
                   "noise) against the true cameras; reprojection: the true 3-D landmarks through both.</p>",
-                  _table(cal_cols, [[r[c] for c in cal_cols] for r in cal_rows])]
+                  html_table(cal_cols, [[r[c] for c in cal_cols] for r in cal_rows])]
     parts += ["<h2>Wall time per stage (s)</h2>",
-              _table(("scenario", *stages), [[r.scenario.name, *[r.timings_s.get(s, math.nan) for s in stages]]
+              html_table(("scenario", *stages), [[r.scenario.name, *[r.timings_s.get(s, math.nan) for s in stages]]
                                             for r in results])]
     t3 = base.plots.get("table3", {})
     parts += [
@@ -290,18 +233,18 @@ def write_report(results, out_dir, *, command: str, wall_s: float, machine: dict
         "perpendicular to the optical axis, half field a = 2.5 deg (<code>calib.margin_length_distortion</code>). "
         "Table 2: scale error of a pattern tilted by beta (<code>calib.tilt_scale_error</code>, 1 - cos beta). "
         "A misprint is more than one unit of the printed last digit away.</p>",
-        _table(("beta (deg)", "printed d (%)", "computed d (%)", "rounds to the print", "misprint"),
+        html_table(("beta (deg)", "printed d (%)", "computed d (%)", "rounds to the print", "misprint"),
                [[r["beta_deg"], r["printed_pct"], r["computed_pct"], r["rounds_to_print"], r["misprint"]]
                 for r in table1_rows()]),
-        _table(("tilt (deg)", "printed eps (%)", "computed eps (%)", "rounds to the print", "misprint"),
+        html_table(("tilt (deg)", "printed eps (%)", "computed eps (%)", "rounds to the print", "misprint"),
                [[r["tilt_deg"], r["printed_pct"], r["computed_pct"], r["rounds_to_print"], r["misprint"]]
                 for r in table2_rows()]),
         "<p>Table 3: the left forearm's length over the frames (mm). The paper's digitized film (14 frames, 8 of "
         "them printed) beside this run's base scenario (every frame with both points; the synthetic forearm is "
-        f"rigid, {_fmt(t3.get('truth', (math.nan,) * 2)[0])} mm). The printed sigma cannot be the spread of the "
+        f"rigid, {fmt_cell(t3.get('truth', (math.nan,) * 2)[0])} mm). The printed sigma cannot be the spread of the "
         "printed values: the 8 shown alone spread 2 to 4 times more, and the paper's own maximal deviations are "
         "7 to 9 printed sigmas.</p>",
-        _table(("column", "paper: mean", "paper: sigma", "paper: SD of the 8 printed values",
+        html_table(("column", "paper: mean", "paper: sigma", "paper: SD of the 8 printed values",
                 "paper: max deviation (mm)", "max deviation / sigma", "ours: mean", "ours: SD"),
                [[r["column"], r["printed_mean_mm"], r["printed_sigma_mm"], r["shown_sd_mm"], r["max_dev_mm"],
                  r["max_dev_over_sigma"], r["ours_mean_mm"], r["ours_sd_mm"]] for r in table3_rows(t3)]),

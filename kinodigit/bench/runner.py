@@ -41,7 +41,7 @@ from kinematics import (
 
 from ..calibrate import calibrate_trial, write_calibration_outputs
 from ..demo import simulated_clicks
-from ..evaluate import evaluate_run, load_truth
+from ..evaluate import error_stats, evaluate_run, load_truth
 from ..pipeline import RunResult, run_trial, write_outputs
 from ..reconstruct import Reconstruction, reconstruct
 from ..settings import RunSettings
@@ -126,6 +126,12 @@ def _metrics(ev: dict, recon, truth, landmarks) -> dict:
                      ("com_acceleration_m_s2", "CoM acceleration (m/s^2)")):
         st = rows[row]
         out.update({f"{key}_rms": st.rms, f"{key}_p95": st.p95, f"{key}_max": st.max, f"{key}_n": st.n})
+    # over the triangulated points only (gap-filled ones left out), so methods with and without gap filling compare
+    measured = np.isfinite(recon.raw_m).all(axis=-1) & (np.asarray(recon.status3d) != int(Status.INTERPOLATED))
+    err = np.where(measured, 1000.0 * np.linalg.norm(recon.raw_m - truth.positions_m, axis=-1), np.nan)
+    st = error_stats(err)
+    out.update({"3d_measured_mm_rms": st.rms, "3d_measured_mm_p95": st.p95, "3d_measured_mm_max": st.max,
+                "3d_measured_mm_n": st.n})
     out["segment_sd_mm"] = _segment_sd_mm(recon.points_m, landmarks)
     out["segment_sd_true_mm"] = _segment_sd_mm(truth.positions_m, landmarks)
     return out

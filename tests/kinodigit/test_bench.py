@@ -56,7 +56,7 @@ def test_report_files_and_numbers_come_from_the_run(bench):
         for col in ("3d_mm_rms", "com_mm_rms", "2d_px_rms", "segment_sd_mm"):
             v = res.metrics[r["method"]][col]
             if math.isfinite(v):
-                assert_allclose(float(r[col]), v, rtol=1e-5)  # the CSV keeps 6 significant digits
+                assert float(r[col]) == v  # exact: the CSV writes repr of the float
             else:
                 assert r[col] == ""
     for name in ("fig_noise", "fig_landmarks", "fig_stick", "fig_residual", "fig_reprojection", "calibration",
