@@ -3,10 +3,22 @@
 from __future__ import annotations
 
 import os
+import stat
 import tempfile
 from pathlib import Path
 
 __all__ = ["atomic_write_text", "atomic_write_bytes"]
+
+
+def _umask() -> int:
+    """The process's umask, read without changing it (Linux ``/proc``; 0o022 where that is not available)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    return 0o022
 
 
 def atomic_write_bytes(path, data: bytes) -> Path:
@@ -15,7 +27,9 @@ def atomic_write_bytes(path, data: bytes) -> Path:
     The bytes go to a temporary file in the same folder, which is flushed,
     fsynced and renamed over ``path``; the folder is fsynced too, so that after
     a crash the file is either absent, the old version, or the complete new
-    version, never a part.
+    version, never a part. The file gets the mode of the file it replaces,
+    or, for a new file, the mode ``open()`` would give it (``0o666`` less the
+    umask).
 
     Parameters
     ----------
@@ -35,6 +49,11 @@ def atomic_write_bytes(path, data: bytes) -> Path:
     folder = path.parent if str(path.parent) else Path(".")
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
     try:
+        try:  # mkstemp makes the file private (0600): give it the old file's mode, or what open() would
+            mode = stat.S_IMODE(os.stat(path).st_mode)
+        except FileNotFoundError:
+            mode = 0o666 & ~_umask()
+        os.fchmod(fd, mode)
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()

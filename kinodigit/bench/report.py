@@ -61,7 +61,7 @@ def scenario_rows(results) -> list[dict]:
 
 
 def _versus(results, factor: str, base_value: float, xlabel: str, out: Path, name: str):
-    """3-D RMS error against one factor (its scenarios and the base), per method: (png, csv rows)."""
+    """3-D RMS error of the triangulated points against one factor (its scenarios and the base), per method."""
     pts = [(base_value, r) for r in results if r.scenario.factor == "base"]
     pts += [(float(r.scenario.value), r) for r in results if r.scenario.factor == factor]
     if len(pts) < 2:
@@ -70,15 +70,15 @@ def _versus(results, factor: str, base_value: float, xlabel: str, out: Path, nam
     fig, ax = figure()
     rows = []
     for m in METHODS:
-        y = [p[1].metrics[m]["3d_mm_rms"] for p in pts]
+        y = [p[1].metrics[m]["3d_measured_mm_rms"] for p in pts]
         ax.plot([p[0] for p in pts], y, "o-", color=_COLOURS[m], label=_LABELS[m])
-        rows += [{"x": p[0], "method": m, "3d_mm_rms": v} for p, v in zip(pts, y)]
+        rows += [{"x": p[0], "method": m, "3d_measured_mm_rms": v} for p, v in zip(pts, y)]
     ax.set_xlabel(xlabel)
-    ax.set_ylabel("3-D RMS error (mm, unsmoothed)")
+    ax.set_ylabel("3-D RMS error (mm), triangulated points")
     ax.set_yscale("log")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7)
-    write_csv(out / f"{name}.csv", ("x", "method", "3d_mm_rms"), rows)
+    write_csv(out / f"{name}.csv", ("x", "method", "3d_measured_mm_rms"), rows)
     return png_base64(fig)
 
 

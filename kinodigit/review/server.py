@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import hmac
 import logging
+import os
 import secrets
 import threading
 from importlib import resources
@@ -63,6 +64,7 @@ class _Trial:
         self.store = ReviewStore(folder, self.spec, n_frames=self.n_frames,
                                  image_sizes=[tuple(f.image_size) for f in self.frames])
         self.tracks_lock = threading.Lock()
+        self._tracks = None  # (file stat, arrays) of the last read
         self.jobs: dict[str, dict] = {}
         self.jobs_lock = threading.Lock()
 
@@ -71,8 +73,16 @@ class _Trial:
         return self.folder / "out" / "tracks2d.csv"
 
     def tracks(self):
+        """``(xy, score, sigma, status)`` of ``out/tracks2d.csv``, read again only when the file changed."""
         with self.tracks_lock:
-            return read_or_empty_tracks(self.tracks_path, self.spec, self.n_frames)
+            try:
+                st = os.stat(self.tracks_path)
+                key = (st.st_mtime_ns, st.st_size, st.st_ino)
+            except FileNotFoundError:
+                key = None
+            if self._tracks is None or self._tracks[0] != key:
+                self._tracks = (key, read_or_empty_tracks(self.tracks_path, self.spec, self.n_frames))
+            return self._tracks[1]
 
     def frame_png(self, camera: int, frame: int) -> bytes:
         with self.frame_locks[camera]:
