@@ -94,6 +94,8 @@ from tracking_baselines import (
     run_ours_cached,
     run_ours_run_clicks,
     run_skimage,
+    run_start_seeds,
+    time_primitives,
 )
 from tracking_report import machine_info, markdown, speed_table
 
@@ -176,27 +178,6 @@ def synthetic_trial(name: str, options: dict) -> tuple[Path, float]:
 def seeds_for(truth) -> list[dict]:
     clicks = simulated_clicks(truth.points2d_px, truth.visible, click_sigma_px=CLICK_SIGMA_PX, seed=CLICK_SEED)
     return seeds_by_camera(clicks, len(truth.cameras))
-
-
-def run_start_seeds(truth) -> list[dict]:
-    """Per camera, a simulated click (truth + N(0, CLICK_SIGMA_PX)) in the middle frame of every visible run.
-
-    The middle, not the first frame: at a run's first frame the marker is
-    often still half behind a limb, where an operator would not click.
-    """
-    rng = np.random.default_rng(CLICK_SEED)
-    vis = truth.visible
-    C, T, K = vis.shape
-    out: list[dict] = [{} for _ in range(C)]
-    for c in range(C):
-        for k in range(K):
-            padded = np.concatenate([[False], vis[c, :, k], [False]])
-            edges = np.flatnonzero(padded[1:] != padded[:-1])
-            for a, b in zip(edges[::2], edges[1::2]):
-                t = int((a + b - 1) // 2)
-                x, y = truth.points2d_px[c, t, k] + rng.normal(0.0, CLICK_SIGMA_PX, 2)
-                out[c].setdefault(k, []).append((t, float(x), float(y)))
-    return out
 
 
 def camera_frames(folder: Path, c: int):
@@ -380,7 +361,7 @@ def section_speed(cfg: dict, report: dict) -> tuple[Path, object]:
         "decode only": (run_decode, {}),
         "ours (track_camera)": (run_ours, {"totals": None}),
     }
-    run_seeds = run_start_seeds(truth)
+    run_seeds = run_start_seeds(truth, click_sigma_px=CLICK_SIGMA_PX, click_seed=CLICK_SEED)
     methods["ours, CachedFrames"] = (run_ours_cached, {"decoded": None})
     methods[RUN_CLICKS] = (run_ours_run_clicks, {"decoded": None, "run_seeds": None})
     methods |= {
@@ -420,21 +401,11 @@ def section_speed(cfg: dict, report: dict) -> tuple[Path, object]:
             xy, st, sig = results[m]
             row["accuracy"] = _accuracy(xy, st, sig, truth).as_dict()
         rows.append(row)
-    primitives = {}
-    for m in ("ours, CachedFrames", RUN_CLICKS):  # one more run each, with the OpenCV calls timed
-        fn, kw = methods[m]
-        calls, secs = {}, {}
-        for c in range(C):
-            kw_c = {k: (run_seeds[c] if k == "run_seeds" else []) for k in kw}
-            with PrimitiveClock() as clock:
-                fn(camera_frames(folder, c), per_cam[c], K, **kw_c)
-            for n in clock.NAMES:
-                calls[n] = calls.get(n, 0) + clock.calls[n]
-                secs[n] = secs.get(n, 0.0) + clock.seconds[n]
-        primitives[m] = {"calls": calls, "seconds": secs,
-                         "pct_of_decode": {n: 100 * v / decode_s for n, v in secs.items()}}
-        log(f"  {m}: " + ", ".join(f"cv2.{n} {calls[n]} calls {secs[n]:.2f} s ({100 * secs[n] / decode_s:.0f} % "
-                                    "of decoding)" for n in clock.NAMES))
+    primitives = {m: time_primitives(methods[m], [camera_frames(folder, c) for c in range(C)], per_cam, run_seeds,
+                                     K, decode_s) for m in ("ours, CachedFrames", RUN_CLICKS)}
+    for m, p in primitives.items():
+        log(f"  {m}: " + ", ".join(f"cv2.{n} {p['calls'][n]} calls {p['seconds'][n]:.2f} s "
+                                    f"({p['pct_of_decode'][n]:.0f} % of decoding)" for n in PrimitiveClock.NAMES))
     report["speed"] = {"trial": str(folder.relative_to(REPO)), "render_s": rt, "n_cameras": C, "n_frames": T,
                        "primitives": primitives, "n_run_clicks": sum(len(v) for d in run_seeds for v in d.values()),
                        "n_landmarks": K, "image_size": list(cfg["speed_image_size"]),

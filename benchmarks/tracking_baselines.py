@@ -100,6 +100,41 @@ class PrimitiveClock:
         return False
 
 
+def run_start_seeds(truth, *, click_sigma_px: float, click_seed: int) -> list[dict]:
+    """Per camera, a simulated click (truth + N(0, click_sigma_px)) in the middle frame of every visible run.
+
+    The middle, not the first frame: at a run's first frame the marker is
+    often still half behind a limb, where an operator would not click.
+    """
+    rng = np.random.default_rng(click_seed)
+    vis = truth.visible
+    C, T, K = vis.shape
+    out: list[dict] = [{} for _ in range(C)]
+    for c in range(C):
+        for k in range(K):
+            padded = np.concatenate([[False], vis[c, :, k], [False]])
+            edges = np.flatnonzero(padded[1:] != padded[:-1])
+            for a, b in zip(edges[::2], edges[1::2]):
+                t = int((a + b - 1) // 2)
+                x, y = truth.points2d_px[c, t, k] + rng.normal(0.0, click_sigma_px, 2)
+                out[c].setdefault(k, []).append((t, float(x), float(y)))
+    return out
+
+
+def time_primitives(method, frames_per_camera, seeds_per_camera, run_seeds, K, decode_s: float) -> dict:
+    """One more run of ``method`` (``(fn, kw)``) per camera with :class:`PrimitiveClock`: calls, s, % of decoding."""
+    fn, kw = method
+    calls, secs = {}, {}
+    for c, frames in enumerate(frames_per_camera):
+        kw_c = {k: (run_seeds[c] if k == "run_seeds" else []) for k in kw}
+        with PrimitiveClock() as clock:
+            fn(frames, seeds_per_camera[c], K, **kw_c)
+        for n in clock.NAMES:
+            calls[n] = calls.get(n, 0) + clock.calls[n]
+            secs[n] = secs.get(n, 0.0) + clock.seconds[n]
+    return {"calls": calls, "seconds": secs, "pct_of_decode": {n: 100 * v / decode_s for n, v in secs.items()}}
+
+
 def run_hold(frames, seeds, K):
     """Hold-last-position: the click, held for every later frame (decoding the frames like the others)."""
     T = len(frames)

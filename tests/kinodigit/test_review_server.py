@@ -33,6 +33,18 @@ def _h():
     return {"X-Kinodigit-Token": TOKEN}
 
 
+def _retrack(c, **sample):
+    """Start a re-track through the API and wait (up to 30 s) until it is done; its final job state."""
+    job = c.post("/api/retrack", json=sample, headers=_h()).json["job"]
+    for _ in range(600):
+        s = c.get(f"/api/job/{job}", headers=_h()).json
+        if s["state"] != "running":
+            break
+        time.sleep(0.05)
+    assert s["state"] == "done", s
+    return s
+
+
 @pytest.mark.parametrize("path", ["/", "/static/review.js", "/api/trial", "/api/frame/0/0", "/api/tracks/0",
                                   "/api/clicks", "/api/flagged", "/api/epipolar/0/0/0"])
 def test_requests_without_the_token_are_refused(client, path):
@@ -124,13 +136,7 @@ def test_retrack_changes_only_that_landmark_from_the_correction_on(client):
     x, y = truth.points2d_px[0, f, k]
     c.post("/api/click", json={"camera": 0, "frame": f, "landmark": k, "x_px": float(x), "y_px": float(y)},
            headers=_h())
-    job = c.post("/api/retrack", json={"camera": 0, "frame": f, "landmark": k}, headers=_h()).json["job"]
-    for _ in range(600):
-        s = c.get(f"/api/job/{job}", headers=_h()).json
-        if s["state"] != "running":
-            break
-        time.sleep(0.05)
-    assert s["state"] == "done", s
+    s = _retrack(c, camera=0, frame=f, landmark=k)
     after = path.read_text().splitlines()
     changed = [i for i, (a, b) in enumerate(zip(before, after)) if a != b]
     rows = [after[i].split(",") for i in changed]
@@ -278,13 +284,7 @@ def test_seeding_a_fresh_trial_from_the_page(small_trial):
     r = c.post("/api/click", json={"camera": 0, "frame": t, "landmark": k, "x_px": float(x), "y_px": float(y)},
                headers=_h())
     assert r.json["edit"]["after"]["status"] == "seeded"
-    job = c.post("/api/retrack", json={"camera": 0, "frame": t, "landmark": k}, headers=_h()).json["job"]
-    for _ in range(600):
-        s = c.get(f"/api/job/{job}", headers=_h()).json
-        if s["state"] != "running":
-            break
-        time.sleep(0.05)
-    assert s["state"] == "done", s
+    s = _retrack(c, camera=0, frame=t, landmark=k)
     spec = read_trial(small_trial)
     xy, _, _, st = read_tracks2d(small_trial / "out" / "tracks2d.csv", spec, truth.visible.shape[1])
     ok = np.isin(st[0, :, k], (1, 3)) & truth.visible[0, :, k]
