@@ -67,3 +67,26 @@ def tracked_trial(tracked_trial_template, tmp_path):
     dest = tmp_path / "tracked"
     shutil.copytree(tracked_trial_template, dest)
     return dest
+
+
+@pytest.fixture
+def chromium_page():
+    """``(page, errors)``: a Playwright page in Debian's Chromium, and the console errors and page errors it logs.
+
+    Skips when Chromium is not installed (``.ci/run`` installs it, and fails without it).
+    """
+    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+    if chromium is None:
+        pytest.skip("Debian's chromium is not installed (.ci/run installs it)")
+    from playwright.sync_api import sync_playwright
+
+    errors = []
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=chromium, args=["--no-sandbox", "--disable-gpu"])
+        page = browser.new_page(viewport={"width": 1280, "height": 860})
+        page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        try:
+            yield page, errors
+        finally:
+            browser.close()

@@ -3,7 +3,6 @@
 import csv
 import math
 import os
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +11,6 @@ from numpy.testing import assert_allclose
 
 from kinodigit.bench import METHODS, QUICK_OPTIONS, Scenario, operator_sigma_px, run_bench, scenario_matrix
 
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 TINY = {**QUICK_OPTIONS, "duration_s": 0.15, "image_size": (640, 480)}
 
 
@@ -87,24 +85,15 @@ def test_paper_processing_shares_our_tracks_but_not_our_3d(bench):
     assert np.all(np.isfinite(base.per_landmark_mm["ours"]) | np.isnan(base.per_landmark_mm["ours"]))
 
 
-@pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (.ci/run installs it)")
-def test_report_renders_in_chromium_with_every_plot(bench):
-    from playwright.sync_api import sync_playwright
-
+def test_report_renders_in_chromium_with_every_plot(bench, chromium_page):
     _, report, out = bench
-    errors = []
-    with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox", "--disable-gpu"])
-        page = browser.new_page(viewport={"width": 1280, "height": 900})
-        page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
-        page.on("pageerror", lambda e: errors.append(str(e)))
-        page.goto(report.as_uri())
-        page.wait_for_load_state("load")
-        imgs = page.evaluate("Array.from(document.images).map(i => [i.complete, i.naturalWidth, i.alt])")
-        assert len(imgs) >= 5 and all(c and w > 100 for c, w, _ in imgs), imgs
-        assert page.locator("table").count() >= 3
-        shots = Path(os.environ.get("KINODIGIT_SCREENSHOT_DIR", out))
-        shots.mkdir(parents=True, exist_ok=True)
-        page.screenshot(path=str(shots / "bench-report.png"), full_page=True)
-        browser.close()
+    page, errors = chromium_page
+    page.goto(report.as_uri())
+    page.wait_for_load_state("load")
+    imgs = page.evaluate("Array.from(document.images).map(i => [i.complete, i.naturalWidth, i.alt])")
+    assert len(imgs) >= 5 and all(c and w > 100 for c, w, _ in imgs), imgs
+    assert page.locator("table").count() >= 3
+    shots = Path(os.environ.get("KINODIGIT_SCREENSHOT_DIR", out))
+    shots.mkdir(parents=True, exist_ok=True)
+    page.screenshot(path=str(shots / "bench-report.png"), full_page=True)
     assert errors == []

@@ -1,11 +1,10 @@
 """The review page in Debian's Chromium, driven by Playwright: clicks land where they are made, and are kept.
 
-``.ci/run`` installs Chromium; without it these tests are skipped (and
-``.ci/run`` fails first, so CI never skips them).
+``.ci/run`` installs Chromium; without it these tests are skipped (the
+``chromium_page`` fixture; ``.ci/run`` fails first, so CI never skips them).
 """
 
 import os
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -16,28 +15,17 @@ from calib import distance_to_curve
 from kinodigit import load_truth, read_seeds, read_tracks2d, read_trial, write_tracks2d
 from kinodigit.review import ReviewServer
 
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (.ci/run installs it)")
-
 
 @pytest.fixture
-def page_on(tracked_trial):
-    from playwright.sync_api import sync_playwright
-
+def page_on(tracked_trial, chromium_page):
+    page, errors = chromium_page
     server = ReviewServer(tracked_trial).start()
-    errors = []
-    with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox", "--disable-gpu"])
-        page = browser.new_page(viewport={"width": 1280, "height": 860})
-        page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
-        page.on("pageerror", lambda e: errors.append(str(e)))
+    try:
         page.goto(server.url)
         page.wait_for_function("window.kd && window.kd.ready === true", timeout=30_000)
-        try:
-            yield page, tracked_trial, errors
-        finally:
-            browser.close()
-            server.stop()
+        yield page, tracked_trial, errors
+    finally:
+        server.stop()
 
 
 def _settle(page):

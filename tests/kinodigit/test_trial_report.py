@@ -10,8 +10,6 @@ from numpy.testing import assert_allclose
 from kinodigit.cli import main
 from kinodigit.trial_report import read_run_outputs
 
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-
 
 @pytest.fixture(scope="module")
 def run_trial_folder(small_trial_template, tmp_path_factory):
@@ -55,19 +53,11 @@ def test_report_of_a_trial_that_was_not_run(small_trial, capsys):
     assert "points3d.csv: not found (run `kinodigit run` on the trial first)" in capsys.readouterr().err
 
 
-@pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (.ci/run installs it)")
-def test_trial_report_renders_in_chromium(run_trial_folder):
-    from playwright.sync_api import sync_playwright
-
+def test_trial_report_renders_in_chromium(run_trial_folder, chromium_page):
+    page, errors = chromium_page
     main(["report", str(run_trial_folder)])
-    errors = []
-    with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox", "--disable-gpu"])
-        page = browser.new_page()
-        page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
-        page.goto((run_trial_folder / "out" / "report.html").as_uri())
-        imgs = page.evaluate("Array.from(document.images).map(i => [i.complete, i.naturalWidth])")
-        assert len(imgs) >= 3 and all(c and w > 100 for c, w in imgs)
-        page.screenshot(path=str(run_trial_folder / "out" / "report.png"), full_page=True)
-        browser.close()
+    page.goto((run_trial_folder / "out" / "report.html").as_uri())
+    imgs = page.evaluate("Array.from(document.images).map(i => [i.complete, i.naturalWidth])")
+    assert len(imgs) >= 3 and all(c and w > 100 for c, w in imgs)
+    page.screenshot(path=str(run_trial_folder / "out" / "report.png"), full_page=True)
     assert errors == []
