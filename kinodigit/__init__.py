@@ -24,7 +24,8 @@ from .pipeline import (
     track_inputs,
     write_outputs,
 )
-from .reacquire3d import find_anchors_3d, rigid_check, rigid_pairs
+from .body_check import rigid_check, segment_lengths
+from .reacquire3d import find_anchors_3d
 from .reconstruct import (
     Reconstruction,
     reconstruct,
@@ -56,7 +57,7 @@ __all__ = [
     "find_anchors",
     "find_anchors_3d",
     "rigid_check",
-    "rigid_pairs",
+    "segment_lengths",
     "GapCloseSettings",
     "close_gaps_3d",
     "track_inputs",

@@ -72,11 +72,13 @@ class MultiviewSettings:
         constraint: on a synthetic two-camera trial it re-acquired more but
         let through wrong identities, so it is off by default).
     rigid_check : bool
-        Flag tracked runs whose landmark breaks the trial's rigid 3-D
-        distances (:func:`kinodigit.reacquire3d.rigid_check`). Off by
-        default: on the synthetic three-camera trial three quarters of what
-        it flagged were right, and the rounds that followed re-acquired
-        worse (49 % tracked and 1 gross error without it, 42 % and 46 with).
+        Flag tracked samples that break the body's rigid segments
+        (:func:`kinodigit.body_check.rigid_check`; needs the landmark
+        names), before each re-anchoring round (so that the flagged samples
+        are looked for again) and in the final cross-check. On by default:
+        on the benchmark's two-camera trial at 120 degrees it took the
+        unflagged gross errors from 204 to 1 and coverage from 87.0 to
+        93.9 %, and on the base trial it changed nothing.
     unconfirmed_runs, min_confirmations : bool, int
         Flag a tracked run that neither starts nor ends at a click and that
         other cameras see (and agree with) in fewer than
@@ -112,7 +114,7 @@ class MultiviewSettings:
     max_contradictions: int = 2
     contradicted_fraction: float = 0.2
     unconfirmed_runs: bool = True
-    rigid_check: bool = False
+    rigid_check: bool = True
     min_confirmations: int = 3
     accel_reach_m_per_frame2: float = 0.0025
     max_reach_m: float = 0.5

@@ -28,11 +28,11 @@ import math
 import numpy as np
 
 from calib import Status, pixel_rays, project
-from vision import correlation_map, find_peaks, match_template, rigid_pairs
+from vision import correlation_map, find_peaks, match_template
 
 from .multiview import CONFIDENT_2D, MultiviewSettings, _intersect, read_frame
 
-__all__ = ["find_anchors_3d", "track_positions_3d", "rigid_pairs", "rigid_check"]
+__all__ = ["find_anchors_3d", "track_positions_3d"]
 
 _CLUSTER_M = 0.02
 
@@ -68,68 +68,6 @@ def _predict_3d(Xk, t: int, max_gap: int):
             return Xk[u] + v * abs(t - u), abs(t - u)
         return Xk[u].copy(), abs(t - u)
     return None
-
-
-def rigid_check(xy_px, status, cameras, *, min_run_fraction: float = 0.2) -> np.ndarray:
-    """Tracked samples whose landmark breaks the body's rigid distances in 3-D.
-
-    Two cameras that both follow the wrong marker agree with each other (the
-    rays meet), so :func:`kinodigit.multiview.verify_runs` cannot see it; the
-    body can. From the frames where two or more cameras vouch for a landmark
-    its 3-D position is triangulated, the trial's rigid pairs are found
-    (:func:`rigid_pairs`), and at every frame a landmark is *to blame* when it
-    breaks the distance to at least two of its rigid partners seen then (or
-    to its only one, when that partner keeps its other distances). A tracked
-    run of a camera with more than ``min_run_fraction`` of its triangulated
-    frames to blame is flagged whole; other blamed frames are flagged alone.
-
-    Parameters
-    ----------
-    xy_px : (C, T, K, 2) float, px
-    status : (C, T, K) int
-    cameras : sequence of calib.Camera, length C
-    min_run_fraction : float
-
-    Returns
-    -------
-    (C, T, K) bool
-        ``TRACKED`` samples to flag.
-    """
-    xy = np.asarray(xy_px, dtype=float)
-    st = np.asarray(status)
-    C, T, K, _ = xy.shape
-    conf = np.isin(st, CONFIDENT_2D) & np.isfinite(xy).all(axis=-1)
-    X = track_positions_3d(xy, conf, cameras)
-    rigid = rigid_pairs(X)
-    ok = np.isfinite(X).all(axis=-1)
-    broken = np.zeros((T, K), dtype=int)
-    checked = np.zeros((T, K), dtype=int)
-    bad_pair = {}
-    for k, partners in rigid.items():
-        for j, L, tol in partners:
-            both = ok[:, k] & ok[:, j]
-            d = np.linalg.norm(X[:, k] - X[:, j], axis=-1)
-            off = both & (np.abs(d - L) > tol)
-            checked[:, k] += both
-            broken[:, k] += off
-            bad_pair[(k, j)] = off
-    blame = (broken >= 2) | ((broken == 1) & (checked == 1))
-    for (k, j), off in bad_pair.items():  # a single broken pair: blame the one whose other distances fail too
-        single = off & (broken[:, k] == 1) & (checked[:, k] > 1) & (broken[:, j] == 1) & (checked[:, j] == 1)
-        blame[:, k] |= single
-    tracked = st == int(Status.TRACKED)
-    flagged = np.zeros(st.shape, dtype=bool)
-    for c in range(C):
-        for k in range(K):
-            d = np.diff(np.r_[0, tracked[c, :, k].astype(np.int8), 0])
-            for a, b in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)):
-                n = int(ok[a:b, k].sum())
-                bad = int(blame[a:b, k].sum())
-                if n and bad > min_run_fraction * n:
-                    flagged[c, a:b, k] = True
-                else:
-                    flagged[c, a:b, k] |= blame[a:b, k]
-    return flagged
 
 
 def _reach(Xj, t: int, s: MultiviewSettings):

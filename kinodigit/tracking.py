@@ -51,7 +51,8 @@ from vision import (
 
 from .gapclose3d import GapCloseSettings, close_gaps_3d
 from .multiview import MultiviewSettings, find_anchors, seed_templates, verify_runs
-from .reacquire3d import find_anchors_3d, rigid_check
+from .body_check import rigid_check
+from .reacquire3d import find_anchors_3d
 from .rigid_segments import rigid_segments
 from .tracking_joint import JOINT_METHODS, run_joint
 
@@ -282,8 +283,8 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, sett
                 t0 = time.perf_counter()
                 xy, st = _stack(results, "xy_px"), _stack(results, "status").copy()
                 st[verify_runs(xy, st, _stack(results, "sigma_px"), cameras, settings=mv)] = int(Status.PREDICTED)
-                if mv.rigid_check:
-                    st[rigid_check(xy, st, cameras)] = int(Status.PREDICTED)
+                if mv.rigid_check and landmarks is not None:
+                    st[rigid_check(xy, st, cameras, landmarks=landmarks)] = int(Status.PREDICTED)
                 key_frames = [{k: {int(row[0]) for row in v} for k, v in keys[c].items()} for c in range(C)]
                 new = find_anchors(frames, xy, st, cameras, key_frames, templates=templates, settings=mv)
                 for c in range(C):  # the landmark's own 3-D motion, where no two cameras see it
@@ -324,7 +325,7 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, sett
     sigma, score = _stack(results, "sigma_px"), _stack(results, "score")
     flagged = np.zeros(st.shape, dtype=bool)
     if C >= 2 and rounds > 0:
-        flagged = _cross_check(xy, st, sigma, cameras, mv, rigid=mv.rigid_check)
+        flagged = _cross_check(xy, st, sigma, cameras, mv, landmarks=landmarks)
         if fps is not None and (tracklets is None or tracklets.enabled):
             t0 = time.perf_counter()
             frames = [CachedFrames(open_frames(p, camera=n), cache_path=cp)
@@ -337,7 +338,7 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, sett
                 for f in frames:
                     f.close()
             xy, st, sigma, score = done.xy_px, done.status, done.sigma_px, done.score
-            flagged = (flagged & ~done.filled) | _cross_check(xy, st, sigma, cameras, mv, rigid=mv.rigid_check)
+            flagged = (flagged & ~done.filled) | _cross_check(xy, st, sigma, cameras, mv, landmarks=landmarks)
             timings["tracklets"] = time.perf_counter() - t0
     if not keep_cache:
         for cp in caches:
@@ -363,14 +364,14 @@ def _joint_trial(frames_paths, cameras, seeds, *, n_landmarks, out_dir: Path, mv
             progress=progress, frames=frames)
         st = st.copy()
         timings = {"track joint": sec}
-        flagged = _cross_check(xy, st, sigma, cameras, mv, rigid=False)
+        flagged = _cross_check(xy, st, sigma, cameras, mv, landmarks=landmarks)
         if complete:
             t0 = time.perf_counter()
             done = complete_tracks(frames, cameras, xy, st, sigma, score, fps=fps,
                                    rigid=rigid_segments(landmarks) if landmarks is not None else None,
                                    settings=tracklets, tracker=(joint.tracker if joint is not None else tracker))
             xy, st, sigma, score = done.xy_px, done.status, done.sigma_px, done.score
-            flagged = (flagged & ~done.filled) | _cross_check(xy, st, sigma, cameras, mv, rigid=False)
+            flagged = (flagged & ~done.filled) | _cross_check(xy, st, sigma, cameras, mv, landmarks=landmarks)
             timings["tracklets"] = time.perf_counter() - t0
     finally:
         for f in frames or ():
@@ -378,12 +379,12 @@ def _joint_trial(frames_paths, cameras, seeds, *, n_landmarks, out_dir: Path, mv
     return TrialTracks(xy, score, sigma, st, gap, flagged, tuple({} for _ in cameras), skipped, 0, timings)
 
 
-def _cross_check(xy, st, sigma, cameras, mv: MultiviewSettings, *, rigid: bool) -> np.ndarray:
+def _cross_check(xy, st, sigma, cameras, mv: MultiviewSettings, *, landmarks) -> np.ndarray:
     """The run-level cross-check (``verify_runs``, then ``rigid_check``): the samples it flags, set ``PREDICTED`` in ``st``."""
     flagged = verify_runs(xy, st, sigma, cameras, settings=mv)  # clicks are never overruled
     st[flagged] = int(Status.PREDICTED)
-    if rigid:  # two cameras on one wrong marker agree; the body does not
-        flagged |= rigid_check(xy, st, cameras)
+    if mv.rigid_check and landmarks is not None:  # two cameras on one wrong marker agree; the body does not
+        flagged |= rigid_check(xy, st, cameras, landmarks=landmarks)
         st[flagged] = int(Status.PREDICTED)
     return flagged
 

@@ -33,8 +33,10 @@ __all__ = ["write_report", "machine_info", "scenario_rows"]
 
 _LABELS = {"ours": "kinodigit (tracked, one click per landmark and camera)",
            "manual": "manual digitizing, paper's operator error",
-           "paper": "paper's processing of our tracks (ray midpoint, Gram 3-point)"}
-_COLOURS = {"ours": "#1f77b4", "manual": "#d62728", "paper": "#2ca02c"}
+           "paper": "paper's processing of our tracks (ray midpoint, Gram 3-point)",
+           "skimage": "skimage match_template from the same clicks, our reconstruction",
+           "csrt": "OpenCV CSRT from the same clicks, our reconstruction"}
+_COLOURS = {"ours": "#1f77b4", "manual": "#d62728", "paper": "#2ca02c", "skimage": "#9467bd", "csrt": "#ff7f0e"}
 #: Lines of the stick figure besides the rigid segments: the trunk and the head.
 _TRUNK_LINES = (("r_shoulder", "l_shoulder"), ("r_hip", "l_hip"), ("r_shoulder", "r_hip"), ("l_shoulder", "l_hip"),
                 ("cervicale", "head_vertex"), ("suprasternale", "navel"))
@@ -46,11 +48,16 @@ _COLUMNS = ("scenario", "factor", "value", "calibration", "method", "n_cameras",
             "segment_sd_true_mm", "com_frames")
 
 
+def _methods(*results) -> list[str]:
+    """The methods every one of ``results`` ran, in :data:`METHODS` order."""
+    return [m for m in METHODS if all(m in r.metrics for r in results)]
+
+
 def scenario_rows(results) -> list[dict]:
     """One row per scenario and method (the columns of ``scenarios.csv``)."""
     rows = []
     for r in results:
-        for m in METHODS:
+        for m in _methods(r):
             met = r.metrics[m]
             row = {"scenario": r.scenario.name, "factor": r.scenario.factor, "value": r.scenario.value,
                    "calibration": r.scenario.calibration, "method": m, "n_cameras": r.n_cameras,
@@ -69,7 +76,7 @@ def _versus(results, factor: str, base_value: float, xlabel: str, out: Path, nam
     pts.sort(key=lambda p: p[0])
     fig, ax = figure()
     rows = []
-    for m in METHODS:
+    for m in _methods(*(p[1] for p in pts)):
         y = [p[1].metrics[m]["3d_measured_mm_rms"] for p in pts]
         ax.plot([p[0] for p in pts], y, "o-", color=_COLOURS[m], label=_LABELS[m])
         rows += [{"x": p[0], "method": m, "3d_measured_mm_rms": v} for p, v in zip(pts, y)]
@@ -85,11 +92,12 @@ def _versus(results, factor: str, base_value: float, xlabel: str, out: Path, nam
 def _landmarks_figure(r, out: Path):
     K = len(r.landmarks)
     fig, ax = figure(9.5, 3.8)
-    width = 0.27
+    methods = _methods(r)
+    width = 0.8 / len(methods)
     rows = []
-    for i, m in enumerate(METHODS):
+    for i, m in enumerate(methods):
         v = r.per_landmark_mm[m]
-        ax.bar(np.arange(K) + (i - 1) * width, v, width, color=_COLOURS[m], label=_LABELS[m])
+        ax.bar(np.arange(K) + (i - (len(methods) - 1) / 2) * width, v, width, color=_COLOURS[m], label=_LABELS[m])
         rows += [{"landmark": n, "method": m, "rms_mm": float(x)} for n, x in zip(r.landmarks, v)]
     ax.set_xticks(np.arange(K))
     ax.set_xticklabels(r.landmarks, rotation=70, fontsize=7)
@@ -216,7 +224,9 @@ def write_report(results, out_dir, *, command: str, wall_s: float, machine: dict
         "triangulated points only, to compare methods with and without gap filling); velocity and acceleration: smoothed; segment SD: the standard "
         "deviation of rigid segment lengths over the frames, mean over segments (the paper's Table 3 statistic; "
         "the truth's own is the last column). Methods: " + "; ".join(f"<b>{m}</b>: {html.escape(_LABELS[m])}"
-                                                                      for m in METHODS) + ".</p>",
+                                                                      for m in METHODS) + ". The tracker "
+        "baselines (skimage, csrt) ran on " + ("every scenario" if len(_methods(*results)) == len(METHODS) else
+                                               "the scenarios that list them") + ".</p>",
         html_table(main_cols, [[row[c] for c in main_cols] for row in rows]),
     ]
     if cal_rows:

@@ -21,7 +21,9 @@ def run_bench(out_dir, *, quick: bool = False, scenarios=None, command: str = "k
     out_dir : path
         Where the report, its CSV files and the scenarios' trial folders go.
     quick : bool
-        The quick matrix (when ``scenarios`` is not given).
+        The quick matrix (when ``scenarios`` is not given); the ``skimage``
+        and ``csrt`` tracker baselines then run on the first scenario only
+        (CSRT is slow), else on every scenario.
     scenarios : sequence of Scenario, optional
         The base first.
     command : str
@@ -45,7 +47,8 @@ def run_bench(out_dir, *, quick: bool = False, scenarios=None, command: str = "k
         if log is not None:
             log(f"scenario {n}/{len(todo)}: {sc.name}")
         t1 = time.perf_counter()
-        res = run_scenario(sc, out / "trials" / sc.name.replace("=", "-"), progress=progress)
+        res = run_scenario(sc, out / "trials" / sc.name.replace("=", "-"), progress=progress,
+                           trackers=not quick or n == 1)
         results.append(res)
         if log is not None:
             m = res.metrics["ours"]

@@ -17,6 +17,15 @@ runs the whole pipeline (:func:`kinodigit.run_trial`) and evaluates it
     The paper's own processing of our tracks: two-ray midpoint (the first
     two cameras that see the point), 3-point Gram smoothing (degree 1) of
     positions and velocities, 5-point Gram (degree 2) for accelerations.
+``skimage``, ``csrt``
+    Two simple trackers on the same frames and clicks
+    (:mod:`kinodigit.bench.trackers`): ``skimage.feature.match_template`` of
+    the click's patch around the last position, and OpenCV's CSRT tracker,
+    each from every landmark's first click in a camera, forward. The
+    template is the tracker's default size scaled to the image (25 px
+    square at 1024 px), the skimage window 2.5 % of the image width either
+    way. They report no confidence, so everything they track counts as
+    vouched for; the same reconstruction as ours follows.
 """
 
 from __future__ import annotations
@@ -30,6 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from calib import Status, project, read_calibration
+from vision import TrackerSettings, open_frames
 from kinematics import (
     RIGID_SEGMENTS,
     body_com,
@@ -46,14 +56,15 @@ from ..pipeline import RunResult, run_trial, write_outputs
 from ..reconstruct import Reconstruction, reconstruct
 from ..settings import RunSettings
 from ..synthtrial import make_synthetic_trial
-from ..trial import read_trial, write_seeds
+from ..trial import frames_path, read_trial, seeds_by_camera, write_seeds
 from .scenarios import Scenario
+from .trackers import run_csrt, run_skimage
 
 __all__ = ["ScenarioResult", "run_scenario", "operator_sigma_px", "METHODS"]
 
 #: The paper's operator error on the digitizer (mm), its film window width (mm) and projector magnification.
 OPERATOR_ERROR_MM, FILM_WINDOW_MM, PROJECTOR_MAGNIFICATION = 2.0, 10.4, 50.0
-METHODS = ("ours", "manual", "paper")
+METHODS = ("ours", "manual", "paper", "skimage", "csrt")
 CLICK_SIGMA_PX, CLICK_SEED = 0.5, 0
 
 
@@ -172,6 +183,25 @@ def _paper_processing(tracks, status, cameras, fps, landmarks, sex) -> Reconstru
         com_acceleration_m_s2=body_com(s5.acceleration, landmarks, table), notes=(), timings_s={})
 
 
+def _tracker_baseline(fn, folder, spec, seeds, result, settings) -> RunResult:
+    """One of :mod:`kinodigit.bench.trackers` on every camera of the trial, then our reconstruction."""
+    C = len(spec.cameras)
+    per_cam = seeds_by_camera(seeds, C)
+    width = float(result.cameras[0].image_size[0])
+    half = int(round(TrackerSettings().template_half_px * width / 1024))
+    kw = {"half_px": half, "radius_px": int(round(0.025 * width))} if fn is run_skimage else {"half_px": half}
+    K = len(spec.landmarks)
+    out = []
+    for c, cam in enumerate(spec.cameras):
+        with open_frames(frames_path(folder, cam), camera=cam.name) as frames:
+            out.append(fn(frames, per_cam[c], K, **kw))
+    xy = np.stack([o[0] for o in out])
+    st = np.stack([o[1] for o in out]).astype(np.int8)
+    rec = reconstruct(xy, st, result.cameras, fps=spec.fps, landmarks=spec.landmarks, settings=settings)
+    T = xy.shape[1]
+    return RunResult(spec, result.cameras, xy, np.ones((C, T, K)), np.full((C, T, K), np.nan), st, rec, settings, {})
+
+
 def _table3(raw_m, truth, landmarks, fps: float, cutoff_hz: float) -> dict:
     """The paper's Table 3 statistic on our points: the left forearm's length over the frames, mean and SD (mm).
 
@@ -207,7 +237,8 @@ def _calibration_errors(estimated, true, truth) -> dict:
     return out
 
 
-def run_scenario(scenario: Scenario, folder, *, settings: RunSettings | None = None, progress=None) -> ScenarioResult:
+def run_scenario(scenario: Scenario, folder, *, settings: RunSettings | None = None, progress=None,
+                 trackers: bool = True) -> ScenarioResult:
     """Render, calibrate, seed, run and evaluate one scenario in ``folder`` (replaced if it exists).
 
     Parameters
@@ -218,6 +249,9 @@ def run_scenario(scenario: Scenario, folder, *, settings: RunSettings | None = N
     settings : RunSettings, optional
         The pipeline's settings (default ``RunSettings()``).
     progress : callable (stage, done, total), optional
+    trackers : bool
+        Also run the ``skimage`` and ``csrt`` baselines (CSRT takes about
+        10 ms per landmark and frame on this machine).
 
     Returns
     -------
@@ -278,6 +312,13 @@ def run_scenario(scenario: Scenario, folder, *, settings: RunSettings | None = N
                       settings, {})
     metrics["paper"], per_lm["paper"] = (_metrics(evaluate_run(run_p, truth), rec_p, truth, lm),
                                          _per_landmark_mm(rec_p.raw_m, truth))
+    for name, fn in (("skimage", run_skimage), ("csrt", run_csrt)) if trackers else ():
+        t0 = time.perf_counter()
+        run_b = _tracker_baseline(fn, folder, spec, seeds, result, settings)
+        timings[f"{name} baseline"] = time.perf_counter() - t0
+        metrics[name], per_lm[name] = (_metrics(evaluate_run(run_b, truth), run_b.recon, truth, lm),
+                                       _per_landmark_mm(run_b.recon.raw_m, truth))
+        metrics[name]["clicks"] = len(seeds)
     metrics["ours"]["clicks"] = metrics["paper"]["clicks"] = len(seeds)
     n_views = C * T
     metrics["ours"]["flagged_fraction"] = float((result.status2d == Status.PREDICTED).sum() / max(n_views * K, 1))

@@ -60,7 +60,8 @@ def scenario_matrix(*, quick: bool = False) -> tuple[Scenario, ...]:
 
     Full: the base; camera angle 30, 60, 120 degrees (base 90); camera
     distance 30 m (base 50); noise 1 and 6 grey levels (base 3); blur 1.4 px
-    (base 0.8); no lens distortion (base k1 = -2); 50 frames/s (base 100);
+    (base 0.8); no lens distortion (base k1 = -2); limbs 1.5 times thicker
+    (more and longer occlusions; base 1); 50 frames/s (base 100);
     three cameras at 120 degrees; estimated calibration. Quick: the base,
     angle 45, noise 6, three cameras and estimated calibration, on the first
     0.3 s.
@@ -84,6 +85,7 @@ def scenario_matrix(*, quick: bool = False) -> tuple[Scenario, ...]:
         *(_scenario(b, "noise_sigma", n, noise_sigma=n) for n in (1.0, 6.0)),
         _scenario(b, "blur_sigma_px", 1.4, blur_sigma_px=1.4),
         _scenario(b, "k1", 0.0, k1=0.0),
+        _scenario(b, "limb_girth", 1.5, limb_girth=1.5),
         _scenario(b, "fps", 50.0, fps=50.0),
         _scenario(b, "n_cameras", 3, n_cameras=3, angle_deg=120.0),
         _scenario(b, "calibration", "estimated", calibration="estimated"),

@@ -32,9 +32,9 @@ def _csv(path):
 
 def test_the_matrices():
     full = scenario_matrix()
-    assert full[0].name == "base" and len({s.name for s in full}) == len(full) == 12
+    assert full[0].name == "base" and len({s.name for s in full}) == len(full) == 13
     assert {s.factor for s in full} >= {"angle_deg", "distance_m", "noise_sigma", "blur_sigma_px", "k1", "fps",
-                                        "n_cameras", "calibration"}
+                                        "n_cameras", "calibration", "limb_girth"}
     assert all(dict(s.options)["noise_sigma"] in (1.0, 3.0, 6.0) for s in full)
     assert [s.synth_settings().angle_deg for s in full if s.factor == "angle_deg"] == [30.0, 60.0, 120.0]
 
@@ -83,6 +83,39 @@ def test_paper_processing_shares_our_tracks_but_not_our_3d(bench):
     assert base.metrics["paper"]["2d_px_rms"] == base.metrics["ours"]["2d_px_rms"]
     assert base.metrics["paper"]["3d_mm_rms"] != base.metrics["ours"]["3d_mm_rms"]
     assert np.all(np.isfinite(base.per_landmark_mm["ours"]) | np.isnan(base.per_landmark_mm["ours"]))
+
+
+def test_tracker_baselines_run_on_the_same_clicks(bench):
+    results, _, _ = bench
+    for res in results:
+        ours = res.metrics["ours"]
+        for m in ("skimage", "csrt"):
+            b = res.metrics[m]
+            assert b["clicks"] == ours["clicks"]
+            assert b["lost_fraction"] >= 0 and b["unflagged_gross"] >= 0 and math.isfinite(b["2d_px_rms"])
+            assert np.isfinite(res.per_landmark_mm[m]).any()
+    # both rendered with the same noise stream: the baselines' rows differ from ours and from each other
+    assert len({res.metrics[m]["2d_px_rms"] for m in ("ours", "skimage", "csrt") for res in results[:1]}) == 3
+
+
+def test_quick_runs_the_tracker_baselines_on_its_first_scenario_only(tmp_path, monkeypatch):
+    import kinodigit.bench.run as run_mod
+
+    seen = []
+
+    def fake(sc, folder, *, progress=None, trackers=True):
+        seen.append((sc.name, trackers))
+        if len(seen) == 2:
+            raise RuntimeError("stop")  # the flags are what this test wants, not a report
+        return None
+
+    monkeypatch.setattr(run_mod, "run_scenario", fake)
+    two = [Scenario("a", "base", "", ()), Scenario("b", "noise_sigma", 6.0, ())]
+    for quick, expected in ((True, [("a", True), ("b", False)]), (False, [("a", True), ("b", True)])):
+        seen.clear()
+        with pytest.raises(RuntimeError, match="stop"):
+            run_mod.run_bench(tmp_path, quick=quick, scenarios=two)
+        assert seen == expected
 
 
 def test_report_renders_in_chromium_with_every_plot(bench, chromium_page):

@@ -46,7 +46,7 @@ from .markers import (
     draw_markers,
 )
 from .scene import SynthSettings, _check_settings, control_points_m
-from .segments import SEGMENTS, Segment, segment_endpoints
+from .segments import SEGMENTS, Segment, body_segments, segment_endpoints
 
 __all__ = [
     "draw_body",
@@ -418,7 +418,8 @@ def render_frame(
     for name, v in (("frame_index", frame_index), ("camera_index", camera_index)):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
             raise ValueError(f"{name}: expected a non-negative int, got {v!r}")
-    img, exposure = draw_body(background, positions_m, camera, marker_radius_m=settings.marker_radius_m)
+    img, exposure = draw_body(background, positions_m, camera, marker_radius_m=settings.marker_radius_m,
+                              segments=body_segments(settings.limb_girth))
     rng = np.random.default_rng([settings.seed, _STREAM_FRAME, int(camera_index), int(frame_index)])
     gain = frame_gain(frame_index / settings.fps, settings)
     return finish_image(img, settings=settings, gain=gain, rng=rng), exposure

@@ -114,6 +114,10 @@ class SynthSettings:
     marker_radius_m : float, m, default 0.04
         Radius of each landmark's marker (a bright disk inside a dark ring),
         about 10 px with the defaults.
+    limb_girth : float, default 1
+        Factor on the radius of every body segment (:data:`SEGMENTS`), in
+        [0.25, 4]: above 1 the limbs and trunk hide markers more often and
+        for longer (the benchmark's occlusion factor).
     noise_sigma : float, grey levels, default 2
         Standard deviation of the Gaussian image noise, in grey levels of
         the 8-bit scale (0-255) whatever ``bit_depth``.
@@ -157,6 +161,7 @@ class SynthSettings:
     duration_s: float = DEFAULT_DURATION_S
     turn_duration_s: float = DEFAULT_DURATION_S
     marker_radius_m: float = 0.04
+    limb_girth: float = 1.0
     noise_sigma: float = 2.0
     blur_sigma_px: float = 0.6
     brightness_drift: float = 0.06
@@ -186,6 +191,7 @@ class SynthSettings:
             "duration_s",
             "turn_duration_s",
             "marker_radius_m",
+            "limb_girth",
             "noise_sigma",
             "blur_sigma_px",
             "brightness_drift",
@@ -239,6 +245,8 @@ class SynthSettings:
                 f"duration_s, fps: expected at least 2 frames, got {self.n_frames} "
                 f"({self.duration_s} s at {self.fps} Hz)"
             )
+        if not 0.25 <= self.limb_girth <= 4.0:
+            raise ValueError(f"limb_girth: expected a factor in [0.25, 4], got {self.limb_girth}")
         if not 0.0 < self.marker_radius_m <= 0.2:
             raise ValueError(f"marker_radius_m: expected a radius in (0, 0.2] m, got {self.marker_radius_m}")
         if self.noise_sigma < 0:

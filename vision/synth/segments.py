@@ -21,13 +21,14 @@ Examples
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from .body import LANDMARKS
 
-__all__ = ["Segment", "SEGMENTS", "segment_endpoints"]
+__all__ = ["Segment", "SEGMENTS", "body_segments", "segment_endpoints"]
 
 _IDX = {name: k for k, name in enumerate(LANDMARKS)}
 
@@ -113,6 +114,22 @@ SEGMENTS: tuple[Segment, ...] = (
     _limb("r_rearfoot", "r_ankle", "r_heel", 0.04, 0.03),
     _limb("l_rearfoot", "l_ankle", "l_heel", 0.04, 0.03),
 )
+
+
+def body_segments(girth: float = 1.0) -> tuple[Segment, ...]:
+    """:data:`SEGMENTS` with every radius multiplied by ``girth`` (1: :data:`SEGMENTS` itself).
+
+    Examples
+    --------
+    >>> [round(s.radius_a_m / t.radius_a_m, 6) for s, t in zip(body_segments(1.5)[:2], SEGMENTS[:2])]
+    [1.5, 1.5]
+    """
+    girth = float(girth)
+    if not (math.isfinite(girth) and girth > 0):
+        raise ValueError(f"girth: expected a positive factor, got {girth!r}")
+    if girth == 1.0:
+        return SEGMENTS
+    return tuple(replace(s, radius_a_m=s.radius_a_m * girth, radius_b_m=s.radius_b_m * girth) for s in SEGMENTS)
 
 
 def segment_endpoints(positions_m, *, segments: tuple[Segment, ...] = SEGMENTS) -> np.ndarray:

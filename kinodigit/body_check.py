@@ -1,0 +1,282 @@
+"""The body's check of tracked samples: markers on one rigid segment keep their distance.
+
+Two cameras that follow the wrong marker can agree with each other: with
+two cameras at one height the wrong marker often lies on the right epipolar
+line, and the rays meet. :func:`kinodigit.multiview.verify_runs` cannot see
+that; the body can. :func:`rigid_check` tests every confident sample against
+the trial's rigid segments (:data:`kinodigit.rigid_segments.RIGID_SEGMENTS`)
+in two ways:
+
+* **in 3-D**: where two or more cameras vouch for both ends of a segment, the
+  triangulated distance must be the segment's length within ``tol_m +
+  tol_fraction * length`` (plus three robust spreads of the trial's own
+  distances). A landmark is *to blame* at a frame when it breaks two of its
+  segments there, or breaks its only one while the partner keeps its other
+  segments (both ends, when neither or both have others).
+* **per camera**: the ray of camera *c* through its sample of landmark *k*
+  must pass within ``length + tol`` of a partner's 3-D position that is not
+  to blame itself. This needs only one camera for *k*, so a wrong sample is
+  found where no other camera sees the landmark, and it names the camera
+  at fault where the 3-D test only names the landmark.
+
+A segment's length is measured from the clicks: the median distance at the
+frames where both ends are triangulated from clicked samples only
+(``SEEDED`` or ``CORRECTED``). With no such frame it is the median over the
+frames where both ends are triangulated, and when that exceeds the body's
+bound (:data:`kinodigit.rigid_segments.MAX_LENGTH_M`, for a 2.10 m athlete)
+or there are fewer than five such frames, only the bound is tested.
+
+A landmark blamed in 3-D at a frame where the per-camera test names no
+camera gets all its tracked samples there flagged. In each tracked run of a
+camera, the span from its first to its last wrong sample is flagged whole
+when more than ``span_fraction`` of the span's tested frames are wrong, and a
+wrong stretch extends over the untested frames next to it (a track that went
+to the wrong marker stays there until something tests it). Clicks are never
+flagged.
+
+Measured (``kinodigit bench`` trials, two cameras, one click per landmark
+and camera, the check applied to the finished tracks): on the 120-degree
+trial it flagged 119 of 204 gross errors and, with the bounds, the rest of
+camera B's wrong r_hand; on the first 0.3 s of the default trial all 7, with
+no right sample flagged; on the base, 30, 60 degrees, noise, distortion,
+distance and calibration trials it flagged no right sample.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from calib import Status, pixel_rays
+
+from .multiview import CONFIDENT_2D
+from .reacquire3d import track_positions_3d
+from .rigid_segments import segment_max_lengths
+
+__all__ = ["rigid_check", "segment_lengths"]
+
+_CLICKED = (int(Status.SEEDED), int(Status.CORRECTED))
+
+
+def _check_positive(name: str, v) -> float:
+    if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v) or v < 0:
+        raise ValueError(f"{name}: expected a finite number >= 0, got {v!r}")
+    return float(v)
+
+
+def segment_lengths(xy_px, status, cameras, *, landmarks, tol_m: float = 0.02, tol_fraction: float = 0.1,
+                    min_frames: int = 5) -> dict:
+    """Each rigid segment's length and tolerance in a trial: ``{(a, b): (length_m, tol_m, max_m)}``.
+
+    See the module docstring for how the length is measured. ``length_m`` is
+    NaN where only the body's bound ``max_m`` is known.
+
+    Parameters
+    ----------
+    xy_px : (C, T, K, 2) float, px
+        Image points; NaN where missing.
+    status : (C, T, K) int
+        ``calib.Status`` codes.
+    cameras : sequence of calib.Camera, length C
+    landmarks : sequence of str, length K
+        Landmark names (the rigid segments are named, see
+        :mod:`kinodigit.rigid_segments`).
+    tol_m, tol_fraction : float
+        The tolerance is ``tol_m + tol_fraction * length`` plus three robust
+        spreads (1.4826 MAD) of the distances within that of the length.
+    min_frames : int
+        Fewest frames with both ends triangulated for a length measured from the tracks.
+
+    Returns
+    -------
+    dict
+        ``(a, b) -> (length_m, tol_m, max_m)`` for every segment whose two
+        landmarks the trial has, in :data:`kinodigit.rigid_segments.RIGID_SEGMENTS` order.
+    """
+    xy = np.asarray(xy_px, dtype=float)
+    st = np.asarray(status)
+    finite = np.isfinite(xy).all(axis=-1)
+    X = track_positions_3d(xy, np.isin(st, CONFIDENT_2D) & finite, cameras)
+    Xc = track_positions_3d(xy, np.isin(st, _CLICKED) & finite, cameras)
+    return _lengths(X, Xc, segment_max_lengths(landmarks), tol_m, tol_fraction, min_frames)
+
+
+def _lengths(X, Xc, segments, tol_m, tol_fraction, min_frames) -> dict:
+    ok = np.isfinite(X).all(axis=-1)
+    okc = np.isfinite(Xc).all(axis=-1)
+    out = {}
+    for a, b, max_m in segments:
+        both = ok[:, a] & ok[:, b]
+        clicked = okc[:, a] & okc[:, b]
+        d = np.linalg.norm(X[both, a] - X[both, b], axis=-1)
+        if clicked.any():
+            length = float(np.median(np.linalg.norm(Xc[clicked, a] - Xc[clicked, b], axis=-1)))
+        elif d.size >= min_frames:
+            length = float(np.median(d))
+        else:
+            length = np.nan
+        if not length <= max_m:  # unknown, or more than a body allows: the tracks are wrong there
+            out[(a, b)] = (np.nan, 0.0, max_m)
+            continue
+        tol = tol_m + tol_fraction * length
+        near = d[np.abs(d - length) < tol]
+        if near.size >= min_frames:
+            tol += 3.0 * 1.4826 * float(np.median(np.abs(near - np.median(near))))
+        out[(a, b)] = (length, tol, max_m)
+    return out
+
+
+def _blame_3d(X, lengths, K):
+    """(T, K) bool: landmarks to blame in 3-D at each frame (see the module docstring)."""
+    T = X.shape[0]
+    ok = np.isfinite(X).all(axis=-1)
+    broken = np.zeros((T, K), dtype=int)
+    checked = np.zeros((T, K), dtype=int)
+    off = {}
+    for (a, b), (length, tol, max_m) in lengths.items():
+        both = ok[:, a] & ok[:, b]
+        d = np.linalg.norm(X[:, a] - X[:, b], axis=-1)
+        wrong = (d > max_m) if np.isnan(length) else (np.abs(d - length) > tol)
+        off[(a, b)] = both & wrong
+        for k in (a, b):
+            checked[:, k] += both
+            broken[:, k] += off[(a, b)]
+    blame = broken >= 2
+    for (a, b), o in off.items():  # a segment broken alone: the end its other segments do not vouch for
+        single = o & (broken[:, a] == 1) & (broken[:, b] == 1)
+        va, vb = checked[:, a] > 1, checked[:, b] > 1
+        blame[:, a] |= single & ~(va & ~vb)  # not a when a keeps its other segments and b has none
+        blame[:, b] |= single & ~(vb & ~va)
+    return blame
+
+
+def _ray_test(xy, conf, cameras, X, trusted, lengths):
+    """(C, T, K) wrong and tested: a camera's ray through its sample passes too far from a trusted partner."""
+    C, T, K, _ = xy.shape
+    wrong = np.zeros((C, T, K), dtype=bool)
+    tested = np.zeros((C, T, K), dtype=bool)
+    rays = np.stack([pixel_rays(np.where(conf[c, ..., None], xy[c], np.nan), cam) for c, cam in enumerate(cameras)])
+    for (a, b), (length, tol, max_m) in lengths.items():
+        reach = max_m if np.isnan(length) else length + tol
+        for k, j in ((a, b), (b, a)):
+            for c, cam in enumerate(cameras):
+                m = trusted[:, j] & conf[c, :, k]
+                if not m.any():
+                    continue
+                v = X[m, j] - np.asarray(cam.center_m, dtype=float)
+                d = rays[c, m, k]
+                along = np.sum(v * d, axis=-1)
+                dist = np.where(along > 0, np.linalg.norm(v - along[:, None] * d, axis=-1), np.linalg.norm(v, axis=-1))
+                idx = np.flatnonzero(m)
+                tested[c, idx, k] = True
+                wrong[c, idx[dist > reach], k] = True
+    return wrong, tested
+
+
+def _one_marker_two_names(xy, conf, same_px: float):
+    """(C, T, K) bool: confident samples within ``same_px`` of another landmark's in the same camera and frame."""
+    C, T, K, _ = xy.shape
+    out = np.zeros((C, T, K), dtype=bool)
+    p = np.where(conf[..., None], xy, np.nan)
+    for k in range(K - 1):
+        d = np.linalg.norm(p[:, :, k + 1:] - p[:, :, k:k + 1], axis=-1)  # (C, T, K - k - 1), NaN if either missing
+        close = d <= same_px
+        out[:, :, k] |= close.any(axis=-1)
+        out[:, :, k + 1:] |= close
+    return out
+
+
+def _spread_over_run(wrong, tested, span_fraction):
+    """One tracked run's flags (1-D): the wrong span filled when mostly wrong, then grown over untested frames."""
+    idx = np.flatnonzero(wrong)
+    out = wrong.copy()
+    if idx.size == 0:
+        return out
+    lo, hi = idx[0], idx[-1] + 1
+    if wrong[lo:hi].sum() > span_fraction * tested[lo:hi].sum():
+        out[lo:hi] = True
+    for i in range(1, out.size):
+        out[i] |= out[i - 1] and not tested[i]
+    for i in range(out.size - 2, -1, -1):
+        out[i] |= out[i + 1] and not tested[i]
+    return out
+
+
+def rigid_check(xy_px, status, cameras, *, landmarks, tol_m: float = 0.02, tol_fraction: float = 0.1,
+                span_fraction: float = 0.5, same_px: float = 1.0) -> np.ndarray:
+    """Tracked samples that break the body's rigid segments (see the module docstring).
+
+    Parameters
+    ----------
+    xy_px : (C, T, K, 2) float, px
+        Image points; NaN where missing.
+    status : (C, T, K) int
+        ``calib.Status`` codes; ``SEEDED``, ``CORRECTED`` and ``TRACKED`` are
+        tested, and only ``TRACKED`` samples are flagged.
+    cameras : sequence of calib.Camera, length C
+    landmarks : sequence of str, length K
+        Landmark names; a trial without the standard names
+        (``docs/landmarks.md``) has no rigid segments and nothing is flagged.
+    tol_m, tol_fraction : float
+        A segment's tolerance (:func:`segment_lengths`), m and a fraction of its length.
+    span_fraction : float
+        A run's span from its first to its last wrong sample is flagged
+        whole when more than this fraction of its tested frames are wrong.
+    same_px : float, px
+        Two landmarks' confident samples this close in one camera and frame
+        are one marker with two names (two markers' centres cannot be that
+        close unless one hides the other): both are wrong.
+
+    Returns
+    -------
+    (C, T, K) bool
+        The ``TRACKED`` samples to flag.
+
+    Examples
+    --------
+    Two cameras follow a hand marker 0.5 m from its wrist (the hand is 0.1 m
+    long, as the clicks at frame 0 say):
+
+    >>> from calib import look_at_camera, project
+    >>> cams = [look_at_camera(n, position_m=p, target_m=(0, 0, 1), image_size=(1000, 1000), focal_px=1000.0)
+    ...         for n, p in (("A", (0, -10, 1)), ("B", (10, 0, 1)))]
+    >>> X = np.zeros((3, 2, 3)); X[:, 1, 0] = 0.1; X[2, 1, 0] = 0.5
+    >>> xy = np.stack([project(X, cam) for cam in cams])
+    >>> st = np.full((2, 3, 2), 3); st[:, 0] = 1
+    >>> rigid_check(xy, st, cams, landmarks=["r_wrist", "r_hand"])[:, :, 1].astype(int).tolist()
+    [[0, 0, 1], [0, 0, 1]]
+    """
+    xy = np.asarray(xy_px, dtype=float)
+    st = np.asarray(status)
+    if xy.ndim != 4 or xy.shape[-1] != 2:
+        raise ValueError(f"xy_px: expected shape (C, T, K, 2), got {xy.shape}")
+    C, T, K, _ = xy.shape
+    if st.shape != (C, T, K):
+        raise ValueError(f"status: expected shape {(C, T, K)} to match xy_px, got {st.shape}")
+    if len(cameras) != C:
+        raise ValueError(f"cameras: expected {C} to match xy_px, got {len(cameras)}")
+    if len(landmarks) != K:
+        raise ValueError(f"landmarks: expected {K} names to match xy_px, got {len(landmarks)}")
+    tol_m, tol_fraction = _check_positive("tol_m", tol_m), _check_positive("tol_fraction", tol_fraction)
+    span_fraction = _check_positive("span_fraction", span_fraction)
+    same_px = _check_positive("same_px", same_px)
+    conf = np.isin(st, CONFIDENT_2D) & np.isfinite(xy).all(axis=-1)
+    X = track_positions_3d(xy, conf, cameras)
+    Xc = track_positions_3d(xy, np.isin(st, _CLICKED) & conf, cameras)
+    lengths = _lengths(X, Xc, segment_max_lengths(landmarks), tol_m, tol_fraction, 5)
+    blame = _blame_3d(X, lengths, K)
+    trusted = np.isfinite(X).all(axis=-1) & ~blame
+    wrong, tested = _ray_test(xy, conf, cameras, X, trusted, lengths)
+    unnamed = blame & ~wrong.any(axis=0)  # blamed in 3-D, no camera named: all of them
+    wrong |= unnamed[None] & conf
+    tested |= blame[None] & conf
+    shared = _one_marker_two_names(xy, conf, same_px)
+    wrong |= shared
+    tested |= shared
+    tracked = st == int(Status.TRACKED)
+    flagged = np.zeros(st.shape, dtype=bool)
+    for c in range(C):
+        for k in range(K):
+            d = np.diff(np.r_[0, tracked[c, :, k].astype(np.int8), 0])
+            for a, b in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)):
+                flagged[c, a:b, k] = _spread_over_run(wrong[c, a:b, k], tested[c, a:b, k], span_fraction)
+    return flagged & tracked
