@@ -127,10 +127,11 @@ def read_calibration(path) -> tuple[Camera, ...]:
     except FileNotFoundError:
         raise CalibrationFileError(f"{path}: no such calibration file") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise CalibrationFileError(f"{path}: not valid TOML ({exc})") from None
+        raise CalibrationFileError(f"{path}: not valid TOML ({exc}; fix the file there)") from None
     missing = sorted({"format_version", "units", "cameras"} - set(data))
     if missing:
-        raise CalibrationFileError(f"{path}: missing keys {', '.join(missing)}")
+        raise CalibrationFileError(f"{path}: missing keys {', '.join(missing)} (expected format_version, units, "
+                                   "pixel_origin and [[cameras]]; see docs/trial-format.md)")
     unknown = sorted(set(data) - _TOP_KEYS)
     if unknown:
         raise CalibrationFileError(f"{path}: unknown top-level keys {', '.join(unknown)}")

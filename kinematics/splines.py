@@ -89,14 +89,19 @@ class _Basis:
         return BSpline(self.t, coef, self.k)
 
 
-@functools.lru_cache(maxsize=128)
+@functools.lru_cache(maxsize=8)
 def _cached_basis(n: int, m: int) -> _Basis:
     """A pure function of ``(n, m)``: cached, so repeated fits of one run length share it."""
     return _Basis(n, m)
 
 
 def _basis(n: int, m: int) -> _Basis:
-    """The decomposition for a run of ``n`` frames; cached up to 512 frames (~6 MB each at most)."""
+    """The decomposition for a run of ``n`` frames; the last 8 of up to 512 frames are cached (~6 MB each at most).
+
+    The coordinates of one landmark share their runs, so they are fitted one
+    after another with one decomposition; a larger cache grew with the
+    number of distinct run lengths, i.e. with the trial's length.
+    """
     return _cached_basis(n, m) if n <= 512 else _Basis(n, m)
 
 
@@ -141,6 +146,42 @@ def _gcv_lambda(basis: _Basis, z: np.ndarray, y: np.ndarray, gamma: float = 1.0)
     return lam
 
 
+#: Runs longer than this many frames are fitted in windows of this length overlapping by ``_OVERLAP``
+#: (the decomposition costs n^2 memory and n^3 time); see :func:`_windowed`.
+_WINDOW, _OVERLAP = 1024, 256
+
+
+def _windowed(fit, block: np.ndarray, cols):
+    """``fit(block, cols)`` on a long run in overlapping windows, blended linearly across each overlap.
+
+    A smoothing spline's response decays within tens of frames (below 1e-11
+    of its peak at 64 frames for the cubic at GCV ``lambda``s of 1 mm
+    noise, 2e-12 at 128 frames for the quintic), so a window's ends change
+    the fit only near them; the blend gives a window no weight within 64
+    frames of its ends and ramps linearly over the next 128. Each window
+    chooses its own ``lambda`` by GCV.
+    """
+    n = block.shape[0]
+    if n <= _WINDOW:
+        return fit(block, cols)
+    step = _WINDOW - _OVERLAP
+    starts = list(range(0, n - _WINDOW, step)) + [n - _WINDOW]
+    outs = [np.zeros(block.shape) for _ in range(3)]
+    weight = np.zeros(n)
+    for a in starts:
+        w = np.ones(_WINDOW)
+        margin = _OVERLAP // 4  # no weight within a quarter overlap of a window's end, then a linear ramp
+        ramp = np.clip((np.arange(_OVERLAP) + 0.5 - margin) / (_OVERLAP - 2 * margin), 0.0, 1.0)
+        if a > 0:
+            w[:_OVERLAP] = ramp
+        if a + _WINDOW < n:
+            w[-_OVERLAP:] = ramp[::-1]
+        for o, r in zip(outs, fit(block[a:a + _WINDOW], cols)):
+            o[a:a + _WINDOW] += w[:, None] * r
+        weight[a:a + _WINDOW] += w
+    return tuple(o / weight[:, None] for o in outs)
+
+
 def smoothing_spline(x, *, fps: float, order: int = 2, lam: float | None = None, gamma: float = 1.0) -> Smoothed:
     """Smoothing spline of order ``m`` (cubic 2, quintic 3), ``lambda`` given or by GCV.
 
@@ -168,7 +209,9 @@ def smoothing_spline(x, *, fps: float, order: int = 2, lam: float | None = None,
     -------
     Smoothed
         ``params["lam"]`` holds the ``lambda`` of each fit (a list). Runs
-        shorter than ``order + 2`` frames stay NaN (RuntimeWarning).
+        shorter than ``order + 2`` frames stay NaN (RuntimeWarning). Runs
+        longer than 1024 frames are fitted in overlapping windows of 1024,
+        each with its own ``lambda`` (memory and time stay bounded).
 
     Examples
     --------
@@ -192,7 +235,7 @@ def smoothing_spline(x, *, fps: float, order: int = 2, lam: float | None = None,
     per_col = np.full(int(np.prod(arr.shape[1:], dtype=int)), np.nan)
     longest = np.zeros(per_col.shape, dtype=int)
 
-    def run(block: np.ndarray, cols):
+    def fit(block: np.ndarray, cols):
         n = block.shape[0]
         basis = _basis(n, m)
         z = basis.U.T @ block
@@ -202,7 +245,7 @@ def smoothing_spline(x, *, fps: float, order: int = 2, lam: float | None = None,
         per_col[cols[take]], longest[cols[take]] = lv[take], n
         return _derivatives(basis, z, lv, fps)
 
-    (pos, vel, acc), n_short = map_runs(arr, run, n_out=3, min_len=m + 2)
+    (pos, vel, acc), n_short = map_runs(arr, lambda block, cols: _windowed(fit, block, cols), n_out=3, min_len=m + 2)
     if n_short:
         warnings.warn(
             f"smoothing_spline: {n_short} finite sample(s) lie in runs shorter than {m + 2} frames; "

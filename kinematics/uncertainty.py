@@ -112,25 +112,97 @@ def state_covariance(cov_m2, *, fps: float, method: str, column_params=None, win
     if method != "gram":
         params = np.broadcast_to(np.asarray(column_params, dtype=float), (K, 3))
     out = np.full((T, K, 9, 9), np.nan)
-    cache: dict = {}
+    cache: dict = {}  # within one run only: the operators of long runs are large, and lambdas differ
+
+    def local(L: int, param, n_min: int = 0):
+        """(ops (3, n, n), h): exact when ``n == L``, else a length-n run whose middle row is the interior's."""
+        key = (L, param, n_min)
+        if key not in cache:
+            if param is not None and not np.isfinite(param):
+                n = min(L, max(n_min, _BANDED_FROM))
+                cache[key] = (np.full((3, n, n), np.nan), None if n >= L else n // 2)
+            else:
+                cache[key] = _local_operators(L, lambda n: smoothing_operators(
+                    n, fps=fps, method=method, param=param, window=window, polyorder=polyorder), n_min=n_min)
+        return cache[key]
+
     for k in range(K):
         finite = np.isfinite(cov[:, k]).all(axis=(1, 2))
         for start, stop in finite_runs(finite):
             L = stop - start
-            ops = []
-            for a in range(3):
-                key = (L, None if method == "gram" else float(params[k, a]))
-                if key not in cache:
-                    if method != "gram" and not np.isfinite(key[1]):
-                        cache[key] = np.full((3, L, L), np.nan)
-                    else:
-                        cache[key] = smoothing_operators(L, fps=fps, method=method, param=key[1], window=window, polyorder=polyorder)
-                ops.append(cache[key])
-            G = np.stack(ops, axis=1)  # (3 deriv, 3 coord, L, L)
-            G = np.transpose(G, (2, 3, 0, 1))  # (t, i, d, a)
-            S = np.einsum("tida,tieb,iab->tdaeb", G, G, cov[start:stop, k])
-            out[start:stop, k] = S.reshape(L, 9, 9)
+            cache.clear()
+            cols = [None if method == "gram" else float(params[k, a]) for a in range(3)]
+            ops = [local(L, p) for p in cols]
+            n = max(o.shape[1] for o, _ in ops)
+            if any(o.shape[1] != n for o, _ in ops):  # the three coordinates on one local run length
+                ops = [local(L, p, n_min=n) for p in cols]
+            out[start:stop, k] = _run_covariance([o for o, _ in ops], [h for _, h in ops], cov[start:stop, k])
     return out
+
+
+#: Relative size (of the operator's largest weight) below which a smoother's response is taken as zero.
+_SUPPORT_TOL = 1e-9
+#: The shortest run the banded form starts from (shorter runs use the exact L x L operators), and its largest
+#: local run: 1024 frames hold 3 x 1024^2 weights (25 MB) whatever the trial's length.
+_BANDED_FROM, _BANDED_MAX = 384, 1024
+
+
+def _local_operators(L: int, make, *, n_min: int = 0):
+    """A smoother's operators on a run of ``L`` frames, in memory that does not grow with ``L``.
+
+    Returns ``(M, None)`` with the exact ``(3, L, L)`` operators for runs of
+    up to ``_BANDED_FROM`` frames. For longer runs it returns ``(M, h)``: the
+    operators of an ``n``-frame run whose first ``h = n // 2`` rows are the
+    run's first outputs, whose middle row is every interior output's (far
+    from the ends a linear smoother's response depends only on the distance
+    from the output) and whose last rows are the run's last outputs. ``n``
+    is doubled from ``_BANDED_FROM`` until, in the last eighth of the
+    columns, the rows used have weights below ``_SUPPORT_TOL`` of the
+    operator's largest (the smoothers here, Butterworth, splines and Gram,
+    have responses that decay exponentially or end), up to ``L`` (then exact)
+    or ``_BANDED_MAX`` (what is left there is dropped: a relative error of
+    that size on an error bar). ``n_min``: start from this length instead.
+    """
+    n = min(L, max(_BANDED_FROM, n_min))
+    while True:
+        M = make(n)
+        if n >= L:
+            return M, None
+        h = n // 2
+        tail = max(1, n // 8)
+        scale = np.nanmax(np.abs(M), axis=(1, 2))[:, None]  # (3, 1): each output's largest weight
+        with np.errstate(invalid="ignore", divide="ignore"):
+            head = np.abs(M[:, :h + 1, -tail:]).max(axis=(1, 2)) / scale[:, 0]
+            mid = np.abs(np.concatenate([M[:, h, :tail], M[:, h, -tail:]], axis=1)) / scale
+        if (np.nanmax(head, initial=0.0) < _SUPPORT_TOL and np.nanmax(mid, initial=0.0) < _SUPPORT_TOL) \
+                or n >= _BANDED_MAX:
+            return M, h
+        n = min(2 * n, L, _BANDED_MAX)
+
+
+def _run_covariance(ops, hs, cov) -> np.ndarray:
+    """(L, 9, 9) state covariance of one run from its three coordinates' operators (see ``_local_operators``)."""
+    L = cov.shape[0]
+    if all(h is None for h in hs):
+        G = np.transpose(np.stack(ops, axis=1), (2, 3, 0, 1))  # (t, i, d, a)
+        return np.einsum("tida,tieb,iab->tdaeb", G, G, cov).reshape(L, 9, 9)
+    from scipy.signal import fftconvolve
+
+    n = ops[0].shape[1]
+    h = n // 2
+    S = np.empty((L, 3, 3, 3, 3))
+    for a in range(3):  # coordinate pairs one at a time: no (n, n, 3, 3) array
+        for b in range(3):
+            A, B = ops[a], ops[b]
+            S[:h, :, a, :, b] = np.einsum("dti,eti,i->tde", A[:, :h], B[:, :h], cov[:n, a, b])  # the first outputs
+            S[L - n + h + 1:, :, a, :, b] = np.einsum("dti,eti,i->tde", A[:, h + 1:], B[:, h + 1:],
+                                                      cov[L - n:, a, b])  # the last outputs
+    w = np.stack([o[:, h, :] for o in ops], axis=1)  # (d, a, i): every interior output's weights on t - h + i
+    kern = np.einsum("dai,ebi->daebi", w, w)  # (3, 3, 3, 3, n)
+    series = np.transpose(cov, (1, 2, 0))[None, :, None, :, :]  # (1, a, 1, b, L)
+    inner = fftconvolve(series, kern[..., ::-1], mode="valid", axes=-1)  # correlation: (3, 3, 3, 3, L - n + 1)
+    S[h:L - n + h + 1] = np.moveaxis(inner, -1, 0)
+    return S.reshape(L, 9, 9)
 
 
 def _jacobian(func, x: np.ndarray, step) -> np.ndarray:

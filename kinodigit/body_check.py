@@ -34,12 +34,14 @@ wrong stretch extends over the untested frames next to it (a track that went
 to the wrong marker stays there until something tests it). Clicks are never
 flagged.
 
-Measured (``kinodigit bench`` trials, two cameras, one click per landmark
-and camera, the check applied to the finished tracks): on the 120-degree
-trial it flagged 119 of 204 gross errors and, with the bounds, the rest of
-camera B's wrong r_hand; on the first 0.3 s of the default trial all 7, with
-no right sample flagged; on the base, 30, 60 degrees, noise, distortion,
-distance and calibration trials it flagged no right sample.
+Measured (``kinodigit bench``, two cameras, one click per landmark and
+camera; the check runs before each re-anchoring round, so what it flags is
+looked for again, and in the final cross-check): at 120 degrees the
+unflagged errors above 2 px went from 184 to 1 and the visible samples
+tracked from 87.0 to 93.9 %; on the first 0.3 s of the base trial from 7 to
+0 (95.9 to 97.8 % tracked); the base trial's tracks did not change. Drifts
+of 2-5 px that keep the lengths within tolerance (blur 1.4 px: 11 samples)
+are below what it can see.
 """
 
 from __future__ import annotations

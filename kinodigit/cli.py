@@ -1,7 +1,10 @@
 """The ``kinodigit`` command: a thin shell over the pipeline's functions.
 
-Exit codes: 0 success, 2 bad input (a one-line message on stderr names the
-file and what was expected), 1 an unexpected failure.
+Exit codes: 0 success; 2 bad input or an output that cannot be written (a
+one-line message on stderr names the file and what was expected, and nothing
+is written); 3 finished, but some input was skipped (a damaged or missing
+frame, a click outside the image: each listed on stderr and in the summary,
+the results cover the rest); 1 an unexpected failure.
 """
 
 from __future__ import annotations
@@ -217,6 +220,9 @@ def main(argv=None) -> int:
             progress.close()
             for path in paths:
                 print(f"wrote {path}")
+            from .cmd_track import report_skipped
+
+            return report_skipped(result.skipped)
         elif args.command == "demo":
             from .demo import run_demo
 
@@ -230,7 +236,25 @@ def main(argv=None) -> int:
         progress.close()
         print(f"kinodigit: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # a read-only folder, a full disk: name the file and what to do
+        progress.close()
+        print(f"kinodigit: error: {_os_error_text(exc)}", file=sys.stderr)
+        return 2
     return 0
+
+
+def _os_error_text(exc: OSError) -> str:
+    """One line for an OSError: the file, the reason, and what to do."""
+    import errno
+
+    where = exc.filename if exc.filename is not None else "a file"
+    reason = exc.strerror or str(exc)
+    hint = {errno.ENOSPC: "free some space or write the trial elsewhere",
+            errno.EDQUOT: "free some space or write the trial elsewhere",
+            errno.EACCES: "make the folder writable (or copy the trial to a folder you can write)",
+            errno.EPERM: "make the folder writable (or copy the trial to a folder you can write)",
+            errno.EROFS: "copy the trial to a writable disk"}.get(exc.errno, "check the path and the disk")
+    return f"{where}: {reason} ({hint})"
 
 
 if __name__ == "__main__":  # pragma: no cover

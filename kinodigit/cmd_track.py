@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -59,6 +60,17 @@ def format_track_summary(summary: dict) -> str:
     return "\n".join(lines)
 
 
+def report_skipped(skipped) -> int:
+    """Tell stderr what was skipped, one line each; the exit code: 3 if anything was, else 0."""
+    for msg in skipped:
+        print(f"kinodigit: skipped: {msg}", file=sys.stderr)
+    if skipped:
+        print(f"kinodigit: {len(skipped)} input(s) skipped (listed above and in summary.json); the results cover "
+              "the rest. Fix or remove them and run again for complete results.", file=sys.stderr)
+        return 3
+    return 0
+
+
 def run(args, progress) -> int:
     from .pipeline import load_trial_inputs, track_inputs
     from .settings import RunSettings
@@ -85,4 +97,4 @@ def run(args, progress) -> int:
     print(format_track_summary(summary))
     for p in paths:
         print(f"wrote {p}")
-    return 0
+    return report_skipped(summary["skipped"])

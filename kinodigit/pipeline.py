@@ -93,7 +93,8 @@ def load_trial_inputs(folder) -> TrialInputs:
     missing = [n for n in spec.camera_names if n not in by_name]
     if missing:
         raise TrialError(
-            f"{calib_path}: no calibration for camera(s) {', '.join(missing)} named in trial.toml"
+            f"{calib_path}: no calibration for camera(s) {', '.join(missing)} named in trial.toml "
+            "(calibrate them with kinodigit calibrate, or give the cameras the same names in both files)"
         )
     cameras = tuple(by_name[n] for n in spec.camera_names)
     sources = []

@@ -114,9 +114,11 @@ def find_anchors_3d(frames, xy_px, status, cameras, keys, *, templates, settings
     last = [{k: sorted(keys[c].get(k, ())) for k in range(K)} for c in range(C)]
     cache: dict[tuple[int, int], np.ndarray] = {}
 
-    def frame_of(c, t):
+    def frame_of(c, t):  # the last 64 frames read: memory that does not grow with the trial
         if (c, t) not in cache:
             cache[(c, t)] = read_frame(frames[c], t)
+            if len(cache) > 64:
+                cache.pop(next(iter(cache)))
         return cache[(c, t)]
 
     for k in range(K):

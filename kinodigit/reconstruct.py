@@ -127,6 +127,23 @@ def _smooth_2d(tracks, sigma, fps, settings, notes):
     return out, sig
 
 
+#: Points triangulated at once: the robust triangulation's working arrays are about 1 kB per point.
+_TRIANGULATE_CHUNK = 20_000
+
+
+def _triangulate_in_chunks(points_px, cameras, *, sigma_px, **kw):
+    """``triangulate_robust`` on ``(C, N, 2)`` points, ``_TRIANGULATE_CHUNK`` at a time (each point is independent)."""
+    N = points_px.shape[1]
+    if N <= _TRIANGULATE_CHUNK:
+        return triangulate_robust(points_px, cameras, sigma_px=sigma_px, **kw)
+    parts = [triangulate_robust(points_px[:, a:a + _TRIANGULATE_CHUNK], cameras,
+                                sigma_px=sigma_px[:, a:a + _TRIANGULATE_CHUNK], **kw)
+             for a in range(0, N, _TRIANGULATE_CHUNK)]
+    per_view = {"residuals_px", "used", "rejected"}  # (C, N): the points on axis 1
+    return type(parts[0])(**{name: np.concatenate([getattr(p, name) for p in parts], axis=1 if name in per_view else 0)
+                             for name in parts[0].__dataclass_fields__})
+
+
 def reconstruct(
     tracks_px, status2d, cameras, *, fps: float, landmarks, settings: RunSettings | None = None, sigma_px=None
 ) -> Reconstruction:
@@ -176,8 +193,8 @@ def reconstruct(
     robust = settings.triangulation == "robust"
 
     def tri_with(sig, reject=robust):
-        return triangulate_robust(tracks.reshape(C, T * K, 2), cameras, sigma_px=sig.reshape(C, T * K),
-                                  alpha=settings.outlier_alpha, reject_outliers=reject, refine=robust)
+        return _triangulate_in_chunks(tracks.reshape(C, T * K, 2), cameras, sigma_px=sig.reshape(C, T * K),
+                                      alpha=settings.outlier_alpha, reject_outliers=reject, refine=robust)
 
     tri = tri_with(sigma, reject=False)  # every view kept: an unbiased look at the residuals
     scale = _sigma_scale(tri.chi2, tri.n_used) if settings.check_sigma else 1.0

@@ -344,7 +344,7 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, sett
         for cp in caches:
             cp.unlink(missing_ok=True)
             cp.with_name(cp.name + ".json").unlink(missing_ok=True)
-    skipped = tuple(f"camera {names[c]!r}: {msg}" for c in range(C) for msg in results[c].skipped)
+    skipped = tuple(_camera_message(names[c], msg) for c in range(C) for msg in results[c].skipped)
     return TrialTracks(xy, score, sigma, st, _stack(results, "fb_gap_px"), flagged,
                        tuple(anchors), skipped, done_rounds, timings)
 
@@ -387,6 +387,11 @@ def _cross_check(xy, st, sigma, cameras, mv: MultiviewSettings, *, landmarks) ->
         flagged |= rigid_check(xy, st, cameras, landmarks=landmarks)
         st[flagged] = int(Status.PREDICTED)
     return flagged
+
+
+def _camera_message(camera: str, msg: str) -> str:
+    """``msg`` prefixed with the camera's name, once (frame errors already name it)."""
+    return f"camera {camera!r}: {msg.replace(f'camera {camera}: ', '')}"
 
 
 def _stack(results, name):

@@ -113,7 +113,7 @@ def _load_toml(path: Path) -> dict:
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise TrialError(f"{path}: not valid TOML ({exc})") from None
+        raise TrialError(f"{path}: not valid TOML ({exc}; fix the file there)") from None
 
 
 def _names(value, what: str, path: Path) -> tuple[str, ...]:
@@ -122,7 +122,7 @@ def _names(value, what: str, path: Path) -> tuple[str, ...]:
     names = tuple(v.strip() for v in value)
     dupes = sorted({n for n in names if names.count(n) > 1})
     if dupes:
-        raise TrialError(f"{path}: {what}: duplicate names {', '.join(dupes)}")
+        raise TrialError(f"{path}: {what}: duplicate names {', '.join(dupes)} (expected each name once)")
     return names
 
 

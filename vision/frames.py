@@ -311,16 +311,42 @@ class FrameSource(abc.ABC):
         return f"{type(self).__name__}({str(self.path)!r}, {len(self)} frames, {w}x{h} px)"
 
 
-def _decode_image_file(path: Path, *, camera: str | None, index: int | None) -> np.ndarray:
+def _decode_image_file(path: Path, *, camera: str | None, index: int | None, expect: str | None = None):
+    """(grey float32 frame, its file's sample format) of one image file; ``expect``: the format it must have."""
     where = f"{_prefix(camera)}{path}" + (f" (frame {index})" if index is not None else "")
     try:
         data = np.fromfile(path, dtype=np.uint8)
     except OSError as exc:
         raise FrameError(f"{where}: cannot read file ({exc.strerror or exc})") from None
-    img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
+    if data.size == 0:
+        raise FrameError(f"{where}: empty file (0 bytes; expected {_IMAGE_KINDS}): copy the frame again")
+    try:
+        img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
+    except cv2.error as exc:
+        reason = ("more pixels than OpenCV decodes (2^30)" if "MAX_IMAGE_PIXELS" in str(exc)
+                  else str(exc).strip().splitlines()[-1])
+        raise FrameError(f"{where}: cannot decode image: {reason}") from None
     if img is None:
-        raise FrameError(f"{where}: cannot decode image (expected {_IMAGE_KINDS})")
-    return to_grey_float32(img, name=where)
+        raise FrameError(f"{where}: cannot decode image (expected {_IMAGE_KINDS}; a truncated or damaged file?)")
+    fmt = sample_format(img)
+    if expect is not None and fmt != expect:
+        raise FrameError(f"{where}: {fmt}, but frame 0 is {expect} (expected every frame of a camera in one "
+                         "format: export them alike)")
+    return to_grey_float32(img, name=where), fmt
+
+
+def sample_format(image: np.ndarray) -> str:
+    """A decoded image's sample format in words: bit depth and grey or colour.
+
+    Examples
+    --------
+    >>> sample_format(np.zeros((2, 2), np.uint8)), sample_format(np.zeros((2, 2, 3), np.uint16))
+    ('8-bit grey', '16-bit colour')
+    """
+    img = np.asarray(image)
+    bits = {np.dtype(np.uint8): "8-bit", np.dtype(np.uint16): "16-bit"}.get(img.dtype, str(img.dtype))
+    colour = img.ndim == 3 and img.shape[2] > 1
+    return f"{bits} {'colour' if colour else 'grey'}"
 
 
 def _frame_slots(files: list[Path]):
@@ -373,7 +399,7 @@ class ImageFolderFrames(FrameSource):
         self.path = Path(os.fspath(folder))
         self.slots, self.missing = _frame_slots(files)
         self.files: tuple[Path, ...] = tuple(f for f in self.slots if f is not None)
-        first = _decode_image_file(self.files[0], camera=camera, index=0)
+        first, self.sample_format = _decode_image_file(self.files[0], camera=camera, index=0)
         self.image_size = (int(first.shape[1]), int(first.shape[0]))
 
     def __len__(self) -> int:
@@ -384,7 +410,7 @@ class ImageFolderFrames(FrameSource):
         if path is None:
             raise FrameError(f"{_prefix(self.camera)}{self.path}: frame {index} is missing (no file numbered "
                              f"{self.missing[index]} between its neighbours; expected one file per frame)")
-        frame = _decode_image_file(path, camera=self.camera, index=index)
+        frame, _ = _decode_image_file(path, camera=self.camera, index=index, expect=self.sample_format)
         self._check_size(frame, index, str(path))
         return frame
 

@@ -84,7 +84,7 @@ def _versus(results, factor: str, base_value: float, xlabel: str, out: Path, nam
     ax.set_ylabel("3-D RMS error (mm), triangulated points")
     ax.set_yscale("log")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="lower center", bbox_to_anchor=(0.5, 1.01), ncol=2, frameon=False)  # above the data
     write_csv(out / f"{name}.csv", ("x", "method", "3d_measured_mm_rms"), rows)
     return png_base64(fig)
 
@@ -104,7 +104,7 @@ def _landmarks_figure(r, out: Path):
     ax.set_ylabel("3-D RMS error (mm)")
     ax.set_yscale("log")
     ax.grid(True, axis="y", alpha=0.3)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="lower center", bbox_to_anchor=(0.5, 1.01), ncol=2, frameon=False)  # above the data
     write_csv(out / "fig_landmarks.csv", ("landmark", "method", "rms_mm"), rows)
     return png_base64(fig)
 

@@ -10,7 +10,7 @@ functions.
 from .flags import flagged_samples, read_3d_flags
 from .retrack import read_or_empty_tracks, retrack_click
 from .server import ReviewServer, create_app, serve_review
-from .store import EDITS_FILE, EDITS_FORMAT_VERSION, Click, Edit, ReviewStore
+from .store import EDITS_FILE, EDITS_FORMAT_VERSION, UNSEEN, Click, Edit, ReviewStore, StaleEdit
 
 __all__ = [
     "Click",
@@ -18,6 +18,8 @@ __all__ = [
     "EDITS_FILE",
     "EDITS_FORMAT_VERSION",
     "ReviewStore",
+    "StaleEdit",
+    "UNSEEN",
     "ReviewServer",
     "create_app",
     "flagged_samples",

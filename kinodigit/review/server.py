@@ -25,10 +25,10 @@ import numpy as np
 
 from calib import Status, epipolar_curve, read_calibration, status_names
 
-from ..trial import frames_path, read_trial
+from ..trial import TrialError, frames_path, read_trial
 from .flags import flagged_samples, read_3d_flags
 from .retrack import read_or_empty_tracks, retrack_click
-from .store import ReviewStore
+from .store import UNSEEN, ReviewStore, StaleEdit, _click_from
 
 __all__ = ["create_app", "serve_review", "ReviewServer"]
 
@@ -175,34 +175,49 @@ def create_app(folder, *, token: str):
 
     @app.get("/api/clicks")
     def clicks():
+        edits = trial.store.edits()
         return jsonify({"clicks": [{"camera": c, "frame": f, "landmark": k, **v.as_dict()}
                                    for (c, f, k), v in sorted(trial.store.clicks().items())],
-                        "edits": len(trial.store.edits())})
+                        "edits": len(edits), "last_edit": edits[-1].n if edits else None})
 
-    def edit_answer(edit):
+    def edit_answer(edit, **more):
         return jsonify({"edit": {"n": edit.n, "kind": edit.kind, "camera": edit.camera, "frame": edit.frame,
                                  "landmark": edit.landmark,
                                  "before": None if edit.before is None else edit.before.as_dict(),
                                  "after": None if edit.after is None else edit.after.as_dict()},
-                        "edits": len(trial.store.edits())})
+                        "edits": len(trial.store.edits()), **more})
+
+    def seen(d):
+        """The click the page saw where it edits (``before``: null or {x_px, y_px, status}), if it says."""
+        if "before" not in d:
+            return UNSEEN
+        try:
+            return _click_from(d["before"], "before")
+        except TrialError as exc:
+            raise ValueError(str(exc)) from None
 
     @app.post("/api/click")
     def click():
         d = body()
         try:
             edit = trial.store.click(camera=d.get("camera"), frame=d.get("frame"), landmark=d.get("landmark"),
-                                     x_px=d.get("x_px"), y_px=d.get("y_px"))
+                                     x_px=d.get("x_px"), y_px=d.get("y_px"), before=seen(d))
         except ValueError as exc:
             return bad(exc)
+        except StaleEdit as exc:
+            return bad(exc, 409)
         return edit_answer(edit)
 
     @app.post("/api/delete")
     def delete():
         d = body()
         try:
-            edit = trial.store.delete(camera=d.get("camera"), frame=d.get("frame"), landmark=d.get("landmark"))
+            edit = trial.store.delete(camera=d.get("camera"), frame=d.get("frame"), landmark=d.get("landmark"),
+                                      before=seen(d))
         except ValueError as exc:
             return bad(exc)
+        except StaleEdit as exc:
+            return bad(exc, 409)
         except KeyError as exc:
             return bad(exc.args[0], 404)
         return edit_answer(edit)
@@ -210,12 +225,15 @@ def create_app(folder, *, token: str):
     @app.post("/api/undo")
     def undo():
         try:
-            edit = trial.store.undo()
-        except RuntimeError as exc:
+            edit = trial.store.undo(n=body().get("n"))
+        except ValueError as exc:
+            return bad(exc)
+        except RuntimeError as exc:  # StaleEdit included
             return bad(exc, 409)
         if edit is None:
-            return jsonify({"edit": None, "edits": 0})
-        return edit_answer(edit)
+            return jsonify({"edit": None, "edits": 0, "previous": None})
+        left = trial.store.edits()
+        return edit_answer(edit, previous=left[-1].n if left else None)
 
     @app.post("/api/retrack")
     def retrack():
@@ -313,9 +331,15 @@ class ReviewServer:
         from werkzeug.serving import make_server
 
         self.token = token or secrets.token_urlsafe(24)
-        self.app = create_app(folder, token=self.token)
-        self._server = make_server("127.0.0.1", port, self.app, threaded=True)
+        self._lock = _TrialLock(Path(folder))  # one server per trial: its clicks have one writer
+        try:
+            self.app = create_app(folder, token=self.token)
+            self._server = make_server("127.0.0.1", port, self.app, threaded=True)
+        except BaseException:
+            self._lock.release()
+            raise
         self.port = self._server.server_port
+        self._lock.describe(f"pid {os.getpid()}, port {self.port}")
         self._thread: threading.Thread | None = None
 
     @property
@@ -331,10 +355,43 @@ class ReviewServer:
         self._server.serve_forever()
 
     def stop(self) -> None:
-        self._server.shutdown()
+        if self._thread is not None:  # shutdown() waits for a serve_forever() loop: only when one runs
+            self._server.shutdown()
         self._server.server_close()
         if self._thread is not None:
             self._thread.join(timeout=10)
+        self._lock.release()
+
+
+class _TrialLock:
+    """An exclusive lock on ``TRIAL/.review.lock`` (``flock``: the system releases it when the process dies)."""
+
+    NAME = ".review.lock"
+
+    def __init__(self, folder: Path):
+        import fcntl
+
+        path = folder / self.NAME
+        try:
+            self._fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        except FileNotFoundError:
+            raise TrialError(f"{folder}: no such trial folder") from None
+        try:
+            fcntl.flock(self._fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(self._fd, 200, 0).decode("utf-8", "replace").strip() or "another process"
+            os.close(self._fd)
+            raise TrialError(f"{folder}: another kinodigit review has this trial open ({holder}); use its page, "
+                             "or stop it first") from None
+
+    def describe(self, text: str) -> None:
+        os.ftruncate(self._fd, 0)
+        os.pwrite(self._fd, text.encode("utf-8"), 0)
+
+    def release(self) -> None:
+        if self._fd is not None:
+            os.close(self._fd)  # closing drops the flock
+            self._fd = None
 
 
 def serve_review(folder, *, port: int = 0, open_browser: bool = True, announce=None) -> None:
@@ -355,3 +412,4 @@ def serve_review(folder, *, port: int = 0, open_browser: bool = True, announce=N
         pass
     finally:
         server._server.server_close()
+        server._lock.release()

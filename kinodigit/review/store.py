@@ -8,6 +8,14 @@ temporary file, fsynced, renamed), and only then answers; so a click the
 page was told is saved is on disk, and a server killed between the two
 writes leaves a log entry that :class:`ReviewStore` drops on loading, because
 ``seeds.csv`` still holds the value before it.
+
+Edits are versioned by value: a page sends, with each edit, the click it
+saw there (``before``; ``None`` for none), and an edit whose ``before`` is
+not what the store holds now (another tab or program changed it) is refused
+with :class:`StaleEdit`, nothing written; the page reloads and shows the
+newer click. Undo names the edit it undoes (``n``), so one tab cannot undo
+another's. Two tabs clicking different landmarks are both saved, one at a
+time.
 """
 
 from __future__ import annotations
@@ -23,12 +31,20 @@ from calib import Status, atomic_write_text
 
 from ..trial import Seed, TrialError, TrialSpec, read_seeds, write_seeds
 
-__all__ = ["Click", "Edit", "ReviewStore", "EDITS_FILE", "EDITS_FORMAT_VERSION"]
+__all__ = ["Click", "Edit", "ReviewStore", "StaleEdit", "EDITS_FILE", "EDITS_FORMAT_VERSION", "UNSEEN"]
 
 EDITS_FILE = "edits.json"
 EDITS_FORMAT_VERSION = 1
 _STATUS = {"seeded": int(Status.SEEDED), "corrected": int(Status.CORRECTED)}
 _NAMES = {v: k for k, v in _STATUS.items()}
+
+
+class StaleEdit(RuntimeError):
+    """An edit made on a view of a click that has changed since (another tab, or another program)."""
+
+
+#: ``before=UNSEEN``: the caller does not say what it saw (the edit applies whatever is there now).
+UNSEEN = object()
 
 
 @dataclass(frozen=True)
@@ -230,11 +246,23 @@ class ReviewStore:
             raise
         return edit
 
-    def click(self, *, camera: int, frame: int, landmark: int, x_px: float, y_px: float) -> Edit:
+    def _check_before(self, key, before) -> None:
+        if before is UNSEEN or self._clicks.get(key) == before:
+            return
+        c, f, k = key
+        now = self._clicks.get(key)
+        shown = "no click" if now is None else f"({now.x_px:.2f}, {now.y_px:.2f}) px, {now.status}"
+        raise StaleEdit(f"the click of {self.spec.landmarks[k]!r} at frame {f} in camera {self.spec.camera_names[c]!r} "
+                        f"was changed in another tab or program (now {shown}); not saved: look again and click "
+                        "if it is still wrong")
+
+    def click(self, *, camera: int, frame: int, landmark: int, x_px: float, y_px: float, before=UNSEEN) -> Edit:
         """Set (or move) the click of a landmark at a frame; saved before returning.
 
         Its status: that of the click it moves; else ``"seeded"`` for the
         landmark's first click in this camera, ``"corrected"`` after that.
+        ``before`` (a :class:`Click` or ``None``): the click the caller saw
+        there; :class:`StaleEdit` if the store holds another.
         """
         key = self._check(camera, frame, landmark)
         w, h = self.image_sizes[camera]
@@ -244,6 +272,7 @@ class ReviewStore:
                                  f"camera {self.spec.camera_names[camera]!r}), got {v!r}")
         with self._lock:
             self._fresh()
+            self._check_before(key, before)
             old = self._clicks.get(key)
             if old is not None:
                 status = old.status
@@ -252,27 +281,35 @@ class ReviewStore:
                 status = "corrected" if others else "seeded"
             return self._apply("click", key, Click(float(x_px), float(y_px), status))
 
-    def delete(self, *, camera: int, frame: int, landmark: int) -> Edit:
-        """Remove the click of a landmark at a frame; ``KeyError`` if there is none."""
+    def delete(self, *, camera: int, frame: int, landmark: int, before=UNSEEN) -> Edit:
+        """Remove the click of a landmark at a frame; ``KeyError`` if there is none, :class:`StaleEdit` as ``click``."""
         key = self._check(camera, frame, landmark)
         with self._lock:
             self._fresh()
+            self._check_before(key, before)
             if key not in self._clicks:
                 raise KeyError(f"no click of landmark {self.spec.landmarks[landmark]!r} at frame {frame} in camera "
                                f"{self.spec.camera_names[camera]!r}")
             return self._apply("delete", key, None)
 
-    def undo(self) -> Edit | None:
+    def undo(self, *, n: int | None = None) -> Edit | None:
         """Undo the last edit (restore its ``before``); returns it, or ``None`` when there is nothing to undo.
 
-        Raises ``RuntimeError`` when the click no longer holds what the edit
-        left (``seeds.csv`` was changed by another program since).
+        ``n``: the number of the edit the caller means to undo; :class:`StaleEdit`
+        if the last edit is another (another tab's). Raises ``RuntimeError``
+        when the click no longer holds what the edit left (``seeds.csv`` was
+        changed by another program since).
         """
+        if n is not None and (isinstance(n, bool) or not isinstance(n, int)):
+            raise ValueError(f"n: expected an edit number, got {n!r}")
         with self._lock:
             self._fresh()
             if not self._edits:
                 return None
             last = self._edits[-1]
+            if n is not None and last.n != n:
+                raise StaleEdit(f"the last edit is edit {last.n}, made in another tab, not edit {n}: undo there, "
+                                "or look again")
             key = self._key(last)
             if self._clicks.get(key) != last.after:
                 raise RuntimeError(f"cannot undo edit {last.n}: the click of landmark "

@@ -126,3 +126,49 @@ def test_state_covariance_against_monte_carlo(method, opts):
     mc = np.std(runs[:, :, 0], axis=1)
     # propagated velocity sigma vs 400 Monte Carlo runs: within 15 % (sampling error ~ 3.5 %)
     assert_allclose(np.sqrt(S[:, 0, 3, 3]), mc, rtol=0.15)
+
+
+@pytest.mark.parametrize("method, param, rtol", [
+    ("gram", None, 1e-12),  # a 5-point window: the banded form is exact
+    ("butterworth", 8.0, 1e-12),  # IIR, decays to round-off within the local run
+    ("spline", 10.5, 1e-9),  # GCV lambdas of a 1 mm-noise trajectory: responses below 1e-9 in 64-128 frames
+    ("quintic", 282.0, 1e-9),
+])
+def test_state_covariance_of_long_runs_is_the_dense_result_in_bounded_memory(method, param, rtol, monkeypatch):
+    """Runs longer than the banded threshold: the same covariances as the exact L x L operators."""
+    import kinematics.uncertainty as U
+
+    rng = np.random.default_rng(4)
+    A = rng.normal(size=(900, 2, 3, 3))
+    cov = np.einsum("tkab,tkcb->tkac", A, A) * 1e-6  # random positive definite covariances, m^2
+    cov[400, 1] = np.nan  # two runs for landmark 1
+    cp = None if param is None else np.full((2, 3), param)
+    monkeypatch.setattr(U, "_BANDED_FROM", 10**9)
+    dense = U.state_covariance(cov, fps=100.0, method=method, column_params=cp)
+    monkeypatch.setattr(U, "_BANDED_FROM", 128)
+    made = []
+    real = U.smoothing_operators
+    monkeypatch.setattr(U, "smoothing_operators", lambda n, **kw: made.append(n) or real(n, **kw))
+    banded = U.state_covariance(cov, fps=100.0, method=method, column_params=cp)
+    assert max(made) < 900  # never the run's own L x L operators
+    scale = np.nanmax(np.abs(dense), axis=0, keepdims=True)  # per landmark and entry, over the frames
+    assert_allclose(banded / scale, dense / scale, atol=rtol, equal_nan=True)
+
+
+def test_state_covariance_of_long_runs_with_a_lambda_per_coordinate(monkeypatch):
+    """Coordinates whose responses need different local lengths (and one without a lambda) share one."""
+    import kinematics.uncertainty as U
+
+    rng = np.random.default_rng(5)
+    A = rng.normal(size=(700, 1, 3, 3))
+    cov = np.einsum("tkab,tkcb->tkac", A, A) * 1e-6
+    cp = np.array([[10.5, 1e4, np.nan]])  # a narrow and a wide cubic-spline response, and no lambda
+    monkeypatch.setattr(U, "_BANDED_FROM", 10**9)
+    dense = U.state_covariance(cov, fps=100.0, method="spline", column_params=cp)
+    monkeypatch.setattr(U, "_BANDED_FROM", 96)
+    banded = U.state_covariance(cov, fps=100.0, method="spline", column_params=cp)
+    assert np.isnan(banded[:, 0, 2, 2]).all() and np.isfinite(banded[:, 0, 0, 0]).all()
+    ok = np.isfinite(dense)
+    assert (np.isfinite(banded) == ok).all()
+    scale = np.broadcast_to(np.max(np.abs(np.where(ok, dense, 0.0)), axis=0, keepdims=True), dense.shape)
+    assert_allclose(banded[ok] / scale[ok], dense[ok] / scale[ok], atol=1e-9)

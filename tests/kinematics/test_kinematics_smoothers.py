@@ -172,3 +172,19 @@ def test_nan_only_and_short_series_are_reported_not_invented():
     assert np.isnan(s.position).all() and s.n_short == 2
     s = smoothing_spline(np.full(10, np.nan), fps=10.0)
     assert np.isnan(s.position).all()
+
+
+def test_long_runs_are_fitted_in_windows_that_give_the_whole_run_fit(monkeypatch):
+    """A 1400-frame run (windows of 1024, overlapping by 256) against one fit of the whole run, fixed lambda."""
+    import kinematics.splines as S
+
+    rng = np.random.default_rng(8)
+    t = np.arange(1400) / 100.0
+    x = np.c_[np.sin(2 * np.pi * 0.7 * t), np.cos(2 * np.pi * 1.3 * t)] + 0.001 * rng.normal(size=(1400, 2))
+    windowed = S.smoothing_spline(x, fps=100.0, order=3, lam=282.0)
+    monkeypatch.setattr(S, "_WINDOW", 10**9)
+    whole = S.smoothing_spline(x, fps=100.0, order=3, lam=282.0)
+    for q in ("position", "velocity", "acceleration"):
+        ref = getattr(whole, q)
+        # the quintic's response at GCV-sized lambdas falls to ~1e-12 within the blend margin: round-off level
+        assert_allclose(getattr(windowed, q), ref, atol=1e-7 * np.abs(ref).max())

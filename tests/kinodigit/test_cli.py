@@ -117,10 +117,12 @@ SKIPS = [_break_seed_outside, _break_damaged_frame, _break_frame_size, _break_mi
 def test_bad_seed_or_frame_is_skipped_named_and_the_run_goes_on(small_trial, capsys, breaker):
     pattern = breaker(small_trial)
     code, out, err = run_cli(["-q", "run", str(small_trial)], capsys)
-    assert code == 0, err
+    assert code == 3, err  # finished, with something skipped
     summary = json.loads((small_trial / "out" / "summary.json").read_text())
     assert any(re.search(pattern, msg) for msg in summary["skipped"]), summary["skipped"]
     assert (small_trial / "out" / "points3d.csv").exists()
+    told = [line for line in err.splitlines() if line.startswith("kinodigit: skipped: ")]
+    assert [line.removeprefix("kinodigit: skipped: ") for line in told] == summary["skipped"]
 
 
 @pytest.mark.parametrize("breaker", BREAKS, ids=[b.__name__[7:] for b in BREAKS])

@@ -143,3 +143,22 @@ def test_underestimated_sigma_is_found_and_rescaled(scene):
     err = np.linalg.norm(rec.raw_m - X, axis=-1)
     # the rescaled covariance describes the real error again (within 25 %)
     assert 0.75 < np.sqrt(np.nanmean(err**2)) / np.sqrt(np.nanmean(s3**2)) < 1.25
+
+
+def test_triangulating_in_chunks_changes_nothing(scene, monkeypatch):
+    """Long trials are triangulated a chunk of points at a time (bounded memory): the same result."""
+    import importlib
+
+    R = importlib.import_module("kinodigit.reconstruct")
+    rng = np.random.default_rng(3)
+    tracks = scene[4] + rng.normal(0.0, 0.3, scene[4].shape)
+    tracks[1, 10, 4] += (4.0, 3.0)  # an outlier view, rejected in whichever chunk it falls
+    whole = _run(scene, tracks, sigma_px=np.full(tracks.shape[:-1], 0.3))
+    monkeypatch.setattr(R, "_TRIANGULATE_CHUNK", 97)  # chunks that split frames
+    chunked = _run(scene, tracks, sigma_px=np.full(tracks.shape[:-1], 0.3))
+    np.testing.assert_array_equal(chunked.rejected, whole.rejected)
+    for name, rtol in (("raw_m", 1e-9), ("points_m", 1e-9), ("reproj_px", 1e-6), ("raw_cov_m2", 1e-6)):
+        a, b = getattr(chunked, name), getattr(whole, name)
+        # the same arithmetic on shorter arrays: round-off, and the robust refinement stopping one
+        # iteration apart at its convergence tolerance (1e-9 m in position, ~1e-7 in its covariance)
+        assert_allclose(a, b, rtol=rtol, atol=rtol * 1e-3 * np.nanmax(np.abs(b)), err_msg=name)

@@ -170,3 +170,34 @@ def test_screenshot_of_the_page(page_on):
     shot = page.screenshot(path=str(out / "review.png"))
     assert shot[:8] == b"\x89PNG\r\n\x1a\n" and len(shot) > 50_000
     assert errors == []
+
+
+def test_two_tabs_on_one_click(page_on):
+    """Tab 2 clicks where tab 1 clicked since tab 2 loaded: refused, shown, reloaded; its next click is saved."""
+    page, folder, errors = page_on
+    page2 = page.context.browser.new_page(viewport={"width": 1280, "height": 860})
+    page2.goto(page.url)
+    page2.wait_for_function("window.kd && window.kd.ready === true", timeout=30_000)
+    for p in (page, page2):
+        _goto(p, frame=4, landmark=2)
+    cx, cy = page.evaluate("window.kd.imageToClient(200.5, 150.5)")
+    page.mouse.click(cx, cy)
+    _settle(page)
+    assert_allclose(_seed(folder, 0, 4, 2), (200.5, 150.5), atol=0.5)
+    cx, cy = page2.evaluate("window.kd.imageToClient(230.5, 160.5)")
+    page2.mouse.click(cx, cy)
+    _settle(page2)
+    assert "changed in another tab" in page2.inner_text("#status")
+    assert_allclose(_seed(folder, 0, 4, 2), (200.5, 150.5), atol=0.5)  # tab 1's click is kept
+    shown = page2.evaluate("window.kd.clicks.get('0/4/2')")
+    assert_allclose((shown["x_px"], shown["y_px"]), _seed(folder, 0, 4, 2))  # tab 2 now shows it
+    page2.mouse.click(cx, cy)  # clicked again, on what it now shows: saved
+    _settle(page2)
+    assert_allclose(_seed(folder, 0, 4, 2), (230.5, 160.5), atol=0.5)
+    page.keyboard.press("z")  # tab 1's undo would undo tab 2's edit: refused
+    _settle(page)
+    assert "made in another tab" in page.inner_text("#status")
+    assert_allclose(_seed(folder, 0, 4, 2), (230.5, 160.5), atol=0.5)
+    page2.close()
+    # Chromium logs the refused request itself (409) as a console error; nothing else may be logged
+    assert [e for e in errors if "status of 409" not in e] == []

@@ -291,3 +291,56 @@ def test_seeding_a_fresh_trial_from_the_page(small_trial):
     assert ok.sum() >= 10 and s["done"] > 0
     assert np.max(np.hypot(*(xy[0, :, k] - truth.points2d_px[0, :, k])[ok].T)) < 0.5
     assert (st[1] == 0).all() and (st[0, :, 1:] == 0).all()  # nothing else was touched (all missing)
+
+
+def test_two_tabs_never_lose_a_click(client):
+    """Clicks of two tabs on different landmarks are all saved; one on a click the other changed is refused."""
+    c, folder = client
+    spec = read_trial(folder)
+    seen = c.get("/api/clicks", headers=_h()).json  # both tabs load the same clicks
+    assert seen["last_edit"] is None
+    errors = []
+
+    def tab(camera):
+        for f in range(6):
+            r = c.post("/api/click", json={"camera": camera, "frame": f, "landmark": 3, "x_px": 10.0 + f,
+                                           "y_px": 20.0, "before": None}, headers=_h())
+            if r.status_code != 200:
+                errors.append(r.json)
+
+    threads = [threading.Thread(target=tab, args=(cam,)) for cam in (0, 1)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert errors == []
+    saved = {(s.camera, s.frame, s.landmark): s.x_px for s in read_seeds(folder, spec)}
+    assert all(saved[(cam, f, 3)] == 10.0 + f for cam in (0, 1) for f in range(6))
+    # tab 2 still thinks camera A, frame 2 has no click of landmark 3: its click there is refused
+    r = c.post("/api/click", json={"camera": 0, "frame": 2, "landmark": 3, "x_px": 50.0, "y_px": 60.0,
+                                   "before": None}, headers=_h())
+    assert r.status_code == 409 and "changed in another tab" in r.json["error"]
+    assert {(s.camera, s.frame, s.landmark): s.x_px for s in read_seeds(folder, spec)}[(0, 2, 3)] == 12.0
+    r = c.post("/api/click", json={"camera": 0, "frame": 2, "landmark": 3, "x_px": 50.0, "y_px": 60.0,
+                                   "before": {"x_px": 12.0, "y_px": 20.0, "status": "corrected"}}, headers=_h())
+    assert r.status_code == 200 and r.json["edit"]["after"]["x_px"] == 50.0
+    last = c.get("/api/clicks", headers=_h()).json["last_edit"]
+    assert c.post("/api/undo", json={"n": last - 1}, headers=_h()).status_code == 409  # not the last edit
+    r = c.post("/api/undo", json={"n": last}, headers=_h())
+    assert r.status_code == 200 and r.json["edit"]["n"] == last and r.json["previous"] == last - 1
+    bad = c.post("/api/click", json={"camera": 0, "frame": 2, "landmark": 3, "x_px": 5.0, "y_px": 6.0,
+                                     "before": {"x_px": "a"}}, headers=_h())
+    assert bad.status_code == 400 and "before: expected null or" in bad.json["error"]
+
+
+def test_a_second_server_on_one_trial_is_refused_until_the_first_stops(tracked_trial):
+    from kinodigit import TrialError
+
+    first = ReviewServer(tracked_trial).start()
+    try:
+        with pytest.raises(TrialError, match=rf"another kinodigit review has this trial open \(pid \d+, port "
+                                             rf"{first.port}\); use its page, or stop it first"):
+            ReviewServer(tracked_trial)
+    finally:
+        first.stop()
+    ReviewServer(tracked_trial).stop()  # the lock went with the first server

@@ -239,3 +239,33 @@ def test_distance_to_curve_bad_input(args, match):
 def test_distance_to_curve_of_a_point_and_of_nothing():
     assert distance_to_curve((3.0, 4.0), np.zeros((1, 2))) == 5.0  # exact: a 3-4-5 triangle
     assert distance_to_curve((3.0, 4.0), np.zeros((0, 2))) == np.inf
+
+
+# -- versioned writes: an edit says what it saw -------------------------------------------------------
+def test_an_edit_on_a_stale_view_is_refused_and_nothing_is_written(tmp_path):
+    from kinodigit.review import StaleEdit
+
+    st = _store(tmp_path)
+    st.click(camera=0, frame=1, landmark=0, x_px=5.0, y_px=6.0, before=None)  # tab 1: saw no click
+    files = {n: (tmp_path / n).read_bytes() for n in ("seeds.csv", EDITS_FILE)}
+    with pytest.raises(StaleEdit, match=r"'a' at frame 1 in camera 'A' was changed in another tab or program "
+                                        r"\(now \(5\.00, 6\.00\) px, seeded\)"):
+        st.click(camera=0, frame=1, landmark=0, x_px=7.0, y_px=8.0, before=None)  # tab 2: saw no click either
+    with pytest.raises(StaleEdit, match="changed in another tab"):
+        st.delete(camera=0, frame=1, landmark=0, before=Click(5.0, 6.5, "seeded"))
+    assert {n: (tmp_path / n).read_bytes() for n in files} == files
+    e = st.click(camera=0, frame=1, landmark=0, x_px=7.0, y_px=8.0, before=Click(5.0, 6.0, "seeded"))
+    assert e.before == Click(5.0, 6.0, "seeded") and e.after == Click(7.0, 8.0, "seeded")
+
+
+def test_undo_names_the_edit_it_undoes(tmp_path):
+    from kinodigit.review import StaleEdit
+
+    st = _store(tmp_path)
+    e1 = st.click(camera=0, frame=1, landmark=0, x_px=5.0, y_px=6.0)
+    e2 = st.click(camera=1, frame=1, landmark=0, x_px=1.0, y_px=2.0)  # another tab's
+    with pytest.raises(StaleEdit, match=f"the last edit is edit {e2.n}, made in another tab, not edit {e1.n}"):
+        st.undo(n=e1.n)
+    assert st.undo(n=e2.n) == e2 and st.undo(n=e1.n) == e1 and st.clicks() == {}
+    with pytest.raises(ValueError, match="n: expected an edit number"):
+        st.undo(n="1")

@@ -163,14 +163,26 @@ def test_undecodable_image_names_file_and_frame(tmp_path):
     (tmp_path / "frame_003.png").write_bytes(b"not a png at all")
     src = open_frames(tmp_path)
     assert len(src) == 3
-    with pytest.raises(FrameError, match=r"frame_003\.png \(frame 2\): cannot decode image \(expected PNG/JPEG/TIFF/BMP\)"):
+    with pytest.raises(FrameError, match=r"frame_003\.png \(frame 2\): cannot decode image \(expected PNG/JPEG/TIFF/BMP; "
+                                         r"a truncated or damaged file\?\)"):
         src[2]
 
 
 def test_undecodable_first_image_fails_at_open(tmp_path):
     (tmp_path / "frame_001.png").write_bytes(b"")
-    with pytest.raises(FrameError, match=r"frame_001\.png \(frame 0\): cannot decode image"):
+    with pytest.raises(FrameError, match=r"camera A: .*frame_001\.png \(frame 0\): empty file \(0 bytes"):
         open_frames(tmp_path, camera="A")
+
+
+def test_frames_of_another_format_than_frame_0_are_refused(tmp_path):
+    _write_folder(tmp_path, _grey_frames(3))
+    p = sorted(tmp_path.glob("*.png"))[1]
+    assert cv2.imwrite(str(p), (cv2.imread(str(p), cv2.IMREAD_UNCHANGED).astype(np.uint16) * 257))
+    src = open_frames(tmp_path, camera="A")
+    src[0], src[2]
+    with pytest.raises(FrameError, match=r"\(frame 1\): 16-bit grey, but frame 0 is 8-bit grey \(expected every "
+                                         r"frame of a camera in one format"):
+        src[1]
 
 
 def test_size_change_names_file_and_both_sizes(tmp_path):

@@ -19,6 +19,8 @@ const kd = {  // the page's state; exposed as window.kd for tests
   info: null, camera: 0, frame: 0, landmark: 0, scale: 1, ox: 0, oy: 0,
   tracks: {}, clicks: new Map(), flagged: [], flagIndex: -1, curves: [], images: new Map(),
   cursor: null, queue: Promise.resolve(), pending: 0, lastEdit: null, job: null, labels: true,
+  saved: new Map(),  // the clicks as the server last said: what an edit says it saw
+  mine: [],  // this tab's edits, oldest first (undo undoes this tab's own, or the last one it loaded)
 };
 window.kd = kd;
 
@@ -35,7 +37,11 @@ async function api(path, body) {
   opts.headers = Object.assign({ "X-Kinodigit-Token": TOKEN }, opts.headers || {});
   const r = await fetch(path, opts);
   const data = await r.json().catch(() => ({}));
-  if (!r.ok) throw new Error(data.error || `${r.status} ${r.statusText}`);
+  if (!r.ok) {
+    const err = new Error(data.error || `${r.status} ${r.statusText}`);
+    err.status = r.status;
+    throw err;
+  }
   return data;
 }
 
@@ -56,15 +62,32 @@ function enqueue(what, fn) {
 
 const key = (c, f, k) => `${c}/${f}/${k}`;
 
-function applyEdit(edit) {
+function applyEdit(edit) {  // the server's answer: shown, and the value the next edit there says it saw
   const k = key(edit.camera, edit.frame, edit.landmark);
-  if (edit.after) kd.clicks.set(k, edit.after); else kd.clicks.delete(k);
+  for (const m of [kd.clicks, kd.saved]) { if (edit.after) m.set(k, edit.after); else m.delete(k); }
+}
+
+// the click the server holds at (c, f, k), as this page last heard: sent with an edit (versioned writes)
+function seenAt(c, f, k) {
+  const v = kd.saved.get(key(c, f, k));
+  return v ? { x_px: v.x_px, y_px: v.y_px, status: v.status } : null;
+}
+
+// an edit refused because another tab changed the click (409): show it, load what is saved, redraw
+async function refused(err) {
+  if (err.status !== 409) throw err;
+  await loadClicks();
+  draw();
+  throw new Error(`${err.message} (reloaded)`);
 }
 
 // -- loading ---------------------------------------------------------------------------------------
 async function loadClicks() {
   const data = await api("/api/clicks");
   kd.clicks = new Map(data.clicks.map((c) => [key(c.camera, c.frame, c.landmark), c]));
+  kd.saved = new Map(kd.clicks);
+  kd.mine = [];
+  kd.loadedEdit = data.last_edit;  // undo may go back through what was there when the page loaded
 }
 
 async function loadTracks(c) { kd.tracks[c] = await api(`/api/tracks/${c}`); }
@@ -306,9 +329,11 @@ function clickAt(x, y) {
   kd.clicks.set(key(c, f, k), { x_px: x, y_px: y, status: prev ? prev.status : "saving" });  // drawn at once
   draw();
   return enqueue("click", async () => {
-    const r = await api("/api/click", { camera: c, frame: f, landmark: k, x_px: x, y_px: y });
+    const r = await api("/api/click", { camera: c, frame: f, landmark: k, x_px: x, y_px: y,
+      before: seenAt(c, f, k) }).catch(refused);
     applyEdit(r.edit);
     kd.lastEdit = r.edit;
+    kd.mine.push(r.edit.n);
     draw();
     return `saved edit ${r.edit.n}: ${kd.info.landmarks[k]} at frame ${f} in ${cam.name} = `
       + `(${x.toFixed(2)}, ${y.toFixed(2)}) px, ${r.edit.after.status}`;
@@ -326,8 +351,10 @@ function nudge(dx, dy) {
 function deleteClick() {
   const c = kd.camera, f = kd.frame, k = kd.landmark;
   enqueue("delete", async () => {
-    const r = await api("/api/delete", { camera: c, frame: f, landmark: k });
+    const r = await api("/api/delete", { camera: c, frame: f, landmark: k, before: seenAt(c, f, k) })
+      .catch(refused);
     applyEdit(r.edit);
+    kd.mine.push(r.edit.n);
     draw();
     return `deleted the click of ${kd.info.landmarks[k]} at frame ${f} (edit ${r.edit.n})`;
   });
@@ -335,8 +362,11 @@ function deleteClick() {
 
 function undo() {
   enqueue("undo", async () => {
-    const r = await api("/api/undo", {});
+    const n = kd.mine.length ? kd.mine[kd.mine.length - 1] : kd.loadedEdit;
+    if (n === null || n === undefined) return "nothing to undo";
+    const r = await api("/api/undo", { n }).catch(refused);
     if (!r.edit) return "nothing to undo";
+    if (kd.mine.length) kd.mine.pop(); else kd.loadedEdit = r.previous;
     const e = r.edit;
     applyEdit({ ...e, after: e.before });
     if (e.camera !== kd.camera) await setCamera(e.camera);

@@ -1,0 +1,143 @@
+#!/usr/bin/env python
+"""Peak memory against trial length: ``kinodigit.run_trial`` on synthetic trials of 1,000 to 10,000 frames.
+
+Run from the repository root::
+
+    python benchmarks/bench_long_trial.py           # writes benchmarks/results/long_trial.{md,json}
+    python benchmarks/bench_long_trial.py --quick   # 300 and 1,000 frames
+
+Each trial is the synthetic turn slowed down to the trial's length (two
+cameras, 320x240 px, 200 frames/s, noise 2 grey levels; rendered once into
+``benchmarks/.cache/long/``), seeded with one simulated click per landmark
+and camera. Each run is a fresh process running the whole pipeline
+(tracking with the re-anchoring rounds and the completion stage,
+triangulation, smoothing, kinematics, the output files) with one worker, so
+its peak resident memory (``ru_maxrss`` from ``os.wait4``) is all of it.
+Decoded frames go to the frame cache on disk (``out/.cache/``, 2 bytes per
+pixel per frame), not to memory.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+CACHE = HERE / ".cache" / "long"
+RESULTS = HERE / "results"
+FPS = 200.0
+SIZE = (320, 240)
+
+
+def _render(n_frames: int) -> Path:
+    from kinodigit import load_truth, make_synthetic_trial, read_trial, simulated_clicks, write_seeds
+    from vision import SynthSettings
+
+    folder = CACHE / f"{n_frames}"
+    if (folder / "seeds.csv").exists():
+        return folder
+    seconds = n_frames / FPS
+    settings = SynthSettings(image_size=SIZE, fps=FPS, turn_duration_s=seconds, duration_s=seconds,
+                             noise_sigma=2.0, seed=3)
+    make_synthetic_trial(folder, settings=settings, replace=True)
+    truth = load_truth(folder)
+    write_seeds(folder, simulated_clicks(truth.points2d_px, truth.visible, click_sigma_px=0.5, seed=0),
+                read_trial(folder))
+    return folder
+
+
+def _child(folder: str) -> None:
+    """Run the pipeline on ``folder`` and print its numbers as one JSON line."""
+    import numpy as np
+
+    from calib import Status
+    from kinodigit import run_trial, write_outputs
+
+    t0 = time.perf_counter()
+    res = run_trial(folder, workers=1, resume=False)
+    write_outputs(folder, res)
+    wall = time.perf_counter() - t0
+    vouched = np.isin(res.status2d, (Status.SEEDED, Status.CORRECTED, Status.TRACKED))
+    print(json.dumps({"wall_s": wall, "n_frames": int(res.status2d.shape[1]), "vouched": float(vouched.mean()),
+                      "timings_s": res.timings_s}))
+
+
+def _measure(folder: Path) -> dict:
+    """Run :func:`_child` in a fresh process; its numbers and its peak resident memory (MiB)."""
+    shutil.rmtree(folder / "out", ignore_errors=True)
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    p = subprocess.Popen([sys.executable, __file__, "--child", str(folder)], stdout=subprocess.PIPE,
+                         stderr=subprocess.DEVNULL, env=env, cwd=ROOT)
+    out = p.stdout.read()
+    p.stdout.close()
+    _, status, usage = os.wait4(p.pid, 0)
+    if status != 0:
+        raise RuntimeError(f"{folder}: the run failed (wait status {status})")
+    row = json.loads(out.decode().strip().splitlines()[-1])
+    row["peak_rss_mib"] = usage.ru_maxrss / 1024.0  # KiB on Linux
+    return row
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="300 and 1,000 frames")
+    ap.add_argument("--child", help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.child:
+        _child(args.child)
+        return 0
+    counts = (300, 1000) if args.quick else (1000, 3000, 10000)
+    started = time.perf_counter()
+    rows = []
+    for n in counts:
+        t0 = time.perf_counter()
+        folder = _render(n)
+        render_s = time.perf_counter() - t0
+        row = _measure(folder)
+        row["render_s"] = render_s
+        rows.append(row)
+        print(f"{n} frames: peak {row['peak_rss_mib']:.1f} MiB, {row['wall_s']:.0f} s", flush=True)
+    machine = {"cpu": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
+               "python": platform.python_version()}
+    doc = {"date": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"), "machine": machine,
+           "image_size": SIZE, "fps": FPS, "rows": rows, "wall_s": time.perf_counter() - started}
+    RESULTS.mkdir(exist_ok=True)
+    name = "long_trial_quick" if args.quick else "long_trial"
+    (RESULTS / f"{name}.json").write_text(json.dumps(doc, indent=1) + "\n")
+    first, last = rows[0], rows[-1]
+    lines = [
+        "# Peak memory against trial length (issue 8)",
+        "",
+        f"Produced by `python benchmarks/bench_long_trial.py{' --quick' if args.quick else ''}` on {doc['date']} "
+        f"in {doc['wall_s'] / 60:.1f} min; {machine['cpus']} CPUs, Python {machine['python']}. "
+        "`kinodigit.run_trial` (the whole pipeline, one worker) in a fresh process per trial; peak resident "
+        f"memory from `os.wait4`. Two cameras, {SIZE[0]}x{SIZE[1]} px, {FPS:g} frames/s, the synthetic turn "
+        "slowed to the trial's length, one click per landmark and camera.",
+        "",
+        "| frames | peak memory (MiB) | per 1,000 frames more (MiB) | wall time (s) | vouched-for samples |",
+        "|---|---|---|---|---|",
+    ]
+    for r in rows:
+        slope = ("" if r is first else
+                 f"{1000 * (r['peak_rss_mib'] - first['peak_rss_mib']) / (r['n_frames'] - first['n_frames']):.2f}")
+        lines.append(f"| {r['n_frames']} | {r['peak_rss_mib']:.1f} | {slope} | {r['wall_s']:.0f} | "
+                     f"{100 * r['vouched']:.1f} % |")
+    growth = last["peak_rss_mib"] / first["peak_rss_mib"]
+    lines += ["", f"From {first['n_frames']} to {last['n_frames']} frames ({last['n_frames'] / first['n_frames']:.0f} "
+              f"times as many) the peak grows {growth:.2f} times.", ""]
+    (RESULTS / f"{name}.md").write_text("\n".join(lines))
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

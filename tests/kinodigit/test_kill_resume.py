@@ -1,0 +1,71 @@
+"""``kinodigit run`` killed with SIGKILL at random moments resumes, and ends with the results of an unbroken run.
+
+Every output is written atomically, so whatever a killed run leaves in
+``out/`` is either absent or complete: here, byte for byte the unbroken
+run's file. The tracking results saved per camera and round
+(``out/.tracking/``) let each restart go on from where the last one was.
+"""
+
+import json
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+OUTPUTS = ("tracks2d.csv", "points3d.csv", "kinematics.csv")
+
+
+def _command(folder):
+    return [sys.executable, "-m", "kinodigit.cli", "-q", "run", str(folder)]
+
+
+def _summary(folder):
+    s = json.loads((folder / "out" / "summary.json").read_text())
+    s.pop("timings_s")  # wall times differ from run to run
+    return s
+
+
+def test_killed_runs_resume_to_the_unbroken_result(small_trial, tmp_path):
+    ref = tmp_path / "ref"
+    shutil.copytree(small_trial, ref)
+    t0 = time.perf_counter()
+    subprocess.run(_command(ref), check=True, capture_output=True, timeout=600)
+    wall = time.perf_counter() - t0
+    expected = {n: (ref / "out" / n).read_bytes() for n in OUTPUTS}
+    rng = np.random.default_rng(20261214)
+    kills = 0
+    for round_no in range(3):  # three trials from scratch, each killed at up to two random moments
+        trial = tmp_path / f"round{round_no}"
+        shutil.copytree(small_trial, trial)
+        for attempt in range(3):
+            delay = float(rng.uniform(0.15, 0.95) * wall) if attempt < 2 else None  # the last one may finish
+            log = tmp_path / f"round{round_no}-{attempt}.log"
+            with open(log, "wb") as err:
+                p = subprocess.Popen(_command(trial), stdout=subprocess.DEVNULL, stderr=err)
+            try:
+                p.wait(timeout=delay)
+            except subprocess.TimeoutExpired:
+                p.send_signal(signal.SIGKILL)
+                p.wait()
+                kills += 1
+                _check_left(trial / "out", expected)
+                continue
+            assert p.returncode == 0, log.read_text()[-2000:]
+            break
+        for n in OUTPUTS:
+            assert (trial / "out" / n).read_bytes() == expected[n], (round_no, n)
+        assert _summary(trial) == _summary(ref)
+    assert kills >= 3  # several kills, at different moments
+
+
+def _check_left(out, expected):
+    """What a killed run left is complete: no temporary file, each output the unbroken run's bytes."""
+    if not out.exists():
+        return
+    assert not list(out.rglob("*.tmp"))
+    for n in OUTPUTS:
+        if (out / n).exists():
+            assert (out / n).read_bytes() == expected[n], n
