@@ -57,7 +57,7 @@ from .dlt import (
 )
 from .epipolar import distance_to_curve, epipolar_curve
 from .ellipse import Ellipse, ellipse_conic, ellipse_points, fit_ellipse
-from .fileio import atomic_write_bytes, atomic_write_text
+from .fileio import atomic_write_bytes, atomic_write_lines, atomic_write_text
 from .interchange import (
     read_anipose_calibration,
     read_dlt_coefficients,
@@ -113,6 +113,7 @@ __all__ = [
     "calibration_to_toml",
     "atomic_write_text",
     "atomic_write_bytes",
+    "atomic_write_lines",
     "CalibrationError",
     "PointCalibration",
     "LeaveOneOut",

@@ -73,7 +73,8 @@ def smoothing_operators(n: int, *, fps: float, method: str, param=None, window: 
     return np.stack([s.position, s.velocity, s.acceleration])
 
 
-def state_covariance(cov_m2, *, fps: float, method: str, column_params=None, window: int = 5, polyorder: int = 2) -> np.ndarray:
+def state_covariance(cov_m2, *, fps: float, method: str, column_params=None, window: int = 5, polyorder: int = 2,
+                     dtype=np.float64) -> np.ndarray:
     """Covariance of smoothed position, velocity and acceleration per frame and landmark.
 
     Parameters
@@ -91,6 +92,10 @@ def state_covariance(cov_m2, *, fps: float, method: str, column_params=None, win
         ``"gram"``. Data-driven parameters are treated as fixed.
     window, polyorder : int
         For ``"gram"``.
+    dtype : numpy float dtype
+        Of the result (computed in float64 either way): ``np.float32``
+        halves its memory (648 to 324 bytes per frame and landmark) and
+        keeps 7 significant digits, plenty for an error bar.
 
     Returns
     -------
@@ -109,9 +114,12 @@ def state_covariance(cov_m2, *, fps: float, method: str, column_params=None, win
     if cov.ndim != 4 or cov.shape[2:] != (3, 3):
         raise ValueError(f"cov_m2: expected shape (T, K, 3, 3), got {cov.shape}")
     T, K = cov.shape[:2]
+    dtype = np.dtype(dtype)
+    if dtype.kind != "f":
+        raise TypeError(f"dtype: expected a float dtype (np.float64 or np.float32), got {dtype}")
     if method != "gram":
         params = np.broadcast_to(np.asarray(column_params, dtype=float), (K, 3))
-    out = np.full((T, K, 9, 9), np.nan)
+    out = np.full((T, K, 9, 9), np.nan, dtype=dtype)
     cache: dict = {}  # within one run only: the operators of long runs are large, and lambdas differ
 
     def local(L: int, param, n_min: int = 0):

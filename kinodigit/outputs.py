@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from calib import atomic_write_text, status_names
+from calib import atomic_write_lines, status_names
 
 from .trial import TrialSpec, finite_or_blank
 
@@ -52,20 +52,23 @@ def write_points3d(path, spec: TrialSpec, *, time_s, raw_m, ray_gap_m, reproj_px
         if a.shape != (T, K):
             raise ValueError(f"extra[{name!r}]: expected shape ({T}, {K}), got {a.shape}")
         extra_arrays.append(a)
-    lines = [",".join(POINTS3D_COLUMNS + _POINTS3D_EXTRA + tuple(extra))]
-    for t in range(T):
-        for k in range(K):
-            cells = [
-                str(t), repr(float(time_s[t])), spec.landmarks[k],
-                *(_cell(v) for v in raw[t, k]),
-                _cell(ray_gap_m[t, k]), _cell(reproj_px[t, k]), str(int(n_cameras[t, k])), labels[t, k],
-                *(_cell(v) for v in smooth_m[t, k]),
-                *(_cell(v) for v in velocity_m_s[t, k]),
-                *(_cell(v) for v in acceleration_m_s2[t, k]),
-                *(_cell(a[t, k]) for a in extra_arrays),
-            ]
-            lines.append(",".join(cells))
-    return atomic_write_text(path, "\n".join(lines) + "\n")
+
+    def lines():
+        yield ",".join(POINTS3D_COLUMNS + _POINTS3D_EXTRA + tuple(extra))
+        for t in range(T):
+            for k in range(K):
+                cells = [
+                    str(t), repr(float(time_s[t])), spec.landmarks[k],
+                    *(_cell(v) for v in raw[t, k]),
+                    _cell(ray_gap_m[t, k]), _cell(reproj_px[t, k]), str(int(n_cameras[t, k])), labels[t, k],
+                    *(_cell(v) for v in smooth_m[t, k]),
+                    *(_cell(v) for v in velocity_m_s[t, k]),
+                    *(_cell(v) for v in acceleration_m_s2[t, k]),
+                    *(_cell(a[t, k]) for a in extra_arrays),
+                ]
+                yield ",".join(cells)
+
+    return atomic_write_lines(path, lines())
 
 
 def write_kinematics(path, *, time_s, columns: dict) -> Path:
@@ -76,10 +79,13 @@ def write_kinematics(path, *, time_s, columns: dict) -> Path:
     for n, a in zip(names, arrays):
         if a.shape != (T,):
             raise ValueError(f"columns[{n!r}]: expected shape ({T},), got {a.shape}")
-    lines = [",".join(["frame", "time_s"] + names)]
-    for t in range(T):
-        lines.append(",".join([str(t), repr(float(time_s[t]))] + [_cell(a[t]) for a in arrays]))
-    return atomic_write_text(path, "\n".join(lines) + "\n")
+
+    def lines():
+        yield ",".join(["frame", "time_s"] + names)
+        for t in range(T):
+            yield ",".join([str(t), repr(float(time_s[t]))] + [_cell(a[t]) for a in arrays])
+
+    return atomic_write_lines(path, lines())
 
 
 def read_points3d(path, landmarks) -> dict:

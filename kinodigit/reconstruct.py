@@ -62,7 +62,7 @@ class Reconstruction:
     notes: tuple[str, ...]
     timings_s: dict
     raw_cov_m2: np.ndarray | None = None  # (T, K, 3, 3) of raw_m (filled samples too)
-    state_cov: np.ndarray | None = None  # (T, K, 9, 9) of (points_m, velocity, acceleration)
+    state_cov: np.ndarray | None = None  # (T, K, 9, 9) float32 of (points_m, velocity, acceleration)
     com_state_cov: np.ndarray | None = None  # (T, 9, 9)
     n_used: np.ndarray | None = None  # (T, K) views kept after outlier rejection
     rejected: np.ndarray | None = None  # (C, T, K) views rejected as outliers
@@ -242,9 +242,9 @@ def reconstruct(
     t0 = time.perf_counter()
     if settings.smooth_space == "3d":
         scov = state_covariance(cov, fps=fps, method=settings.smoother, column_params=sm.params.get("column_params"),
-                                window=settings.gram_window, polyorder=settings.gram_polyorder)
+                                window=settings.gram_window, polyorder=settings.gram_polyorder, dtype=np.float32)
     else:
-        scov = state_covariance(cov, fps=fps, method="gram", window=5, polyorder=3)
+        scov = state_covariance(cov, fps=fps, method="gram", window=5, polyorder=3, dtype=np.float32)
     timings["uncertainty"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -254,8 +254,9 @@ def reconstruct(
     com_v = body_com(sm.velocity, names, table)
     com_a = body_com(sm.acceleration, names, table)
     w = com_weights(names, table)
-    need = w > 0
-    com_cov = np.einsum("k,tkij->tij", w[need] ** 2, scov[:, need])
+    com_cov = np.zeros((T, 9, 9))
+    for k in np.flatnonzero(w > 0):  # one landmark at a time: scov[:, w > 0] would copy most of it
+        com_cov += w[k] ** 2 * scov[:, k]
     check = check_segment_lengths(filled, names, cov_m2=cov)
     release = None
     if settings.release_landmark is not None:

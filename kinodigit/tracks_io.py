@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from calib import Status, atomic_write_text, status_from_names, status_names
+from calib import Status, atomic_write_lines, status_from_names, status_names
 
 from .trial import TrialError, TrialSpec, finite_or_blank, read_csv_rows
 
@@ -30,16 +30,17 @@ def write_tracks2d(path, spec: TrialSpec, xy_px, score, sigma_px, status) -> Pat
     if (C, K) != (len(spec.cameras), len(spec.landmarks)):
         raise ValueError(f"xy_px: expected shape ({len(spec.cameras)}, T, {len(spec.landmarks)}, 2), got {xy.shape}")
     labels = status_names(status)
-    lines = [",".join(TRACKS2D_COLUMNS)]
-    for c in range(C):
-        cname = spec.cameras[c].name
-        for t in range(T):
-            for k in range(K):
-                lines.append(
-                    f"{cname},{t},{spec.landmarks[k]},{_cell(xy[c, t, k, 0])},{_cell(xy[c, t, k, 1])},"
-                    f"{_cell(score[c, t, k])},{_cell(sigma_px[c, t, k])},{labels[c, t, k]}"
-                )
-    return atomic_write_text(path, "\n".join(lines) + "\n")
+
+    def lines():
+        yield ",".join(TRACKS2D_COLUMNS)
+        for c in range(C):
+            cname = spec.cameras[c].name
+            for t in range(T):
+                for k in range(K):
+                    yield (f"{cname},{t},{spec.landmarks[k]},{_cell(xy[c, t, k, 0])},{_cell(xy[c, t, k, 1])},"
+                           f"{_cell(score[c, t, k])},{_cell(sigma_px[c, t, k])},{labels[c, t, k]}")
+
+    return atomic_write_lines(path, lines())
 
 
 def read_tracks2d(path, spec: TrialSpec, n_frames: int):

@@ -172,3 +172,21 @@ def test_state_covariance_of_long_runs_with_a_lambda_per_coordinate(monkeypatch)
     assert (np.isfinite(banded) == ok).all()
     scale = np.broadcast_to(np.max(np.abs(np.where(ok, dense, 0.0)), axis=0, keepdims=True), dense.shape)
     assert_allclose(banded[ok] / scale[ok], dense[ok] / scale[ok], atol=1e-9)
+
+
+def test_state_covariance_in_float32_is_the_float64_result_rounded():
+    rng = np.random.default_rng(6)
+    A = rng.normal(size=(60, 2, 3, 3))
+    cov = np.einsum("tkab,tkcb->tkac", A, A) * 1e-6
+    cov[20, 1] = np.nan
+    full = state_covariance(cov, fps=100.0, method="gram", window=5, polyorder=2)
+    half = state_covariance(cov, fps=100.0, method="gram", window=5, polyorder=2, dtype=np.float32)
+    assert half.dtype == np.float32 and full.dtype == np.float64
+    assert (np.isnan(half) == np.isnan(full)).all()
+    # computed in float64 and rounded once: within float32's half-ulp (6e-8 relative) of each entry
+    assert_allclose(half, full, rtol=6e-8, atol=0, equal_nan=True)
+
+
+def test_state_covariance_dtype_must_be_a_float():
+    with pytest.raises(TypeError, match="dtype: expected a float dtype"):
+        state_covariance(np.tile(np.eye(3), (10, 1, 1, 1)), fps=100.0, method="gram", dtype=np.int32)
