@@ -55,19 +55,69 @@ def _render(n_frames: int) -> Path:
     return folder
 
 
-def _child(folder: str) -> None:
-    """Run the pipeline on ``folder`` and print its numbers as one JSON line."""
+def _peak_mib(reset: bool = True) -> float:
+    """This process's peak resident memory since the last reset (``VmHWM``), MiB; then reset it (Linux)."""
+    with open("/proc/self/status") as fh:
+        peak = next(int(line.split()[1]) for line in fh if line.startswith("VmHWM:")) / 1024.0
+    if reset:
+        with open("/proc/self/clear_refs", "w") as fh:  # "5" resets VmHWM to the current RSS
+            fh.write("5")
+    return peak
+
+
+def _result_bytes(obj, seen=None) -> int:
+    """Bytes of the numpy arrays a result holds (its dataclass fields, recursively)."""
+    import dataclasses
+
     import numpy as np
 
+    seen = set() if seen is None else seen
+    if id(obj) in seen:
+        return 0
+    seen.add(id(obj))
+    if isinstance(obj, np.ndarray):
+        return obj.nbytes
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return sum(_result_bytes(getattr(obj, f.name), seen) for f in dataclasses.fields(obj))
+    if isinstance(obj, (tuple, list)):
+        return sum(_result_bytes(v, seen) for v in obj)
+    if isinstance(obj, dict):
+        return sum(_result_bytes(v, seen) for v in obj.values())
+    return 0
+
+
+def _child(folder: str) -> None:
+    """Run the pipeline on ``folder`` and print its numbers as one JSON line.
+
+    The peak of each phase (tracking, the 3-D stages, writing the files) is
+    read from ``VmHWM``, which is reset between phases: the tracking phase
+    ends where ``kinodigit.pipeline`` calls ``reconstruct``.
+    """
+    import numpy as np
+
+    import kinodigit.pipeline as pipeline
     from calib import Status
     from kinodigit import run_trial, write_outputs
 
+    phases = {}
+    real = pipeline.reconstruct
+
+    def reconstruct(*args, **kw):
+        phases["tracking"] = _peak_mib()
+        out = real(*args, **kw)
+        phases["3-D stages"] = _peak_mib()
+        return out
+
+    pipeline.reconstruct = reconstruct
+    _peak_mib()  # the imports' peak is not the run's
     t0 = time.perf_counter()
     res = run_trial(folder, workers=1, resume=False)
     write_outputs(folder, res)
+    phases["write outputs"] = _peak_mib(reset=False)
     wall = time.perf_counter() - t0
     vouched = np.isin(res.status2d, (Status.SEEDED, Status.CORRECTED, Status.TRACKED))
     print(json.dumps({"wall_s": wall, "n_frames": int(res.status2d.shape[1]), "vouched": float(vouched.mean()),
+                      "phase_peak_mib": phases, "result_mib": _result_bytes(res) / 2**20,
                       "timings_s": res.timings_s}))
 
 
@@ -123,17 +173,24 @@ def main(argv=None) -> int:
         f"memory from `os.wait4`. Two cameras, {SIZE[0]}x{SIZE[1]} px, {FPS:g} frames/s, the synthetic turn "
         "slowed to the trial's length, one click per landmark and camera.",
         "",
-        "| frames | peak memory (MiB) | per 1,000 frames more (MiB) | wall time (s) | vouched-for samples |",
-        "|---|---|---|---|---|",
+        "| frames | peak memory (MiB) | per 1,000 frames more (MiB) | peak while tracking (MiB) | "
+        "peak in the 3-D stages (MiB) | peak writing the files (MiB) | arrays of the result (MiB) | wall time (s) | "
+        "vouched-for samples |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         slope = ("" if r is first else
                  f"{1000 * (r['peak_rss_mib'] - first['peak_rss_mib']) / (r['n_frames'] - first['n_frames']):.2f}")
-        lines.append(f"| {r['n_frames']} | {r['peak_rss_mib']:.1f} | {slope} | {r['wall_s']:.0f} | "
+        ph = r["phase_peak_mib"]
+        lines.append(f"| {r['n_frames']} | {r['peak_rss_mib']:.1f} | {slope} | {ph['tracking']:.1f} | "
+                     f"{ph['3-D stages']:.1f} | {ph['write outputs']:.1f} | {r['result_mib']:.1f} | {r['wall_s']:.0f} | "
                      f"{100 * r['vouched']:.1f} % |")
     growth = last["peak_rss_mib"] / first["peak_rss_mib"]
+    per_frame = 1024 * (last["result_mib"] - first["result_mib"]) / (last["n_frames"] - first["n_frames"])
     lines += ["", f"From {first['n_frames']} to {last['n_frames']} frames ({last['n_frames'] / first['n_frames']:.0f} "
-              f"times as many) the peak grows {growth:.2f} times.", ""]
+              f"times as many) the peak grows {growth:.2f} times. The arrays of the result (tracks, 3-D points, "
+              f"covariances, kinematics) take {per_frame:.1f} kB per frame. Phase peaks are `VmHWM`, reset between "
+              "phases; the tracking phase ends where `run_trial` calls `reconstruct`.", ""]
     (RESULTS / f"{name}.md").write_text("\n".join(lines))
     print("\n".join(lines))
     return 0
