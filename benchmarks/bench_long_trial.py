@@ -12,7 +12,8 @@ cameras, 320x240 px, 200 frames/s, noise 2 grey levels; rendered once into
 and camera. Each run is a fresh process running the whole pipeline
 (tracking with the re-anchoring rounds and the completion stage,
 triangulation, smoothing, kinematics, the output files) with one worker, so
-its peak resident memory (``ru_maxrss`` from ``os.wait4``) is all of it.
+its peak resident memory is all of it: the largest of the peaks of its
+phases (``VmHWM``, reset between them) and ``ru_maxrss`` from ``os.wait4``.
 Decoded frames go to the frame cache on disk (``out/.cache/``, 2 bytes per
 pixel per frame), not to memory.
 """
@@ -133,7 +134,9 @@ def _measure(folder: Path) -> dict:
     if status != 0:
         raise RuntimeError(f"{folder}: the run failed (wait status {status})")
     row = json.loads(out.decode().strip().splitlines()[-1])
-    row["peak_rss_mib"] = usage.ru_maxrss / 1024.0  # KiB on Linux
+    # the child resets its high-water mark between phases, and ru_maxrss follows it: the run's peak is the
+    # largest of the phases' (and of ru_maxrss, the last phase's)
+    row["peak_rss_mib"] = max(usage.ru_maxrss / 1024.0, *row["phase_peak_mib"].values())  # KiB on Linux
     return row
 
 
@@ -169,8 +172,8 @@ def main(argv=None) -> int:
         "",
         f"Produced by `python benchmarks/bench_long_trial.py{' --quick' if args.quick else ''}` on {doc['date']} "
         f"in {doc['wall_s'] / 60:.1f} min; {machine['cpus']} CPUs, Python {machine['python']}. "
-        "`kinodigit.run_trial` (the whole pipeline, one worker) in a fresh process per trial; peak resident "
-        f"memory from `os.wait4`. Two cameras, {SIZE[0]}x{SIZE[1]} px, {FPS:g} frames/s, the synthetic turn "
+        "`kinodigit.run_trial` (the whole pipeline, one worker) in a fresh process per trial; its peak resident "
+        f"memory is the largest of its phases' (`VmHWM`, reset between phases). Two cameras, {SIZE[0]}x{SIZE[1]} px, {FPS:g} frames/s, the synthetic turn "
         "slowed to the trial's length, one click per landmark and camera.",
         "",
         "| frames | peak memory (MiB) | per 1,000 frames more (MiB) | peak while tracking (MiB) | "
