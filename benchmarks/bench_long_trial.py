@@ -173,8 +173,9 @@ def main(argv=None) -> int:
         f"Produced by `python benchmarks/bench_long_trial.py{' --quick' if args.quick else ''}` on {doc['date']} "
         f"in {doc['wall_s'] / 60:.1f} min; {machine['cpus']} CPUs, Python {machine['python']}. "
         "`kinodigit.run_trial` (the whole pipeline, one worker) in a fresh process per trial; its peak resident "
-        f"memory is the largest of its phases' (`VmHWM`, reset between phases). Two cameras, {SIZE[0]}x{SIZE[1]} px, {FPS:g} frames/s, the synthetic turn "
-        "slowed to the trial's length, one click per landmark and camera.",
+        "memory is the largest of its phases' (`VmHWM`, reset between phases). "
+        f"Two cameras, {SIZE[0]}x{SIZE[1]} px, {FPS:g} frames/s, the synthetic turn slowed to the trial's length, "
+        "one click per landmark and camera.",
         "",
         "| frames | peak memory (MiB) | per 1,000 frames more (MiB) | peak while tracking (MiB) | "
         "peak in the 3-D stages (MiB) | peak writing the files (MiB) | arrays of the result (MiB) | wall time (s) | "

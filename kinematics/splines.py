@@ -48,6 +48,10 @@ __all__ = ["smoothing_spline", "reinsch_spline"]
 _LOG_LAM_RANGE = (-8.0, 14.0)  # lambda in frames^(2m - 1) units
 
 
+#: Quadrature points evaluated at once when the penalty matrix is built.
+_CHUNK = 512
+
+
 class _Basis:
     """The Demmler-Reinsch decomposition for ``n`` equally spaced samples and order ``m``."""
 
@@ -57,16 +61,20 @@ class _Basis:
         self.n, self.m, self.k, self.x = n, m, k, x
         self.t = np.r_[[x[0]] * (k + 1), x[1:-1], [x[-1]] * (k + 1)]
         nb = len(self.t) - k - 1
-        eye = np.eye(nb)
-        B = BSpline(self.t, eye, k)(x)  # (n, nb)
+        basis = BSpline(self.t, np.eye(nb), k)
+        B = basis(x)  # (n, nb)
         gx, gw = np.polynomial.legendre.leggauss(k - m + 1)
         xq = (x[:-1, None] + 0.5 * (gx[None, :] + 1.0)).ravel()
         wq = np.tile(0.5 * gw, n - 1)
-        D = BSpline(self.t, eye, k).derivative(m)(xq)  # (nq, nb)
-        P = D.T @ (D * wq[:, None])
-        Q = B.T @ B
+        deriv = basis.derivative(m)
+        del basis
+        P = np.zeros((nb, nb))
+        for i in range(0, xq.size, _CHUNK):  # the (nq, nb) derivative matrix a chunk at a time: memory in nb^2
+            D = deriv(xq[i:i + _CHUNK])
+            P += D.T @ (D * wq[i:i + _CHUNK, None])
+        del deriv, D
         P = 0.5 * (P + P.T)
-        mu, V = linalg.eigh(P, Q + P, driver="gvd")
+        mu, V = linalg.eigh(P, B.T @ B + P, driver="gvd", overwrite_a=True, overwrite_b=True)
         self.mu = np.clip(mu, 0.0, 1.0)
         self.V = V
         self.U = B @ V  # (n, nb)
@@ -96,13 +104,15 @@ def _cached_basis(n: int, m: int) -> _Basis:
 
 
 def _basis(n: int, m: int) -> _Basis:
-    """The decomposition for a run of ``n`` frames; the last 8 of up to 512 frames are cached (~6 MB each at most).
+    """The decomposition for a run of ``n`` frames; the last 8 of up to 512 frames, or of ``_WINDOW``, are cached.
 
     The coordinates of one landmark share their runs, so they are fitted one
     after another with one decomposition; a larger cache grew with the
-    number of distinct run lengths, i.e. with the trial's length.
+    number of distinct run lengths, i.e. with the trial's length. Every
+    window of a long run has ``_WINDOW`` frames (16 MB at 1024), so that one
+    is kept too.
     """
-    return _cached_basis(n, m) if n <= 512 else _Basis(n, m)
+    return _cached_basis(n, m) if n <= 512 or n == _WINDOW else _Basis(n, m)
 
 
 def _check_order(m) -> int:

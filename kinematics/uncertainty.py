@@ -57,6 +57,10 @@ def smoothing_operators(n: int, *, fps: float, method: str, param=None, window: 
     >>> bool(np.allclose(M[2] @ x, 200.0))          # d2/dt2 of (10 t)^2 = 200
     True
     """
+    if method in ("spline", "reinsch", "quintic"):
+        direct = _spline_operators(n, fps=fps, order=3 if method == "quintic" else 2, lam=float(param))
+        if direct is not None:
+            return direct
     eye = np.eye(n)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
@@ -71,6 +75,29 @@ def smoothing_operators(n: int, *, fps: float, method: str, param=None, window: 
         else:
             raise ValueError(f"method: expected a linear smoother name, got {method!r}")
     return np.stack([s.position, s.velocity, s.acceleration])
+
+
+def _spline_operators(n: int, *, fps: float, order: int, lam: float):
+    """A smoothing spline's ``(3, n, n)`` operators from its Demmler-Reinsch basis, or None to smooth the identity.
+
+    The fit of ``y`` is ``B V diag(g) U^T y`` (:mod:`kinematics.splines`),
+    so the operators are ``B^(d) V diag(g) U^T`` times ``fps**d``: three
+    ``n x n`` products instead of smoothing ``n`` unit impulses (several
+    ``n x n`` arrays more). Runs too short to fit and runs that
+    :func:`kinematics.smoothing_spline` fits in windows are left to it.
+    """
+    from scipy.interpolate import BSpline
+
+    from .splines import _WINDOW, _basis
+
+    if n < order + 2 or n > _WINDOW or not (np.isfinite(lam) and lam > 0):
+        return None
+    basis = _basis(n, order)
+    spl = BSpline(basis.t, basis.V * basis.gain(lam)[None, :], basis.k)
+    out = np.empty((3, n, n))
+    for d in range(3):
+        out[d] = (spl(basis.x) if d == 0 else spl.derivative(d)(basis.x)) @ basis.U.T * fps**d
+    return out
 
 
 def state_covariance(cov_m2, *, fps: float, method: str, column_params=None, window: int = 5, polyorder: int = 2,

@@ -30,6 +30,8 @@ _POINTS3D_EXTRA = (
 
 
 def _cell(v) -> str:
+    if isinstance(v, np.float32):  # float32 columns (the state covariance's sigmas): their own shortest digits
+        return str(v) if np.isfinite(v) else ""
     return finite_or_blank(v)
 
 
@@ -48,7 +50,8 @@ def write_points3d(path, spec: TrialSpec, *, time_s, raw_m, ray_gap_m, reproj_px
     extra = dict(extra or {})
     extra_arrays = []
     for name, arr in extra.items():
-        a = np.asarray(arr, dtype=float)
+        a = np.asarray(arr)
+        a = a if a.dtype == np.float32 else a.astype(float)
         if a.shape != (T, K):
             raise ValueError(f"extra[{name!r}]: expected shape ({T}, {K}), got {a.shape}")
         extra_arrays.append(a)

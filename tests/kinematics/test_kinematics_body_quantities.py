@@ -17,6 +17,7 @@ from kinematics import (
     segment_angles,
     state_covariance,
     smooth,
+    smoothing_operators,
     worst_case,
 )
 
@@ -190,3 +191,25 @@ def test_state_covariance_in_float32_is_the_float64_result_rounded():
 def test_state_covariance_dtype_must_be_a_float():
     with pytest.raises(TypeError, match="dtype: expected a float dtype"):
         state_covariance(np.tile(np.eye(3), (10, 1, 1, 1)), fps=100.0, method="gram", dtype=np.int32)
+
+
+@pytest.mark.parametrize("method, order, n, lam", [
+    ("spline", 2, 5, 3.0),  # the shortest run a cubic fits
+    ("spline", 2, 60, 10.5),
+    ("quintic", 3, 300, 282.0),
+    ("quintic", 3, 1024, 1e6),  # the longest local run of the banded state covariance
+])
+def test_spline_operators_are_the_spline_applied_to_unit_impulses(method, order, n, lam):
+    """The operators built from the basis equal smoothing the identity (column i: the response to frame i)."""
+    import warnings
+
+    from kinematics import smoothing_spline
+
+    M = smoothing_operators(n, fps=100.0, method=method, param=lam)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        s = smoothing_spline(np.eye(n), fps=100.0, order=order, lam=lam)
+    want = np.stack([s.position, s.velocity, s.acceleration])
+    scale = np.abs(want).max(axis=(1, 2), keepdims=True)
+    # two orders of the same products: round-off of the n x n sums, relative to each output's largest weight
+    assert_allclose(M / scale, want / scale, atol=1e-10, rtol=0)

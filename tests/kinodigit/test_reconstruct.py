@@ -97,6 +97,13 @@ def test_files_and_summary(scene, tmp_path):
         assert col in rows[0]
     r = next(r for r in rows if r["frame"] == "12" and r["landmark"] == LANDMARKS[2])
     assert r["status"] == "interpolated" and float(r["sigma_m"]) > 0
+    # the state covariance is kept in float32: its sigmas are written with float32's shortest digits, and read
+    # back they are the float32 numbers exactly
+    assert rec.state_cov.dtype == np.float32
+    s_s = np.sqrt(np.trace(rec.state_cov[..., :3, :3], axis1=-2, axis2=-1))
+    t, k = 12, 2
+    digits = r["sigma_s_m"].split("e")[0].replace(".", "").lstrip("0")
+    assert np.float32(r["sigma_s_m"]) == s_s[t, k] and len(digits) <= 9  # float64's repr would give 16-17
     kin = list(csv.DictReader(paths[1].read_text().splitlines()))
     assert {"com_sigma_m", "com_at_m_s2", "com_an_m_s2", "com_radius_m", "r_knee_deg", "r_knee_sigma_deg"} <= set(kin[0])
     from kinematics import joint_angle
