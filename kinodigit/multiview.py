@@ -151,12 +151,17 @@ def read_frame(frames, t: int):
 
 
 def _intersect(origins, dirs, weights):
-    """Least-squares intersection of rays (..., V, 3) with weights (..., V) (0: unused)."""
-    eye = np.eye(3)
-    proj = eye - dirs[..., :, None] * dirs[..., None, :]  # (..., V, 3, 3)
-    w = weights[..., None, None]
-    A = np.sum(w * proj, axis=-3)
-    b = np.sum(w * (proj @ origins[..., None]), axis=-3)[..., 0]
+    """Least-squares intersection of rays (..., V, 3) with weights (..., V) (0: unused).
+
+    Solves ``sum_v w_v (I - d_v d_v^T) X = sum_v w_v (I - d_v d_v^T) o_v``
+    for unit ``d_v``, with the sums formed directly (no ``(..., V, 3, 3)``
+    projector array: over a whole trial that was 15 kB per frame).
+    """
+    w = np.asarray(weights, dtype=float)
+    A = np.einsum("...v,...vi,...vj->...ij", w, dirs, dirs)
+    A = w.sum(axis=-1)[..., None, None] * np.eye(3) - A
+    along = np.einsum("...vi,...vi->...v", dirs, origins)  # d . o of each ray
+    b = np.einsum("...v,...vi->...i", w, origins) - np.einsum("...v,...vi->...i", w * along, dirs)
     out = np.full(A.shape[:-1], np.nan)
     ok = np.linalg.det(A) > 1e-12
     out[ok] = np.linalg.solve(A[ok], b[ok][..., None])[..., 0]
