@@ -72,7 +72,7 @@ class _Basis:
         for i in range(0, xq.size, _CHUNK):  # the (nq, nb) derivative matrix a chunk at a time: memory in nb^2
             D = deriv(xq[i:i + _CHUNK])
             P += D.T @ (D * wq[i:i + _CHUNK, None])
-        del deriv, D
+        del deriv  # its (nb, nb) coefficients are not needed during the eigendecomposition
         P = 0.5 * (P + P.T)
         mu, V = linalg.eigh(P, B.T @ B + P, driver="gvd", overwrite_a=True, overwrite_b=True)
         self.mu = np.clip(mu, 0.0, 1.0)
