@@ -21,8 +21,16 @@ from .quantities import (
     segment_angles,
 )
 from .residual import ResidualAnalysis, residual_analysis
-from .segment_lengths import RIGID_SEGMENTS, SegmentLengthCheck, check_segment_lengths
-from .segments import (
+from .segment_lengths import SegmentLengthCheck, check_segment_lengths
+from .body import (
+    BODY_MODELS,
+    JOINT_ANGLES,
+    MODEL_LANDMARKS,
+    RIGID_MAX_LENGTH_M,
+    RIGID_PAIRS,
+    BodyMap,
+    BodyModel,
+    map_body,
     SEGMENT_MODELS,
     Segment,
     SegmentTable,
@@ -75,6 +83,14 @@ __all__ = [
     "RobustTriangulation",
     "triangulate_robust",
     # body model
+    "BODY_MODELS",
+    "MODEL_LANDMARKS",
+    "BodyModel",
+    "BodyMap",
+    "map_body",
+    "RIGID_PAIRS",
+    "RIGID_MAX_LENGTH_M",
+    "JOINT_ANGLES",
     "Segment",
     "SegmentTable",
     "SEGMENT_MODELS",
@@ -82,7 +98,6 @@ __all__ = [
     "segment_com",
     "body_com",
     "com_weights",
-    "RIGID_SEGMENTS",
     "SegmentLengthCheck",
     "check_segment_lengths",
     # uncertainty and quantities

@@ -20,24 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["RIGID_SEGMENTS", "SegmentLengthCheck", "check_segment_lengths"]
+from .body import RIGID_PAIRS
 
-RIGID_SEGMENTS = (
-    ("r_upper_arm", "r_shoulder", "r_elbow"),
-    ("l_upper_arm", "l_shoulder", "l_elbow"),
-    ("r_forearm", "r_elbow", "r_wrist"),
-    ("l_forearm", "l_elbow", "l_wrist"),
-    ("r_hand", "r_wrist", "r_hand"),
-    ("l_hand", "l_wrist", "l_hand"),
-    ("r_thigh", "r_hip", "r_knee"),
-    ("l_thigh", "l_hip", "l_knee"),
-    ("r_shank", "r_knee", "r_ankle"),
-    ("l_shank", "l_knee", "l_ankle"),
-    ("r_foot", "r_heel", "r_toe"),
-    ("l_foot", "l_heel", "l_toe"),
-    ("pelvis", "r_hip", "l_hip"),
-)
-
+__all__ = ["SegmentLengthCheck", "check_segment_lengths"]
 
 @dataclass(frozen=True)
 class SegmentLengthCheck:
@@ -46,6 +31,8 @@ class SegmentLengthCheck:
     Attributes
     ----------
     names : tuple of str
+    ends : tuple of (str, str)
+        Each segment's two landmarks, in the trial's names.
     lengths_m : (T, S) float, m
     reference_m : (S,) float, m
         Median length over the trial.
@@ -59,6 +46,7 @@ class SegmentLengthCheck:
     """
 
     names: tuple
+    ends: tuple
     lengths_m: np.ndarray
     reference_m: np.ndarray
     spread_m: np.ndarray
@@ -68,7 +56,7 @@ class SegmentLengthCheck:
 
 
 def check_segment_lengths(
-    points_m, landmarks, *, segments=RIGID_SEGMENTS, tolerance: float = 0.05, k_sigma: float = 4.0, cov_m2=None
+    points_m, landmarks, *, segments=RIGID_PAIRS, tolerance: float = 0.05, k_sigma: float = 4.0, cov_m2=None
 ) -> SegmentLengthCheck:
     """Flag frames where a rigid segment's length departs from the trial's median.
 
@@ -77,7 +65,9 @@ def check_segment_lengths(
     points_m : (T, K, 3) float, m
     landmarks : sequence of str, length K
     segments : sequence of (name, landmark, landmark)
-        Segments to check; those whose landmarks the trial lacks are skipped.
+        Segments to check (default: the body's rigid pairs,
+        :data:`kinematics.RIGID_PAIRS`, in the model's names); those whose
+        landmarks the trial lacks are skipped.
     tolerance : float
         Relative departure always allowed (0.05: 5 %).
     k_sigma : float
@@ -127,4 +117,4 @@ def check_segment_lengths(
     band = np.maximum(tolerance * ref, k_sigma * np.maximum(spread, np.nan_to_num(sig_len)))
     flagged = np.abs(dev) > band
     flagged &= np.isfinite(dev)
-    return SegmentLengthCheck(tuple(s for s, _, _ in keep), lengths, ref, spread, dev, flagged, flagged.any(axis=1))
+    return SegmentLengthCheck(tuple(s for s, _, _ in keep), tuple((a, b) for _, a, b in keep), lengths, ref, spread, dev, flagged, flagged.any(axis=1))

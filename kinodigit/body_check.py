@@ -4,8 +4,8 @@ Two cameras that follow the wrong marker can agree with each other: with
 two cameras at one height the wrong marker often lies on the right epipolar
 line, and the rays meet. :func:`kinodigit.multiview.verify_runs` cannot see
 that; the body can. :func:`rigid_check` tests every confident sample against
-the trial's rigid segments (:data:`kinodigit.rigid_segments.RIGID_SEGMENTS`)
-in two ways:
+the trial's rigid segments (the body's rigid pairs, :data:`kinematics.RIGID_PAIRS`
+in the trial's names, :func:`kinematics.map_body`) in two ways:
 
 * **in 3-D**: where two or more cameras vouch for both ends of a segment, the
   triangulated distance must be the segment's length within ``tol_m +
@@ -23,7 +23,7 @@ A segment's length is measured from the clicks: the median distance at the
 frames where both ends are triangulated from clicked samples only
 (``SEEDED`` or ``CORRECTED``). With no such frame it is the median over the
 frames where both ends are triangulated, and when that exceeds the body's
-bound (:data:`kinodigit.rigid_segments.MAX_LENGTH_M`, for a 2.10 m athlete)
+bound (:data:`kinematics.RIGID_MAX_LENGTH_M`, for a 2.10 m athlete)
 or there are fewer than five such frames, only the bound is tested.
 
 A landmark blamed in 3-D at a frame where the per-camera test names no
@@ -52,7 +52,6 @@ from calib import Status, pixel_rays
 
 from .multiview import CONFIDENT_2D
 from .reacquire3d import track_positions_3d
-from .rigid_segments import segment_max_lengths
 
 __all__ = ["rigid_check", "segment_lengths"]
 
@@ -65,7 +64,7 @@ def _check_positive(name: str, v) -> float:
     return float(v)
 
 
-def segment_lengths(xy_px, status, cameras, *, landmarks, tol_m: float = 0.02, tol_fraction: float = 0.1,
+def segment_lengths(xy_px, status, cameras, *, segments, tol_m: float = 0.02, tol_fraction: float = 0.1,
                     min_frames: int = 5) -> dict:
     """Each rigid segment's length and tolerance in a trial: ``{(a, b): (length_m, tol_m, max_m)}``.
 
@@ -79,9 +78,10 @@ def segment_lengths(xy_px, status, cameras, *, landmarks, tol_m: float = 0.02, t
     status : (C, T, K) int
         ``calib.Status`` codes.
     cameras : sequence of calib.Camera, length C
-    landmarks : sequence of str, length K
-        Landmark names (the rigid segments are named, see
-        :mod:`kinodigit.rigid_segments`).
+    segments : sequence of (int, int, float)
+        ``(a, b, max_m)``: landmark index pairs on one rigid segment and the
+        largest distance a body allows between them
+        (``kinematics.map_body(...).rigid_bounds``).
     tol_m, tol_fraction : float
         The tolerance is ``tol_m + tol_fraction * length`` plus three robust
         spreads (1.4826 MAD) of the distances within that of the length.
@@ -91,15 +91,27 @@ def segment_lengths(xy_px, status, cameras, *, landmarks, tol_m: float = 0.02, t
     Returns
     -------
     dict
-        ``(a, b) -> (length_m, tol_m, max_m)`` for every segment whose two
-        landmarks the trial has, in :data:`kinodigit.rigid_segments.RIGID_SEGMENTS` order.
+        ``(a, b) -> (length_m, tol_m, max_m)`` for every segment, in the order given.
     """
     xy = np.asarray(xy_px, dtype=float)
     st = np.asarray(status)
     finite = np.isfinite(xy).all(axis=-1)
     X = track_positions_3d(xy, np.isin(st, CONFIDENT_2D) & finite, cameras)
     Xc = track_positions_3d(xy, np.isin(st, _CLICKED) & finite, cameras)
-    return _lengths(X, Xc, segment_max_lengths(landmarks), tol_m, tol_fraction, min_frames)
+    return _lengths(X, Xc, _segments(segments, xy.shape[2]), tol_m, tol_fraction, min_frames)
+
+
+def _segments(segments, K: int) -> list[tuple[int, int, float]]:
+    """``segments`` checked: ``(a, b, max_m)`` with landmark indices below ``K`` and a positive bound."""
+    try:
+        out = [(int(a), int(b), float(m)) for a, b, m in segments]
+    except (TypeError, ValueError):
+        raise TypeError(f"segments: expected a sequence of (a, b, max_m), got {segments!r}") from None
+    for a, b, m in out:
+        if not (0 <= a < K and 0 <= b < K and a != b and m > 0):
+            raise ValueError(f"segments: expected two different landmark indices below {K} and max_m > 0, "
+                             f"got {(a, b, m)}")
+    return out
 
 
 def _lengths(X, Xc, segments, tol_m, tol_fraction, min_frames) -> dict:
@@ -203,7 +215,7 @@ def _spread_over_run(wrong, tested, span_fraction):
     return out
 
 
-def rigid_check(xy_px, status, cameras, *, landmarks, tol_m: float = 0.02, tol_fraction: float = 0.1,
+def rigid_check(xy_px, status, cameras, *, segments, tol_m: float = 0.02, tol_fraction: float = 0.1,
                 span_fraction: float = 0.5, same_px: float = 1.0) -> np.ndarray:
     """Tracked samples that break the body's rigid segments (see the module docstring).
 
@@ -215,9 +227,10 @@ def rigid_check(xy_px, status, cameras, *, landmarks, tol_m: float = 0.02, tol_f
         ``calib.Status`` codes; ``SEEDED``, ``CORRECTED`` and ``TRACKED`` are
         tested, and only ``TRACKED`` samples are flagged.
     cameras : sequence of calib.Camera, length C
-    landmarks : sequence of str, length K
-        Landmark names; a trial without the standard names
-        (``docs/landmarks.md``) has no rigid segments and nothing is flagged.
+    segments : sequence of (int, int, float)
+        ``(a, b, max_m)`` of the body's rigid pairs in this trial
+        (``kinematics.map_body(...).rigid_bounds``); with none only the
+        one-marker-two-names test runs.
     tol_m, tol_fraction : float
         A segment's tolerance (:func:`segment_lengths`), m and a fraction of its length.
     span_fraction : float
@@ -244,7 +257,7 @@ def rigid_check(xy_px, status, cameras, *, landmarks, tol_m: float = 0.02, tol_f
     >>> X = np.zeros((3, 2, 3)); X[:, 1, 0] = 0.1; X[2, 1, 0] = 0.5
     >>> xy = np.stack([project(X, cam) for cam in cams])
     >>> st = np.full((2, 3, 2), 3); st[:, 0] = 1
-    >>> rigid_check(xy, st, cams, landmarks=["r_wrist", "r_hand"])[:, :, 1].astype(int).tolist()
+    >>> rigid_check(xy, st, cams, segments=[(0, 1, 0.28)])[:, :, 1].astype(int).tolist()
     [[0, 0, 1], [0, 0, 1]]
     """
     xy = np.asarray(xy_px, dtype=float)
@@ -256,15 +269,13 @@ def rigid_check(xy_px, status, cameras, *, landmarks, tol_m: float = 0.02, tol_f
         raise ValueError(f"status: expected shape {(C, T, K)} to match xy_px, got {st.shape}")
     if len(cameras) != C:
         raise ValueError(f"cameras: expected {C} to match xy_px, got {len(cameras)}")
-    if len(landmarks) != K:
-        raise ValueError(f"landmarks: expected {K} names to match xy_px, got {len(landmarks)}")
     tol_m, tol_fraction = _check_positive("tol_m", tol_m), _check_positive("tol_fraction", tol_fraction)
     span_fraction = _check_positive("span_fraction", span_fraction)
     same_px = _check_positive("same_px", same_px)
     conf = np.isin(st, CONFIDENT_2D) & np.isfinite(xy).all(axis=-1)
     X = track_positions_3d(xy, conf, cameras)
     Xc = track_positions_3d(xy, np.isin(st, _CLICKED) & conf, cameras)
-    lengths = _lengths(X, Xc, segment_max_lengths(landmarks), tol_m, tol_fraction, 5)
+    lengths = _lengths(X, Xc, _segments(segments, K), tol_m, tol_fraction, 5)
     blame = _blame_3d(X, lengths, K)
     trusted = np.isfinite(X).all(axis=-1) & ~blame
     wrong, tested = _ray_test(xy, conf, cameras, X, trusted, lengths)

@@ -103,12 +103,14 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("processing")
     g.add_argument("--cutoff-hz", type=float, default=10.0, help="Butterworth low-pass cut-off (default 10 Hz)")
     g.add_argument("--max-gap", type=int, default=10, help="longest gap filled by cubic interpolation, frames (default 10)")
-    g.add_argument("--sex", choices=("male", "female"), default="male", help="segment table (de Leva 1996)")
+    g.add_argument("--sex", choices=("male", "female"), default=None,
+                   help="segment parameters for the centre of mass (default: trial.toml's [body] sex, else male)")
     g.add_argument("--smoother", choices=("quintic", "butterworth", "auto", "gram", "spline"), default="quintic",
                    help="quintic: GCV quintic spline (default); butterworth at --cutoff-hz; auto: Butterworth cut-off "
                         "by residual analysis; gram: Savitzky-Golay; spline: GCV cubic spline")
     g.add_argument("--smooth-space", choices=("3d", "2d"), default="3d", help="smooth 3-D trajectories or 2-D tracks")
-    g.add_argument("--segment-model", choices=("deleva", "dempster"), default="deleva", help="body-segment table")
+    g.add_argument("--segment-model", choices=("deleva", "dempster", "none"), default=None,
+                   help="body-segment table; none: no anatomy (default: trial.toml's [body] model, else deleva)")
     g.add_argument("--triangulation", choices=("robust", "linear"), default="robust",
                    help="robust: ML refinement and sigma-scaled outlier-view rejection (default); linear: DLT only")
     g.add_argument("--release-landmark", default=None, help="landmark whose release parameters go into summary.json")
@@ -155,6 +157,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("synth", help="render a synthetic trial with exact ground truth")
     p.add_argument("out", type=Path, help="trial folder to create (empty or absent)")
     p.add_argument("--replace", action="store_true", help="replace OUT if it is an earlier synthetic trial")
+    p.add_argument("--names", type=Path, default=None, metavar="FILE",
+                   help='the trial\'s own landmark names: a TOML file of lines model_name = "trial name" '
+                        "(as under [body.landmarks]); trial.toml gets the mapping back")
     _synth_arguments(p)
 
     p = sub.add_parser("run", help="track, triangulate, smooth and compute kinematics of a trial")
@@ -207,9 +212,11 @@ def main(argv=None) -> int:
             progress.close()
             return code
         if args.command == "synth":
-            from .synthtrial import make_synthetic_trial
+            from .synthtrial import make_synthetic_trial, read_landmark_names
 
-            folder = make_synthetic_trial(args.out, settings=synth, replace=args.replace, progress=progress)
+            names = read_landmark_names(args.names) if args.names is not None else None
+            folder = make_synthetic_trial(args.out, settings=synth, replace=args.replace, progress=progress,
+                                          names=names)
             print(f"synthetic trial written to {folder}")
         elif args.command == "run":
             from .pipeline import run_trial, write_outputs
@@ -220,8 +227,9 @@ def main(argv=None) -> int:
             progress.close()
             for path in paths:
                 print(f"wrote {path}")
-            from .cmd_track import report_skipped
+            from .cmd_track import report_body, report_skipped
 
+            report_body(result.recon.body, args.trial)
             return report_skipped(result.skipped)
         elif args.command == "demo":
             from .demo import run_demo

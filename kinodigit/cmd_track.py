@@ -15,7 +15,7 @@ import numpy as np
 
 from calib import Status, atomic_write_text
 
-__all__ = ["COMMAND", "add_parser", "run", "format_track_summary"]
+__all__ = ["COMMAND", "add_parser", "run", "format_track_summary", "report_body", "report_skipped"]
 
 COMMAND = "track"
 
@@ -60,6 +60,17 @@ def format_track_summary(summary: dict) -> str:
     return "\n".join(lines)
 
 
+def report_body(body, trial) -> None:
+    """One line on stderr for each thing the body model could not do in this trial (``BodyMap.notes``).
+
+    Nothing for ``[body] model = "none"``: the user asked for no anatomy.
+    """
+    if body is None or body.body.model == "none":
+        return
+    for note in body.notes:
+        print(f"kinodigit: note: {Path(trial) / 'trial.toml'}: {note}", file=sys.stderr)
+
+
 def report_skipped(skipped) -> int:
     """Tell stderr what was skipped, one line each; the exit code: 3 if anything was, else 0."""
     for msg in skipped:
@@ -72,7 +83,7 @@ def report_skipped(skipped) -> int:
 
 
 def run(args, progress) -> int:
-    from .pipeline import load_trial_inputs, track_inputs
+    from .pipeline import load_trial_inputs, track_inputs, trial_body
     from .settings import RunSettings
     from .tracking import track_summary
     from .tracks_io import write_tracks2d
@@ -82,6 +93,7 @@ def run(args, progress) -> int:
     settings = RunSettings(multiview_rounds=args.rounds, tracking_method=args.tracker)
     tracks = track_inputs(inputs, settings=settings, workers=args.workers, resume=not args.no_resume,
                           progress=progress)
+    body = trial_body(spec, settings)
     out = Path(args.trial) / "out"
     out.mkdir(exist_ok=True)
     paths = [write_tracks2d(out / "tracks2d.csv", spec, tracks.xy_px, tracks.score, tracks.sigma_px, tracks.status)]
@@ -91,10 +103,12 @@ def run(args, progress) -> int:
                "status_counts": {st.label: int((tracks.status == st).sum()) for st in Status},
                "median_sigma_px": float(np.nanmedian(np.where(tracks.status == Status.TRACKED, tracks.sigma_px, np.nan)))
                if (tracks.status == Status.TRACKED).any() else None,
-               **summary, "timings_s": tracks.timings_s}
+               **summary, "body": body.summary(), "timings_s": tracks.timings_s}
     paths.append(atomic_write_text(out / "track_summary.json", json.dumps(summary, indent=2) + "\n"))
     progress.close()
     print(format_track_summary(summary))
     for p in paths:
         print(f"wrote {p}")
+    if not body.rigid_pairs:
+        report_body(body, args.trial)
     return report_skipped(summary["skipped"])

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from calib import Status
-from kinematics import body_com, load_segment_table
+from kinematics import body_com
 
 __all__ = ["ErrorStats", "Truth", "error_stats", "evaluate_run", "format_table", "load_truth"]
 
@@ -111,11 +111,12 @@ def evaluate_run(result, truth: Truth, *, trim_frames: int = 0) -> dict:
     lost_fraction = float(1.0 - (vouched & visible).sum() / max(int(visible.sum()), 1))
     unflagged_gross = int((vouched & visible & (err2d > 2.0)).sum())
 
-    table = load_segment_table(sex=result.settings.sex)
+    table = result.recon.body.table if result.recon.body is not None else None  # in the trial's names
     lm = truth.landmarks
-    com_true = body_com(truth.positions_m, lm, table)
-    com_v_true = body_com(truth.velocities_m_s, lm, table)
-    com_a_true = body_com(truth.accelerations_m_s2, lm, table)
+    no_com = np.full(truth.positions_m.shape[:1] + (3,), np.nan)
+    com_true = body_com(truth.positions_m, lm, table) if table is not None else no_com
+    com_v_true = body_com(truth.velocities_m_s, lm, table) if table is not None else no_com
+    com_a_true = body_com(truth.accelerations_m_s2, lm, table) if table is not None else no_com
     sl = slice(trim_frames, len(truth.time_s) - trim_frames)
     rows = {
         "2-D vouched-for (px)": error_stats(np.where(visible & vouched, err2d, np.nan)),

@@ -23,6 +23,7 @@ from calib import (
     atomic_write_text,
     read_calibration,
 )
+from kinematics import BodyMap, map_body
 from vision import FrameError, open_frames
 
 from .multiview import CONFIDENT_2D
@@ -32,7 +33,7 @@ from .reconstruct import (
     reconstruction_summary,
     write_reconstruction,
 )
-from .settings import RunSettings
+from .settings import RunSettings, run_body
 from .tracking import TrialTracks, track_summary, track_trial
 from .tracks_io import write_tracks2d
 from .trial import (
@@ -44,7 +45,8 @@ from .trial import (
     seeds_by_camera,
 )
 
-__all__ = ["INPUT_ERRORS", "RunResult", "RunSettings", "load_trial_inputs", "reconstruct", "run_trial", "write_outputs"]
+__all__ = ["INPUT_ERRORS", "RunResult", "RunSettings", "load_trial_inputs", "reconstruct", "run_trial", "trial_body",
+           "write_outputs"]
 
 logger = logging.getLogger(__name__)
 
@@ -131,16 +133,25 @@ def load_trial_inputs(folder) -> TrialInputs:
     return TrialInputs(folder, spec, cameras, tuple(seeds), tuple(sources), n_frames, tuple(skipped))
 
 
+def trial_body(spec: TrialSpec, settings: RunSettings | None = None) -> BodyMap:
+    """The trial's ``[body]`` (with the run's ``segment_model`` and ``sex`` where set), resolved against its landmarks."""
+    return map_body(run_body(spec.body, settings or RunSettings()), spec.landmarks)
+
+
 def track_inputs(inputs: TrialInputs, *, settings: RunSettings | None = None, workers: int | None = None,
                  resume: bool = True, progress=None) -> TrialTracks:
-    """Track every camera of a loaded trial (:func:`kinodigit.tracking.track_trial`)."""
+    """Track every camera of a loaded trial (:func:`kinodigit.tracking.track_trial`).
+
+    The body's rigid pairs in the trial's names (:func:`trial_body`) drive
+    the rigid tests; with ``[body] model = "none"`` there are none.
+    """
     settings = settings or RunSettings()
     spec = inputs.spec
     per_cam = seeds_by_camera(inputs.seeds, len(inputs.cameras))
     return track_trial([frames_path(inputs.folder, src) for src in spec.cameras], inputs.cameras, per_cam,
                        n_landmarks=len(spec.landmarks), out_dir=inputs.folder / "out", settings=settings.tracker,
                        rounds=settings.multiview_rounds, workers=workers, resume=resume, progress=progress,
-                       method=settings.tracking_method, landmarks=spec.landmarks, fps=spec.fps,
+                       method=settings.tracking_method, rigid=trial_body(spec, settings).rigid_bounds, fps=spec.fps,
                        tracklets=settings.tracklets)
 
 
@@ -172,13 +183,16 @@ def run_trial(folder, *, settings: RunSettings | None = None, progress=None, wor
     t0 = time.perf_counter()
     inputs = load_trial_inputs(folder)
     spec, cameras = inputs.spec, inputs.cameras
+    if settings.release_landmark is not None and settings.release_landmark not in spec.landmarks:
+        raise TrialError(f"{inputs.folder / 'trial.toml'}: release landmark {settings.release_landmark!r} is not "
+                         f"among the trial's landmarks (expected one of {', '.join(spec.landmarks)})")
     timings["read inputs"] = time.perf_counter() - t0
     tracks = track_inputs(inputs, settings=settings, workers=workers, resume=resume, progress=progress)
     timings.update(tracks.timings_s)
     # flagged (predicted) and lost samples are the tracker's guesses: only vouched-for ones go into 3-D
     vouched = np.isin(tracks.status, CONFIDENT_2D)
     recon = reconstruct(np.where(vouched[..., None], tracks.xy_px, np.nan), tracks.status, cameras, fps=spec.fps,
-                        landmarks=spec.landmarks, settings=settings, sigma_px=tracks.sigma_px)
+                        landmarks=spec.landmarks, settings=settings, sigma_px=tracks.sigma_px, body=spec.body)
     timings.update(recon.timings_s)
     return RunResult(
         spec=spec,

@@ -19,13 +19,15 @@ import numpy as np
 
 from calib import Status, combine_status
 from kinematics import (
+    BodyMap,
+    BodyModel,
     body_com,
     check_segment_lengths,
     com_weights,
     fill_gaps,
     fill_gaps_covariance,
     joint_angle,
-    load_segment_table,
+    map_body,
     path_components,
     release_parameters,
     smooth,
@@ -35,10 +37,10 @@ from kinematics import (
 )
 
 from .outputs import write_kinematics, write_points3d
-from .settings import RunSettings
+from .settings import RunSettings, run_body
 from .trial import TrialSpec
 
-__all__ = ["JOINT_ANGLES", "Reconstruction", "reconstruct", "reconstruction_summary", "write_reconstruction"]
+__all__ = ["Reconstruction", "reconstruct", "reconstruction_summary", "write_reconstruction"]
 
 logger = logging.getLogger(__name__)
 
@@ -73,6 +75,7 @@ class Reconstruction:
     smoother_params: dict | None = None
     segment_check: object = None  # kinematics.SegmentLengthCheck
     release: object = None  # kinematics.Release, or None
+    body: BodyMap | None = None  # the body model in the trial's names: CoM, angles, rigid pairs, what is missing
 
 
 def _sigma_px(sigma_px, shape, default: float) -> np.ndarray:
@@ -145,7 +148,8 @@ def _triangulate_in_chunks(points_px, cameras, *, sigma_px, **kw):
 
 
 def reconstruct(
-    tracks_px, status2d, cameras, *, fps: float, landmarks, settings: RunSettings | None = None, sigma_px=None
+    tracks_px, status2d, cameras, *, fps: float, landmarks, settings: RunSettings | None = None, sigma_px=None,
+    body: BodyModel | None = None,
 ) -> Reconstruction:
     """The stages after tracking: triangulate, fill gaps, smooth, differentiate, centre of mass.
 
@@ -159,11 +163,18 @@ def reconstruct(
         In the order of axis 0.
     fps : float, frames/s
     landmarks : sequence of str
-        Names of the ``K`` landmarks (the segment table refers to them).
+        Names of the ``K`` landmarks.
     settings : RunSettings, optional
     sigma_px : (C, T, K) float, px, optional
         The tracker's per-sample sigma; NaN or missing values (and
         ``None``) take ``settings.default_sigma_px``.
+    body : kinematics.BodyModel, optional
+        The subject (``trial.toml``'s ``[body]``; default: de Leva with the
+        model's names), with ``settings.segment_model`` and ``settings.sex``
+        applied where set. The centre of mass is computed only where its
+        segment table finds all its landmarks (else it is NaN and a note
+        says which are missing and how to map them); joint angles and the
+        segment-length check use what the trial has.
 
     Returns
     -------
@@ -179,6 +190,11 @@ def reconstruct(
         raise ValueError(f"status2d: expected shape {(C, T, K)}, got {status2d.shape}")
     if len(landmarks) != K:
         raise ValueError(f"landmarks: expected {K} names (axis 2 of tracks_px), got {len(landmarks)}")
+    bmap = map_body(run_body(body or BodyModel(), settings), landmarks)
+    names = tuple(landmarks)
+    if settings.release_landmark is not None and settings.release_landmark not in names:
+        raise ValueError(f"release_landmark: {settings.release_landmark!r} is not one of the trial's landmarks "
+                         f"(expected one of {', '.join(names)})")
     sigma = _sigma_px(sigma_px, (C, T, K), settings.default_sigma_px)
     timings: dict[str, float] = {}
     notes: list[str] = []
@@ -248,20 +264,22 @@ def reconstruct(
     timings["uncertainty"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    table = load_segment_table(sex=settings.sex, model=settings.segment_model)
-    names = tuple(landmarks)
-    com = body_com(sm.position, names, table)
-    com_v = body_com(sm.velocity, names, table)
-    com_a = body_com(sm.acceleration, names, table)
-    w = com_weights(names, table)
-    com_cov = np.zeros((T, 9, 9))
-    for k in np.flatnonzero(w > 0):  # one landmark at a time: scov[:, w > 0] would copy most of it
-        com_cov += w[k] ** 2 * scov[:, k]
-    check = check_segment_lengths(filled, names, cov_m2=cov)
+    notes.extend(bmap.notes)
+    if bmap.table is not None:
+        com = body_com(sm.position, names, bmap.table)
+        com_v = body_com(sm.velocity, names, bmap.table)
+        com_a = body_com(sm.acceleration, names, bmap.table)
+        w = com_weights(names, bmap.table)
+        com_cov = np.zeros((T, 9, 9))
+        for k in np.flatnonzero(w > 0):  # one landmark at a time: scov[:, w > 0] would copy most of it
+            com_cov += w[k] ** 2 * scov[:, k]
+    else:  # no segment table for this trial: no centre of mass (the note above says why)
+        com = com_v = com_a = np.full((T, 3), np.nan)
+        com_cov = np.full((T, 9, 9), np.nan)
+    check = check_segment_lengths(filled, names, segments=[(n, names[a], names[b]) for n, a, b, _ in bmap.rigid_pairs],
+                                  cov_m2=cov)
     release = None
     if settings.release_landmark is not None:
-        if settings.release_landmark not in names:
-            raise ValueError(f"release_landmark: {settings.release_landmark!r} is not one of the trial's landmarks")
         k = names.index(settings.release_landmark)
         if np.isfinite(sm.velocity[:, k]).any():
             release = release_parameters(sm.position[:, k], sm.velocity[:, k], state_cov=scov[:, k, :6, :6])
@@ -294,16 +312,8 @@ def reconstruct(
         smoother_params={k_: v for k_, v in sm.params.items() if k_ in ("cutoff_hz", "order", "window", "polyorder", "gamma")},
         segment_check=check,
         release=release,
+        body=bmap,
     )
-
-
-#: Joint angles written to ``kinematics.csv`` when the trial has their landmarks: (column, a, vertex, c).
-JOINT_ANGLES = (
-    ("r_elbow_deg", "r_shoulder", "r_elbow", "r_wrist"),
-    ("l_elbow_deg", "l_shoulder", "l_elbow", "l_wrist"),
-    ("r_knee_deg", "r_hip", "r_knee", "r_ankle"),
-    ("l_knee_deg", "l_hip", "l_knee", "l_ankle"),
-)
 
 
 def _sigma(cov, sl) -> np.ndarray:
@@ -361,17 +371,14 @@ def write_reconstruction(out, spec: TrialSpec, recon: Reconstruction) -> list[Pa
             "com_an_m_s2": pc.normal_m_s2, "com_sigma_an_m_s2": pc.sigma_normal_m_s2,
             "com_radius_m": pc.radius_m,
         })
-    index = {n: i for i, n in enumerate(spec.landmarks)}
-    for name, a, b, c in JOINT_ANGLES:
-        if {a, b, c} <= set(index):
-            ia, ib, ic = index[a], index[b], index[c]
-            covs = {} if recon.state_cov is None else {
-                "cov_a": recon.state_cov[:, ia, :3, :3], "cov_b": recon.state_cov[:, ib, :3, :3],
-                "cov_c": recon.state_cov[:, ic, :3, :3]}
-            with np.errstate(invalid="ignore"):
-                ang, sig = joint_angle(recon.points_m[:, ia], recon.points_m[:, ib], recon.points_m[:, ic], **covs)
-            columns[name] = ang
-            columns[name.replace("_deg", "_sigma_deg")] = sig
+    for name, ia, ib, ic in (recon.body.joint_angles if recon.body is not None else ()):
+        covs = {} if recon.state_cov is None else {
+            "cov_a": recon.state_cov[:, ia, :3, :3], "cov_b": recon.state_cov[:, ib, :3, :3],
+            "cov_c": recon.state_cov[:, ic, :3, :3]}
+        with np.errstate(invalid="ignore"):
+            ang, sig = joint_angle(recon.points_m[:, ia], recon.points_m[:, ib], recon.points_m[:, ic], **covs)
+        columns[name] = ang
+        columns[name.replace("_deg", "_sigma_deg")] = sig
     paths.append(write_kinematics(out / "kinematics.csv", time_s=recon.time_s, columns=columns))
     return paths
 
@@ -391,12 +398,15 @@ def reconstruction_summary(recon: Reconstruction) -> dict:
     if chk is not None:
         summary["segment_lengths"] = {
             name: {
+                "landmarks": list(chk.ends[j]),
                 "median_m": None if not np.isfinite(chk.reference_m[j]) else round(float(chk.reference_m[j]), 5),
                 "robust_sd_m": None if not np.isfinite(chk.spread_m[j]) else round(float(chk.spread_m[j]), 5),
                 "flagged_frames": np.flatnonzero(chk.flagged[:, j]).tolist(),
             }
             for j, name in enumerate(chk.names)
         }
+    if recon.body is not None:
+        summary["body"] = recon.body.summary()
     if recon.release is not None:
         r = recon.release
         summary["release"] = {k: (round(v, 6) if isinstance(v, float) else v) for k, v in r.__dict__.items()}

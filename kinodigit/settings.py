@@ -5,9 +5,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from kinematics import BODY_MODELS, BodyModel
 from vision import TrackerSettings, TrackletSettings
 
-__all__ = ["RunSettings", "RECONSTRUCTION_SMOOTHERS"]
+__all__ = ["RunSettings", "RECONSTRUCTION_SMOOTHERS", "run_body"]
 
 RECONSTRUCTION_SMOOTHERS = ("butterworth", "auto", "gram", "spline", "quintic")
 
@@ -28,8 +29,10 @@ class RunSettings:
         carry the status ``interpolated``.
     filter_order : int
         Order of each pass of the Butterworth filter.
-    sex : {"male", "female"}
-        Which segment parameters to use for the centre of mass.
+    sex : {"male", "female"}, optional
+        Which segment parameters to use for the centre of mass; None (the
+        default): as ``trial.toml``'s ``[body] sex`` says (male if it says
+        nothing).
     smoother : {"quintic", "butterworth", "auto", "gram", "spline"}
         ``"quintic"`` (default): GCV quintic smoothing spline per landmark
         coordinate, the most accurate accelerations on the synthetic
@@ -62,8 +65,10 @@ class RunSettings:
     drop_inconsistent : bool
         Drop points that fail the chi-square test with no view left to
         reject (two disagreeing views): NaN, then gap filling may bridge them.
-    segment_model : {"deleva", "dempster"}
-        Body-segment table (de Leva 1996 or Dempster via Winter).
+    segment_model : {"deleva", "dempster", "none"}, optional
+        Body-segment table (de Leva 1996 or Dempster via Winter), or
+        ``"none"``: no anatomy; None (the default): as ``trial.toml``'s
+        ``[body] model`` says (de Leva if it says nothing).
     release_landmark : str, optional
         A landmark whose release parameters (frame of peak speed) go into
         the summary, e.g. ``"r_hand"`` for a throw.
@@ -83,7 +88,7 @@ class RunSettings:
     cutoff_hz: float = 10.0
     max_gap: int = 10
     filter_order: int = 2
-    sex: str = "male"
+    sex: str | None = None
     smoother: str = "quintic"
     smooth_space: str = "3d"
     gram_window: int = 11
@@ -94,7 +99,7 @@ class RunSettings:
     default_sigma_px: float = 0.5
     check_sigma: bool = True
     drop_inconsistent: bool = True
-    segment_model: str = "deleva"
+    segment_model: str | None = None
     release_landmark: str | None = None
     tracker: TrackerSettings = field(default_factory=TrackerSettings)
     multiview_rounds: int = 3
@@ -106,8 +111,8 @@ class RunSettings:
             raise ValueError(f"cutoff_hz: expected a positive frequency in Hz, got {self.cutoff_hz!r}")
         if isinstance(self.max_gap, bool) or not isinstance(self.max_gap, int) or self.max_gap < 0:
             raise ValueError(f"max_gap: expected a whole number of frames >= 0, got {self.max_gap!r}")
-        if self.sex not in ("male", "female"):
-            raise ValueError(f"sex: expected 'male' or 'female', got {self.sex!r}")
+        if self.sex not in (None, "male", "female"):
+            raise ValueError(f"sex: expected 'male', 'female' or None (the trial's), got {self.sex!r}")
         if self.smoother not in RECONSTRUCTION_SMOOTHERS:
             raise ValueError(f"smoother: expected one of {', '.join(RECONSTRUCTION_SMOOTHERS)}, got {self.smoother!r}")
         if self.smooth_space not in ("3d", "2d"):
@@ -127,7 +132,20 @@ class RunSettings:
             raise ValueError(f"default_sigma_px: expected a positive number of pixels, got {self.default_sigma_px!r}")
         if self.tracking_method not in ("auto", "template", "joint"):
             raise ValueError(f"tracking_method: expected 'auto', 'template' or 'joint', got {self.tracking_method!r}")
-        if self.segment_model not in ("deleva", "dempster"):
-            raise ValueError(f"segment_model: expected 'deleva' or 'dempster', got {self.segment_model!r}")
+        if self.segment_model is not None and self.segment_model not in BODY_MODELS:
+            raise ValueError(f"segment_model: expected one of {', '.join(BODY_MODELS)} or None (the trial's), "
+                             f"got {self.segment_model!r}")
         if self.release_landmark is not None and not (isinstance(self.release_landmark, str) and self.release_landmark):
             raise ValueError(f"release_landmark: expected a landmark name or None, got {self.release_landmark!r}")
+
+
+def run_body(body: BodyModel, settings: RunSettings) -> BodyModel:
+    """The trial's ``[body]`` with the run's ``segment_model`` and ``sex`` where they are set.
+
+    Examples
+    --------
+    >>> run_body(BodyModel(sex="female"), RunSettings(segment_model="dempster"))
+    BodyModel(model='dempster', sex='female', landmarks=())
+    """
+    model = settings.segment_model or body.model
+    return BodyModel(model=model, sex=settings.sex or body.sex, landmarks=body.landmarks if model != "none" else ())

@@ -13,11 +13,12 @@ import shutil
 from pathlib import Path
 
 from calib import write_calibration
+from kinematics import MODEL_LANDMARKS, BodyModel
 from vision import SynthSettings, render_synthetic_trial
 
 from .trial import CameraSource, TrialError, TrialSpec, write_trial
 
-__all__ = ["make_synthetic_trial", "synth_settings_from_options"]
+__all__ = ["make_synthetic_trial", "read_landmark_names", "synth_settings_from_options"]
 
 
 def synth_settings_from_options(options: dict) -> SynthSettings:
@@ -43,8 +44,46 @@ def synth_settings_from_options(options: dict) -> SynthSettings:
 MARKER_FILE = ".kinodigit-synthetic"
 
 
+def read_landmark_names(path) -> dict[str, str]:
+    """A ``--names`` file: TOML lines ``model_name = "trial name"`` (the form of ``[body.landmarks]``).
+
+    Raises
+    ------
+    TrialError
+        The file is missing or not TOML, a key is not a landmark of the body
+        model, a value is not a name, or two landmarks would get one name.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> f = pathlib.Path(tempfile.mkdtemp()) / "names.toml"
+    >>> _ = f.write_text('head_vertex = "vertex"\\ncervicale = "neck"\\n')
+    >>> read_landmark_names(f)
+    {'head_vertex': 'vertex', 'cervicale': 'neck'}
+    """
+    import tomllib
+
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8-sig"))
+    except FileNotFoundError:
+        raise TrialError(f"{path}: no such file (expected TOML lines model_name = \"trial name\")") from None
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise TrialError(f"{path}: not valid TOML ({exc})") from None
+    data = data.get("body", {}).get("landmarks", data) if isinstance(data.get("body"), dict) else data
+    try:
+        BodyModel(landmarks=data)
+    except (TypeError, ValueError) as exc:
+        raise TrialError(f"{path}: {exc}") from None
+    names = [data.get(n, n) for n in MODEL_LANDMARKS]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise TrialError(f"{path}: {', '.join(twice)} would name two landmarks (expected one name per landmark)")
+    return {k: str(v).strip() for k, v in data.items()}
+
+
 def make_synthetic_trial(out, *, settings: SynthSettings | None = None, replace: bool = False,
-                         progress=None) -> Path:
+                         progress=None, names=None) -> Path:
     """Render a synthetic trial into the folder ``out`` and make it a complete trial folder.
 
     Parameters
@@ -60,6 +99,11 @@ def make_synthetic_trial(out, *, settings: SynthSettings | None = None, replace:
         folder is still refused.
     progress : callable, optional
         ``progress(stage, done, total)``.
+    names : mapping of str to str, optional
+        The trial's own names for some of the athlete's landmarks (model
+        name -> trial name, as :func:`read_landmark_names` reads them): the
+        frames, ``trial.toml`` and the truth use them, and ``trial.toml``
+        gets the ``[body.landmarks]`` lines that map them back.
 
     Returns
     -------
@@ -80,6 +124,8 @@ def make_synthetic_trial(out, *, settings: SynthSettings | None = None, replace:
             f"{out}: exists and is not an empty folder (choose a new folder for the synthetic trial{hint})"
         )
     settings = settings or SynthSettings()
+    names = {k: v for k, v in (names or {}).items() if v != k}
+    body = BodyModel(landmarks=names)  # checks the names
     # half-rendered folders are not left behind: render into a sibling, then rename
     out.parent.mkdir(parents=True, exist_ok=True)
     staging = out.parent / f".{out.name}.partial"
@@ -90,7 +136,8 @@ def make_synthetic_trial(out, *, settings: SynthSettings | None = None, replace:
         def cb(done: int) -> None:
             progress("render", done, settings.n_frames)
     try:
-        trial = render_synthetic_trial(staging, settings, progress=cb)
+        trial = render_synthetic_trial(staging, settings, progress=cb,
+                                       landmark_names=[names.get(n, n) for n in MODEL_LANDMARKS])
         write_calibration(staging / "calibration.toml", trial.cameras)
         write_calibration(staging / "truth" / "cameras.toml", trial.cameras)
         spec = TrialSpec(
@@ -98,6 +145,7 @@ def make_synthetic_trial(out, *, settings: SynthSettings | None = None, replace:
             fps=trial.fps,
             landmarks=tuple(trial.landmarks),
             cameras=tuple(CameraSource(c.name, d) for c, d in zip(trial.cameras, trial.frame_dirs)),
+            body=body,
         )
         write_trial(staging, spec)
         (staging / MARKER_FILE).write_text("made by kinodigit synth; may be replaced by kinodigit demo\n")

@@ -53,8 +53,8 @@ from .gapclose3d import GapCloseSettings, close_gaps_3d
 from .multiview import MultiviewSettings, find_anchors, seed_templates, verify_runs
 from .body_check import rigid_check
 from .reacquire3d import find_anchors_3d
-from .rigid_segments import rigid_segments
 from .tracking_joint import JOINT_METHODS, run_joint
+from .workers import process_pool
 
 __all__ = ["TrialTracks", "track_trial", "track_summary"]
 
@@ -143,7 +143,7 @@ def _camera_job(frames_path, camera: str, cache_path, seeds_c, n_landmarks: int,
 def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, settings: TrackerSettings | None = None,
                 multiview: MultiviewSettings | None = None, rounds: int = 3, workers: int | None = None,
                 resume: bool = True, keep_cache: bool = False, gap_closing: GapCloseSettings | None = None,
-                method: str = "auto", landmarks=None, joint: JointSettings | None = None,
+                method: str = "auto", rigid=None, joint: JointSettings | None = None,
                 fps: float | None = None, tracklets: TrackletSettings | None = None,
                 progress=None) -> TrialTracks:
     """Track every camera of a trial, re-anchor lost landmarks across cameras, cross-check.
@@ -181,9 +181,14 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, sett
         :mod:`kinodigit.tracking_joint`), then the same final cross-check;
         ``"auto"`` (default): joint with three or more cameras, else template
         (:mod:`kinodigit.tracking_joint` says why).
-    landmarks : sequence of str, optional
-        The landmark names, for the joint tracker's rigid pairs
-        (:func:`kinodigit.rigid_segments.rigid_segments`).
+    rigid : sequence of (int, int, float), optional
+        ``(a, b, max_m)``: the landmark pairs on one rigid segment, as
+        indices, with the largest distance a body allows between them
+        (``kinematics.map_body(...).rigid_bounds``). They drive the joint
+        tracker's rigid tests, the body check (:func:`kinodigit.rigid_check`)
+        and the tracklet naming. An empty sequence: no anatomy is assumed
+        (``[body] model = "none"``); None: no body check, and the tracklet
+        naming finds rigid pairs from the trial's own 3-D distances.
     joint : vision.JointSettings, optional
     fps : float, optional
         The frame rate. Given (and with two or more cameras and ``rounds``
@@ -211,7 +216,7 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, sett
         raise ValueError(f"method: 'joint' needs two or more calibrated cameras, got {C}")
     if method == "joint" or (method == "auto" and C >= 3):
         return _joint_trial(frames_paths, cameras, seeds, n_landmarks=n_landmarks, out_dir=Path(out_dir), mv=mv,
-                            landmarks=landmarks, joint=joint, resume=resume, progress=progress, fps=fps,
+                            rigid=rigid, joint=joint, resume=resume, progress=progress, fps=fps,
                             tracklets=tracklets, tracker=s)
     workers = min(C, os.cpu_count() or 1) if workers is None else int(workers)
     if workers < 1:
@@ -251,7 +256,7 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, sett
         if progress is not None:
             progress(stage, n_done, len(todo))
         if workers > 1 and len(jobs) > 1:
-            with concurrent.futures.ProcessPoolExecutor(max_workers=min(workers, len(jobs))) as pool:
+            with process_pool(min(workers, len(jobs))) as pool:
                 futures = {pool.submit(_camera_job, frames_paths[c], names[c], caches[c], keys[c], n_landmarks, s,
                                        *_partial(c)): c for c in jobs}
                 for fut in concurrent.futures.as_completed(futures):
@@ -283,8 +288,8 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, sett
                 t0 = time.perf_counter()
                 xy, st = _stack(results, "xy_px"), _stack(results, "status").copy()
                 st[verify_runs(xy, st, _stack(results, "sigma_px"), cameras, settings=mv)] = int(Status.PREDICTED)
-                if mv.rigid_check and landmarks is not None:
-                    st[rigid_check(xy, st, cameras, landmarks=landmarks)] = int(Status.PREDICTED)
+                if mv.rigid_check and rigid is not None:
+                    st[rigid_check(xy, st, cameras, segments=rigid)] = int(Status.PREDICTED)
                 key_frames = [{k: {int(row[0]) for row in v} for k, v in keys[c].items()} for c in range(C)]
                 new = find_anchors(frames, xy, st, cameras, key_frames, templates=templates, settings=mv)
                 for c in range(C):  # the landmark's own 3-D motion, where no two cameras see it
@@ -325,20 +330,19 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, sett
     sigma, score = _stack(results, "sigma_px"), _stack(results, "score")
     flagged = np.zeros(st.shape, dtype=bool)
     if C >= 2 and rounds > 0:
-        flagged = _cross_check(xy, st, sigma, cameras, mv, landmarks=landmarks)
+        flagged = _cross_check(xy, st, sigma, cameras, mv, rigid=rigid)
         if fps is not None and (tracklets is None or tracklets.enabled):
             t0 = time.perf_counter()
             frames = [CachedFrames(open_frames(p, camera=n), cache_path=cp)
                       for p, n, cp in zip(frames_paths, names, caches)]
             try:
-                done = complete_tracks(frames, cameras, xy, st, sigma, score, fps=fps,
-                                       rigid=rigid_segments(landmarks) if landmarks is not None else None,
+                done = complete_tracks(frames, cameras, xy, st, sigma, score, fps=fps, rigid=_pairs(rigid),
                                        settings=tracklets, tracker=s)
             finally:
                 for f in frames:
                     f.close()
             xy, st, sigma, score = done.xy_px, done.status, done.sigma_px, done.score
-            flagged = (flagged & ~done.filled) | _cross_check(xy, st, sigma, cameras, mv, landmarks=landmarks)
+            flagged = (flagged & ~done.filled) | _cross_check(xy, st, sigma, cameras, mv, rigid=rigid)
             timings["tracklets"] = time.perf_counter() - t0
     if not keep_cache:
         for cp in caches:
@@ -349,7 +353,7 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, sett
                        tuple(anchors), skipped, done_rounds, timings)
 
 
-def _joint_trial(frames_paths, cameras, seeds, *, n_landmarks, out_dir: Path, mv, landmarks, joint, resume,
+def _joint_trial(frames_paths, cameras, seeds, *, n_landmarks, out_dir: Path, mv, rigid, joint, resume,
                  progress, fps, tracklets, tracker) -> TrialTracks:
     """``track_trial`` with the joint 3-D tracker, then the run-level cross-check (``verify_runs``)."""
     (out_dir / ".tracking").mkdir(parents=True, exist_ok=True)
@@ -360,18 +364,18 @@ def _joint_trial(frames_paths, cameras, seeds, *, n_landmarks, out_dir: Path, mv
     try:
         xy, score, sigma, st, gap, skipped, sec = run_joint(
             frames_paths, cameras, seeds, n_landmarks=n_landmarks, out_dir=out_dir,
-            fingerprints=[_fingerprint(p) for p in frames_paths], landmarks=landmarks, settings=joint, resume=resume,
+            fingerprints=[_fingerprint(p) for p in frames_paths], rigid=_pairs(rigid) or [], settings=joint,
+            resume=resume,
             progress=progress, frames=frames)
         st = st.copy()
         timings = {"track joint": sec}
-        flagged = _cross_check(xy, st, sigma, cameras, mv, landmarks=landmarks)
+        flagged = _cross_check(xy, st, sigma, cameras, mv, rigid=rigid)
         if complete:
             t0 = time.perf_counter()
-            done = complete_tracks(frames, cameras, xy, st, sigma, score, fps=fps,
-                                   rigid=rigid_segments(landmarks) if landmarks is not None else None,
+            done = complete_tracks(frames, cameras, xy, st, sigma, score, fps=fps, rigid=_pairs(rigid),
                                    settings=tracklets, tracker=(joint.tracker if joint is not None else tracker))
             xy, st, sigma, score = done.xy_px, done.status, done.sigma_px, done.score
-            flagged = (flagged & ~done.filled) | _cross_check(xy, st, sigma, cameras, mv, landmarks=landmarks)
+            flagged = (flagged & ~done.filled) | _cross_check(xy, st, sigma, cameras, mv, rigid=rigid)
             timings["tracklets"] = time.perf_counter() - t0
     finally:
         for f in frames or ():
@@ -379,12 +383,17 @@ def _joint_trial(frames_paths, cameras, seeds, *, n_landmarks, out_dir: Path, mv
     return TrialTracks(xy, score, sigma, st, gap, flagged, tuple({} for _ in cameras), skipped, 0, timings)
 
 
-def _cross_check(xy, st, sigma, cameras, mv: MultiviewSettings, *, landmarks) -> np.ndarray:
+def _pairs(rigid):
+    """``[(a, b), ...]`` of the ``(a, b, max_m)`` rigid pairs (None stays None)."""
+    return None if rigid is None else [(int(a), int(b)) for a, b, _ in rigid]
+
+
+def _cross_check(xy, st, sigma, cameras, mv: MultiviewSettings, *, rigid) -> np.ndarray:
     """The run-level cross-check (``verify_runs``, then ``rigid_check``): the samples it flags, set ``PREDICTED`` in ``st``."""
     flagged = verify_runs(xy, st, sigma, cameras, settings=mv)  # clicks are never overruled
     st[flagged] = int(Status.PREDICTED)
-    if mv.rigid_check and landmarks is not None:  # two cameras on one wrong marker agree; the body does not
-        flagged |= rigid_check(xy, st, cameras, landmarks=landmarks)
+    if mv.rigid_check and rigid is not None:  # two cameras on one wrong marker agree; the body does not
+        flagged |= rigid_check(xy, st, cameras, segments=rigid)
         st[flagged] = int(Status.PREDICTED)
     return flagged
 

@@ -32,8 +32,6 @@ import numpy as np
 from calib import atomic_write_bytes
 from vision import CachedFrames, JointSettings, open_frames, track_joint
 
-from .rigid_segments import rigid_segments
-
 __all__ = ["JOINT_METHODS", "run_joint"]
 
 logger = logging.getLogger(__name__)
@@ -49,15 +47,15 @@ def _key(fingerprints, seeds, n_landmarks, settings: JointSettings, rigid) -> st
     return hashlib.sha256(blob.encode()).hexdigest()
 
 
-def run_joint(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, fingerprints, landmarks=None,
+def run_joint(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, fingerprints, rigid=(),
               settings: JointSettings | None = None, resume: bool = True, progress=None, frames=None):
     """(xy, score, sigma, status, fb_gap, skipped, seconds) of :func:`vision.track_joint` on a trial's cameras.
 
-    ``landmarks``: the trial's landmark names, for the rigid pairs
-    (:func:`kinodigit.rigid_segments.rigid_segments`); None: no rigid tests.
+    ``rigid``: ``[(a, b), ...]`` landmark pairs on one rigid segment (the
+    body's, ``kinematics.map_body``); empty: no rigid tests.
     """
     s = settings or JointSettings()
-    rigid = rigid_segments(landmarks) if landmarks is not None else []
+    rigid = [(int(a), int(b)) for a, b in rigid]
     key = _key(fingerprints, seeds, n_landmarks, s, rigid)
     path = Path(out_dir) / ".tracking" / "joint.npz"
     t0 = time.perf_counter()

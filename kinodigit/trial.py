@@ -10,6 +10,7 @@ from __future__ import annotations
 import csv
 import io
 import math
+import re
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,6 +19,7 @@ import numpy as np
 import tomli_w
 
 from calib import Status, atomic_write_text
+from kinematics import BodyModel, map_body
 
 __all__ = [
     "TRIAL_FORMAT_VERSION",
@@ -74,12 +76,17 @@ class TrialSpec:
         Landmark names in order (the ``K`` axis of every array).
     cameras : tuple of CameraSource
         Cameras in order (the ``C`` axis of every array).
+    body : kinematics.BodyModel
+        The ``[body]`` table: segment table, sex and the trial's names for
+        the body model's landmarks (default: de Leva, male, the model's
+        names).
     """
 
     name: str
     fps: float
     landmarks: tuple[str, ...]
     cameras: tuple[CameraSource, ...]
+    body: BodyModel = BodyModel()
 
     @property
     def camera_names(self) -> tuple[str, ...]:
@@ -103,7 +110,7 @@ class Seed:
     status: int = int(Status.SEEDED)
 
 
-def _load_toml(path: Path) -> dict:
+def _load_toml(path: Path) -> tuple[dict, str]:
     try:
         text = path.read_text(encoding="utf-8-sig")
     except FileNotFoundError:
@@ -111,7 +118,7 @@ def _load_toml(path: Path) -> dict:
     except UnicodeDecodeError as exc:
         raise TrialError(f"{path}: not UTF-8 text ({exc})") from None
     try:
-        return tomllib.loads(text)
+        return tomllib.loads(text), text
     except tomllib.TOMLDecodeError as exc:
         raise TrialError(f"{path}: not valid TOML ({exc}; fix the file there)") from None
 
@@ -143,7 +150,7 @@ def read_trial(folder) -> TrialSpec:
     TrialError
     """
     path = Path(folder) / "trial.toml"
-    data = _load_toml(path)
+    data, text = _load_toml(path)
     required = ("format_version", "name", "fps", "landmarks", "cameras")
     missing = [k for k in required if k not in data]
     if missing:
@@ -178,20 +185,85 @@ def read_trial(folder) -> TrialSpec:
             )
         cameras.append(CameraSource(cname.strip(), frames))
     _names([c.name for c in cameras], "cameras", path)
-    return TrialSpec(name, float(fps), landmarks, tuple(cameras))
+    body = _read_body(data.get("body"), landmarks, path, text=text)
+    return TrialSpec(name, float(fps), landmarks, tuple(cameras), body)
+
+
+def _key_line(text: str, table: str, key: str) -> int | None:
+    """The line of ``key = ...`` in the TOML table ``table`` (``[body]``, ``[body.landmarks]`` or inline), if found."""
+    current = ""
+    header = re.compile(r"^\s*\[([^\[\]]+)\]\s*(#.*)?$")
+    pattern = re.compile(r'(^|[{,\s])"?' + re.escape(key) + r'"?\s*=')
+    parent, _, leaf = table.rpartition(".")
+    for no, line in enumerate(text.splitlines(), start=1):
+        m = header.match(line)
+        if m:
+            current = m.group(1).strip()
+            continue
+        if current == table and pattern.search(line.split("#")[0]):
+            return no
+        if parent and current == parent and re.match(r"^\s*" + re.escape(leaf) + r"\s*=", line) \
+                and pattern.search(line.split("=", 1)[1]):
+            return no
+    return None
+
+
+def _read_body(value, landmarks, path: Path, *, text: str) -> BodyModel:
+    """The ``[body]`` table of ``trial.toml`` (absent: the default model), checked against the landmarks."""
+    if value is None:
+        return BodyModel()
+
+    def where(table: str, key: str) -> str:
+        line = _key_line(text, table, key)
+        return f"{path}: line {line}: [{table}] {key}" if line else f"{path}: [{table}] {key}"
+
+    if not isinstance(value, dict):
+        raise TrialError(f"{path}: body: expected a [body] table (model, sex, [body.landmarks]), got {value!r}")
+    unknown = sorted(set(value) - {"model", "sex", "landmarks"})
+    if unknown:
+        raise TrialError(f"{where('body', unknown[0])}: unknown key (expected model, sex and a [body.landmarks] table)")
+    model = value.get("model", "deleva")
+    sex = value.get("sex", "male")
+    mapping = value.get("landmarks", {})
+    try:
+        BodyModel(model=model)
+    except ValueError as exc:
+        raise TrialError(f"{where('body', 'model')}: {str(exc).removeprefix('model: ')}") from None
+    try:
+        BodyModel(model=model, sex=sex)
+    except ValueError as exc:
+        raise TrialError(f"{where('body', 'sex')}: {str(exc).removeprefix('sex: ')}") from None
+    if not isinstance(mapping, dict):
+        raise TrialError(f"{path}: [body] landmarks: expected a table of model name = trial name, got {mapping!r}")
+    given: dict = {}
+    for key, name in mapping.items():  # one line at a time: the first that does not fit is named
+        given[key] = name
+        try:
+            map_body(BodyModel(model=model, sex=sex, landmarks=given), landmarks)
+        except (ValueError, TypeError) as exc:
+            msg = str(exc).removeprefix("landmarks: ")
+            msg = msg.split(": ", 1)[1] if msg.startswith((f"{key}: ", f"{key} = ")) else msg
+            raise TrialError(f"{where('body.landmarks', key)}: {msg}") from None
+    return BodyModel(model=model, sex=sex, landmarks=mapping)
 
 
 def trial_to_toml(spec: TrialSpec) -> str:
-    """The text of ``trial.toml`` for ``spec``."""
-    return tomli_w.dumps(
-        {
-            "format_version": TRIAL_FORMAT_VERSION,
-            "name": spec.name,
-            "fps": float(spec.fps),
-            "landmarks": list(spec.landmarks),
-            "cameras": [{"name": c.name, "frames": c.frames} for c in spec.cameras],
-        }
-    )
+    """The text of ``trial.toml`` for ``spec`` (a ``[body]`` table only where it is not the default)."""
+    data = {
+        "format_version": TRIAL_FORMAT_VERSION,
+        "name": spec.name,
+        "fps": float(spec.fps),
+        "landmarks": list(spec.landmarks),
+        "cameras": [{"name": c.name, "frames": c.frames} for c in spec.cameras],
+    }
+    if spec.body != BodyModel():
+        body = {"model": spec.body.model}
+        if spec.body.model != "none":
+            body["sex"] = spec.body.sex
+        if spec.body.landmarks:
+            body["landmarks"] = dict(spec.body.landmarks)
+        data["body"] = body
+    return tomli_w.dumps(data)
 
 
 def write_trial(folder, spec: TrialSpec) -> Path:

@@ -38,7 +38,7 @@ _LABELS = {"ours": "kinodigit (tracked, one click per landmark and camera)",
            "csrt": "OpenCV CSRT from the same clicks, our reconstruction"}
 _COLOURS = {"ours": "#1f77b4", "manual": "#d62728", "paper": "#2ca02c", "skimage": "#9467bd", "csrt": "#ff7f0e"}
 #: Lines of the stick figure besides the rigid segments: the trunk and the head.
-_TRUNK_LINES = (("r_shoulder", "l_shoulder"), ("r_hip", "l_hip"), ("r_shoulder", "r_hip"), ("l_shoulder", "l_hip"),
+_TRUNK_LINES = (("r_heel", "r_toe"), ("l_heel", "l_toe"), ("r_shoulder", "r_hip"), ("l_shoulder", "l_hip"),
                 ("cervicale", "head_vertex"), ("suprasternale", "navel"))
 _COLUMNS = ("scenario", "factor", "value", "calibration", "method", "n_cameras", "n_frames", "clicks",
             "2d_px_rms", "2d_px_p95", "2d_px_max", "lost_fraction", "unflagged_gross", "3d_mm_n", "3d_mm_rms",
@@ -110,10 +110,10 @@ def _landmarks_figure(r, out: Path):
 
 
 def _stick_figure(r, out: Path):
-    from kinematics import RIGID_SEGMENTS
+    from kinematics import RIGID_PAIRS
 
     idx = {n: i for i, n in enumerate(r.landmarks)}
-    lines = [(a, b) for _, a, b in RIGID_SEGMENTS] + list(_TRUNK_LINES)
+    lines = [(a, b) for _, a, b in RIGID_PAIRS] + list(_TRUNK_LINES)
     pairs = [(idx[a], idx[b]) for a, b in lines if a in idx and b in idx]
     fig, ax = figure(7.5, 4.0)
     rows = []

@@ -41,11 +41,10 @@ import numpy as np
 from calib import Status, project, read_calibration
 from vision import TrackerSettings, open_frames
 from kinematics import (
-    RIGID_SEGMENTS,
+    RIGID_PAIRS,
     body_com,
     butterworth_smooth,
     gram_smooth,
-    load_segment_table,
     ray_midpoint,
 )
 
@@ -118,7 +117,7 @@ def _segment_sd_mm(points_m, landmarks) -> float:
     """Mean over rigid segments of the standard deviation of their length over the frames, mm (Table 3)."""
     index = {n: i for i, n in enumerate(landmarks)}
     sds = []
-    for _, a, b in RIGID_SEGMENTS:
+    for _, a, b in RIGID_PAIRS:
         if a in index and b in index:
             length = np.linalg.norm(points_m[:, index[a]] - points_m[:, index[b]], axis=-1)
             length = length[np.isfinite(length)]
@@ -155,7 +154,7 @@ def _per_landmark_mm(raw_m, truth) -> np.ndarray:
         return 1000.0 * np.sqrt(np.nanmean(err**2, axis=0))
 
 
-def _paper_processing(tracks, status, cameras, fps, landmarks, sex) -> Reconstruction:
+def _paper_processing(tracks, status, cameras, fps, landmarks, table) -> Reconstruction:
     """Ray midpoint of the first two views that see each point; Gram 3-point (and 5-point) smoothing."""
     C, T, K, _ = tracks.shape
     ok = np.isin(status, (Status.SEEDED, Status.CORRECTED, Status.TRACKED)) & np.isfinite(tracks[..., 0])
@@ -173,7 +172,6 @@ def _paper_processing(tracks, status, cameras, fps, landmarks, sex) -> Reconstru
         warnings.simplefilter("ignore", RuntimeWarning)  # runs shorter than the window stay NaN
         s3 = gram_smooth(raw, fps=fps, window=3, polyorder=1)
         s5 = gram_smooth(raw, fps=fps, window=5, polyorder=2)
-    table = load_segment_table(sex=sex)
     st3 = np.where(done, int(Status.TRACKED), int(Status.MISSING)).astype(np.int8)
     return Reconstruction(
         time_s=np.arange(T) / fps, raw_m=raw, reproj_px=np.full((T, K), np.nan), ray_gap_m=gap,
@@ -197,7 +195,8 @@ def _tracker_baseline(fn, folder, spec, seeds, result, settings) -> RunResult:
             out.append(fn(frames, per_cam[c], K, **kw))
     xy = np.stack([o[0] for o in out])
     st = np.stack([o[1] for o in out]).astype(np.int8)
-    rec = reconstruct(xy, st, result.cameras, fps=spec.fps, landmarks=spec.landmarks, settings=settings)
+    rec = reconstruct(xy, st, result.cameras, fps=spec.fps, landmarks=spec.landmarks, settings=settings,
+                      body=spec.body)
     T = xy.shape[1]
     return RunResult(spec, result.cameras, xy, np.ones((C, T, K)), np.full((C, T, K), np.nan), st, rec, settings, {})
 
@@ -306,7 +305,8 @@ def run_scenario(scenario: Scenario, folder, *, settings: RunSettings | None = N
 
     # the paper's processing of our tracks
     t0 = time.perf_counter()
-    rec_p = _paper_processing(result.tracks_px, result.status2d, result.cameras, spec.fps, lm, settings.sex)
+    rec_p = _paper_processing(result.tracks_px, result.status2d, result.cameras, spec.fps, lm,
+                              result.recon.body.table)
     timings["paper baseline"] = time.perf_counter() - t0
     run_p = RunResult(spec, result.cameras, result.tracks_px, result.score, result.sigma_px, result.status2d, rec_p,
                       settings, {})

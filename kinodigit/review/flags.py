@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from calib import Status
-from kinematics import RIGID_SEGMENTS
+from kinematics import RIGID_PAIRS
 
 from ..trial import TrialError
 
@@ -134,9 +134,10 @@ def read_3d_flags(folder, landmarks, n_frames: int):
             lengths = json.loads(path.read_text(encoding="utf-8")).get("segment_lengths") or {}
         except ValueError as exc:
             raise TrialError(f"{path}: not valid JSON ({exc})") from None
-        ends = {name: (a, b) for name, a, b in RIGID_SEGMENTS}
+        by_name = {name: [a, b] for name, a, b in RIGID_PAIRS}  # a summary from before "landmarks" was written
         for name, entry in lengths.items():
-            for lm in ends.get(name, ()):
-                if lm in index and isinstance(entry, dict):
+            ends = entry.get("landmarks", by_name.get(name, ())) if isinstance(entry, dict) else ()
+            for lm in ends if isinstance(ends, list) else ():
+                if lm in index:
                     segments.setdefault(index[lm], set()).update(int(f) for f in entry.get("flagged_frames", []))
     return gap, {k: sorted(v) for k, v in segments.items()}

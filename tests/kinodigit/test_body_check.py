@@ -10,9 +10,11 @@ import numpy as np
 import pytest
 
 from calib import Status, look_at_camera, project
+from kinematics import BodyModel, map_body
 from kinodigit import rigid_check, segment_lengths
 
 NAMES = ["r_shoulder", "r_elbow", "r_wrist", "r_hand", "l_shoulder"]
+SEGMENTS = map_body(BodyModel(), NAMES).rigid_bounds  # upper arm, forearm, hand, shoulders
 T = 30
 S, E, W, H, L = range(5)
 
@@ -51,13 +53,13 @@ def _tracks():
 
 def test_right_tracks_are_not_flagged():
     _, xy, st = _tracks()
-    assert not rigid_check(xy, st, CAMS, landmarks=NAMES).any()
+    assert not rigid_check(xy, st, CAMS, segments=SEGMENTS).any()
 
 
 def test_a_wrong_camera_is_named_and_the_right_one_is_not():
     X, xy, st = _tracks()
     xy[1, 10:, H] = project(_ghost(X)[10:], CAMS[1])  # camera B's hand follows a chest marker
-    flagged = rigid_check(xy, st, CAMS, landmarks=NAMES)
+    flagged = rigid_check(xy, st, CAMS, segments=SEGMENTS)
     assert flagged[1, 10:, H].all()
     assert not flagged[0].any() and not flagged[1, :10].any() and not flagged[1, :, :H].any()
 
@@ -67,7 +69,7 @@ def test_two_cameras_on_one_wrong_marker_are_both_flagged():
     ghost = _ghost(X)
     for c, cam in enumerate(CAMS):
         xy[c, 12:, H] = project(ghost[12:], cam)
-    flagged = rigid_check(xy, st, CAMS, landmarks=NAMES)
+    flagged = rigid_check(xy, st, CAMS, segments=SEGMENTS)
     assert flagged[:, 12:, H].all() and not flagged[:, :12, H].any()
     assert not flagged[:, :, :H].any()  # the wrist it was measured against keeps its other segment
 
@@ -77,7 +79,7 @@ def test_a_wrong_sample_no_other_camera_sees_is_flagged():
     xy[1, 15:, H] = project(_ghost(X)[15:], CAMS[1])
     xy[0, 15:, H] = np.nan
     st[0, 15:, H] = int(Status.LOST)  # camera A lost the hand: nothing to triangulate it with
-    flagged = rigid_check(xy, st, CAMS, landmarks=NAMES)
+    flagged = rigid_check(xy, st, CAMS, segments=SEGMENTS)
     assert flagged[1, 15:, H].all() and flagged.sum() == T - 15
 
 
@@ -85,7 +87,7 @@ def test_one_marker_with_two_names_flags_both_and_clicks_never():
     X, xy, st = _tracks()
     xy[0, 20:, H] = xy[0, 20:, W] + 0.3  # camera A's hand on the wrist's marker, 0.42 px from it
     st[0, 22, W] = int(Status.CORRECTED)
-    flagged = rigid_check(xy, st, CAMS, landmarks=NAMES)
+    flagged = rigid_check(xy, st, CAMS, segments=SEGMENTS)
     assert flagged[0, 20:, H].all()
     assert flagged[0, 20:22, W].all() and not flagged[0, 22, W] and flagged[0, 23:, W].all()
 
@@ -95,39 +97,53 @@ def test_a_track_that_goes_wrong_stays_wrong_over_untested_frames():
     xy[1, 10:, H] = project(_ghost(X)[10:], CAMS[1])
     xy[:, 14:20, W] = np.nan  # the wrist, the hand's only partner, lost in both cameras
     st[:, 14:20, W] = int(Status.LOST)
-    flagged = rigid_check(xy, st, CAMS, landmarks=NAMES)
+    flagged = rigid_check(xy, st, CAMS, segments=SEGMENTS)
     assert flagged[1, 10:, H].all() and not flagged[0, :, H].any()
 
 
 def test_segment_lengths_come_from_the_clicks():
     X, xy, st = _tracks()
     xy[:, 5:, H] = np.stack([project(_ghost(X)[5:], cam) for cam in CAMS])  # most of the hand's track is wrong
-    seg = segment_lengths(xy, st, CAMS, landmarks=NAMES)
+    seg = segment_lengths(xy, st, CAMS, segments=SEGMENTS)
     length, tol, max_m = seg[(W, H)]
     np.testing.assert_allclose(length, 0.09, atol=1e-6)  # the click frame's distance, exact projections
     assert max_m == 0.28 and tol >= 0.02
     st[:, 0] = int(Status.TRACKED)  # no clicks: the median of the tracks, 1.0 m for a hand, is no hand
-    assert np.isnan(segment_lengths(xy, st, CAMS, landmarks=NAMES)[(W, H)][0])
+    assert np.isnan(segment_lengths(xy, st, CAMS, segments=SEGMENTS)[(W, H)][0])
 
 
 def test_landmarks_without_standard_names_have_nothing_to_check():
     X, xy, st = _tracks()
     xy[1, 10:, H] = project(_ghost(X)[10:], CAMS[1])
-    assert not rigid_check(xy, st, CAMS, landmarks=["a", "b", "c", "d", "e"]).any()
+    body = map_body(BodyModel(), ["a", "b", "c", "d", "e"])
+    assert body.rigid_bounds == [] and any("no rigid pairs" in n for n in body.notes)
+    assert not rigid_check(xy, st, CAMS, segments=body.rigid_bounds).any()
+    assert rigid_check(xy, st, CAMS, segments=SEGMENTS)[1, 10:, H].any()  # the same error, with the body's names
+
+
+def test_a_mapping_gives_other_names_the_same_check():
+    X, xy, st = _tracks()
+    xy[1, 10:, H] = project(_ghost(X)[10:], CAMS[1])
+    names = ["RSHO", "RELB", "RWRI", "RFIN", "LSHO"]
+    body = map_body(BodyModel(landmarks=dict(zip(NAMES, names))), names)
+    assert body.rigid_bounds == SEGMENTS
+    np.testing.assert_array_equal(rigid_check(xy, st, CAMS, segments=body.rigid_bounds),
+                                  rigid_check(xy, st, CAMS, segments=SEGMENTS))
 
 
 @pytest.mark.parametrize("change, match", [
     (lambda a: {**a, "xy_px": a["xy_px"][0]}, r"xy_px: expected shape \(C, T, K, 2\)"),
     (lambda a: {**a, "status": a["status"][:, :5]}, r"status: expected shape \(2, 30, 5\)"),
     (lambda a: {**a, "cameras": a["cameras"][:1]}, "cameras: expected 2"),
-    (lambda a: {**a, "landmarks": NAMES[:3]}, "landmarks: expected 5 names"),
+    (lambda a: {**a, "segments": [(0, 5, 0.3)]}, "segments: expected two different landmark indices below 5"),
+    (lambda a: {**a, "segments": [(0, 1, -0.3)]}, "max_m > 0"),
     (lambda a: {**a, "tol_m": -0.1}, "tol_m: expected a finite number >= 0"),
     (lambda a: {**a, "span_fraction": float("nan")}, "span_fraction: expected a finite number"),
     (lambda a: {**a, "same_px": True}, "same_px: expected a finite number"),
 ])
 def test_bad_input(change, match):
     _, xy, st = _tracks()
-    args = {"xy_px": xy, "status": st, "cameras": CAMS, "landmarks": NAMES}
+    args = {"xy_px": xy, "status": st, "cameras": CAMS, "segments": SEGMENTS}
     a = change(args)
     with pytest.raises(ValueError, match=match):
         rigid_check(a.pop("xy_px"), a.pop("status"), a.pop("cameras"), **a)
@@ -137,6 +153,6 @@ def test_inputs_are_not_changed():
     X, xy, st = _tracks()
     xy[1, 10:, H] = project(_ghost(X)[10:], CAMS[1])
     xy0, st0 = xy.copy(), st.copy()
-    rigid_check(xy, st, CAMS, landmarks=NAMES)
+    rigid_check(xy, st, CAMS, segments=SEGMENTS)
     np.testing.assert_array_equal(xy, xy0)
     np.testing.assert_array_equal(st, st0)

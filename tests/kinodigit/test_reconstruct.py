@@ -74,7 +74,7 @@ def test_covariance_is_carried_to_the_com(scene):
 def test_every_smoother_gives_the_com_of_exact_data(scene, settings):
     cams, X, V, A, px = scene
     rec = _run(scene, px, settings=settings)
-    table = load_segment_table(sex="male", model=settings.segment_model)
+    table = load_segment_table(sex="male", model=settings.segment_model or "deleva")  # None: the default model
     com = body_com(X, LANDMARKS, table)
     # smoothing exact data of a smooth turn moves the CoM by well under a millimetre (measured < 0.3 mm)
     assert np.nanmax(np.linalg.norm(rec.com_m - com, axis=-1)) < 2e-3

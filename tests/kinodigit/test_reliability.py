@@ -47,6 +47,8 @@ class Case:
     command: tuple = ("run",)
     exit: int = 2
     message: str = ""  # regex the message must match (search)
+    renamed: dict | None = None  # exit 0: the undamaged trial's results with these landmark names (old -> new)
+    same: bool = True  # exit 0: the undamaged trial's results (else: complete outputs of their own)
 
 
 def _edit(path: Path, old: str, new: str) -> None:
@@ -127,6 +129,13 @@ def _bad_video(d, mp):
 def _seed_line(line):
     def damage(d, mp):
         _append(d / "seeds.csv", line)
+        return d
+    return damage
+
+
+def _seed_line_to(name, text):
+    def damage(d, mp):
+        _append(d / name, text)
         return d
     return damage
 
@@ -245,6 +254,22 @@ def _full_disk(d, mp):
     return _simulate(d, mp, errno.ENOSPC)
 
 
+#: A lab's own names for two landmarks the segment table needs.
+LAB_NAMES = {"head_vertex": "vertex", "cervicale": "neck"}
+BODY_BLOCK = '\n[body]\nmodel = "deleva"\n[body.landmarks]\nhead_vertex = "vertex"\ncervicale = "neck"\n'
+
+
+def _lab_names(*, block: str = "", then=None):
+    """The trial with :data:`LAB_NAMES` in trial.toml and seeds.csv, ``block`` appended to trial.toml."""
+    def damage(d, mp):
+        for old, new in LAB_NAMES.items():
+            _edit(d / "trial.toml", f'"{old}"', f'"{new}"')
+            (d / "seeds.csv").write_text((d / "seeds.csv").read_text().replace(f",{old},", f",{new},"))
+        _append(d / "trial.toml", block)
+        return then(d, mp) if then is not None else d
+    return damage
+
+
 CASES = (
     # frames
     Case("truncated-png", "a truncated PNG", _truncate, exit=3,
@@ -327,6 +352,35 @@ CASES = (
          message=r"TRIAL/out: Permission denied \(make the folder writable"),
     Case("full-disk", "a full disk (simulated)", _full_disk,
          message=r"TRIAL/out: No space left on device \(free some space"),
+    # landmark names and the body model (trial.toml [body])
+    Case("names-unmapped", "landmarks named by the lab (vertex, neck), no [body] table", _lab_names(), exit=0,
+         message=r"note: TRIAL/trial\.toml: no centre of mass: the deleva segment table needs head_vertex, "
+                 r"cervicale, .*add to \[body\.landmarks\] in trial\.toml: head_vertex = \"vertex\"; "
+                 r"cervicale = \"neck\""),
+    Case("names-mapped", "landmarks named by the lab, mapped in [body.landmarks]", _lab_names(block=BODY_BLOCK),
+         exit=0, renamed=LAB_NAMES),
+    Case("names-outside", "lab names, and a seed outside the image", _lab_names(then=_seed_line("A,1,chin,500.0,20.0")),
+         exit=3, message=r"seeds\.csv: line 44: camera 'A', frame 1, landmark 'chin': seed skipped"),
+    Case("body-none", "a subject that is not a person ([body] model = \"none\")",
+         _seed_line_to("trial.toml", '[body]\nmodel = "none"'), exit=0, same=False),
+    Case("body-model", "an unknown body model", _seed_line_to("trial.toml", '[body]\nmodel = "giraffe"'),
+         message=r"trial\.toml: line 3[0-9]: \[body\] model: expected one of deleva, dempster, none, got 'giraffe'"),
+    Case("body-sex", "an unknown sex", _seed_line_to("trial.toml", '[body]\nsex = "f"'),
+         message=r"trial\.toml: line 3[0-9]: \[body\] sex: expected 'male' or 'female', got 'f'"),
+    Case("body-model-name", "a mapping from a name the body model does not have",
+         _lab_names(block='[body.landmarks]\nhead_vertx = "vertex"'),
+         message=r"trial\.toml: line 3[0-9]: \[body\.landmarks\] head_vertx: 'head_vertx' is not a landmark of the "
+                 r"body model .*did you mean head_vertex\?"),
+    Case("body-trial-name", "a mapping to a name the trial lacks",
+         _lab_names(block='[body.landmarks]\nhead_vertex = "vertx"'),
+         message=r"trial\.toml: line 3[0-9]: \[body\.landmarks\] head_vertex: 'vertx' is not among the trial's "
+                 r"landmarks"),
+    Case("body-twice", "two model landmarks mapped to one of the trial's",
+         _lab_names(block='[body.landmarks]\nhead_vertex = "vertex"\ncervicale = "vertex"'),
+         message=r"trial\.toml: line 3[0-9]: \[body\.landmarks\] cervicale: .*both map to 'vertex'"),
+    Case("release-landmark", "a release landmark the trial lacks", lambda d, mp: d,
+         ("run", "--release-landmark", "r_ball"),
+         message=r"TRIAL/trial\.toml: release landmark 'r_ball' is not among the trial's landmarks"),
 )
 
 
@@ -353,11 +407,12 @@ def _run(argv):
 
 
 def _message(stderr: str) -> str:
-    """The line a user reads first: the error, or the first skipped input."""
-    for line in stderr.splitlines():
+    """The line a user reads first: the error, or the first skipped input, or else the first note."""
+    lines = stderr.splitlines()
+    for line in lines:
         if line.startswith(("kinodigit: error: ", "kinodigit: skipped: ")):
             return line
-    return ""
+    return next((line for line in lines if line.startswith("kinodigit: note: ")), "")
 
 
 def _run_case(case: Case, tiny, tmp_path, monkeypatch):
@@ -383,16 +438,28 @@ def test_bad_input(case, tiny, tmp_path, monkeypatch):
     elif case.exit == 3:
         assert re.search(case.message, msg), msg
         assert all((out / n).stat().st_size > 0 for n in OUTPUTS)  # finished: every output complete
+    elif case.message or not case.same:  # finished, with a note of what it could not do
+        assert re.search(case.message, msg), msg
+        assert all((out / n).stat().st_size > 0 for n in OUTPUTS)
     elif case.command[0] == "run":
         assert msg == ""
         for name, data in ref.items():  # read correctly: the undamaged trial's results, byte for byte
+            for old, new in (case.renamed or {}).items():  # (under the trial's own names)
+                data = data.replace(f",{old},".encode(), f",{new},".encode())
             assert (out / name).read_bytes() == data, name
 
 
 def _table(rows) -> str:
     lines = ["| # | bad input | command | exit | what the user reads | test |", "|---|---|---|---|---|---|"]
     for n, (case, msg) in enumerate(rows, start=1):
-        shown = msg.replace("|", "\\|") if msg else "(nothing: read correctly, same results as the undamaged trial)"
+        if msg:
+            shown = msg.replace("|", "\\|")
+        elif not case.same:
+            shown = "(nothing: finished, every output written)"
+        elif case.renamed:
+            shown = "(nothing: read correctly, the undamaged trial's results under the trial's names)"
+        else:
+            shown = "(nothing: read correctly, same results as the undamaged trial)"
         cmd = "kinodigit " + " ".join((case.command[0], "TRIAL", *case.command[1:]))
         lines.append(f"| {n} | {case.what} | `{cmd}` | {case.exit} | `{shown}` | `test_bad_input[{case.id}]` |")
     return "\n".join(lines)

@@ -221,7 +221,12 @@ def test_3d_flags_are_read_from_the_last_run(tmp_path):
         {"segment_lengths": {"r_forearm": {"median_m": 0.3, "flagged_frames": [2]}}}))
     gap, seg = read_3d_flags(tmp_path, ("r_elbow", "r_wrist"), 3)
     assert_allclose(gap, [[0.001, np.nan], [0.05, np.nan], [np.nan, np.nan]])  # exact: the file's values
-    assert seg == {0: [2], 1: [2]}  # both ends of the forearm
+    assert seg == {0: [2], 1: [2]}  # both ends of the forearm (a summary that does not name them: the model's names)
+    rows = ["frame,landmark,ray_gap_m", "0,ELB,0.001", "1,ELB,0.05", "2,WRI,"]
+    (tmp_path / "out" / "points3d.csv").write_text("\n".join(rows) + "\n")
+    (tmp_path / "out" / "summary.json").write_text(json.dumps(
+        {"segment_lengths": {"r_forearm": {"landmarks": ["WRI", "ELB"], "median_m": 0.3, "flagged_frames": [1]}}}))
+    assert read_3d_flags(tmp_path, ("ELB", "WRI"), 3)[1] == {0: [1], 1: [1]}  # the trial's own names
     (tmp_path / "out" / "points3d.csv").write_text("frame,landmark,ray_gap_m\n0,nose,0.1\n")
     with pytest.raises(TrialError, match=r"points3d.csv: line 2: expected frame, landmark and ray_gap_m"):
         read_3d_flags(tmp_path, ("r_elbow", "r_wrist"), 3)

@@ -113,3 +113,34 @@ def test_bad_seeds(tmp_path, text, match):
     with pytest.raises(TrialError, match=match) as info:
         read_seeds(tmp_path, SPEC)
     assert "seeds.csv" in str(info.value)
+
+
+def test_a_body_table_round_trips_and_the_default_writes_none(tmp_path):
+    from kinematics import BodyModel
+
+    write_trial(tmp_path, SPEC)
+    assert "[body" not in (tmp_path / "trial.toml").read_text()  # the default model: no table
+    spec = TrialSpec(SPEC.name, SPEC.fps, ("RWRA", "l_wrist", "vertex"), SPEC.cameras,
+                     BodyModel(model="dempster", sex="female", landmarks={"r_wrist": "RWRA", "head_vertex": "vertex"}))
+    write_trial(tmp_path, spec)
+    assert read_trial(tmp_path) == spec
+    none = TrialSpec(SPEC.name, SPEC.fps, ("nose", "tail"), SPEC.cameras, BodyModel(model="none"))
+    write_trial(tmp_path, none)
+    assert read_trial(tmp_path) == none and 'model = "none"' in (tmp_path / "trial.toml").read_text()
+
+
+@pytest.mark.parametrize("block, match", [
+    ('[body]\nmodel = "giraffe"\n', r"trial\.toml: line 9: \[body\] model: expected one of deleva, dempster, none"),
+    ('[body]\ncolour = "red"\n', r"trial\.toml: line 9: \[body\] colour: unknown key"),
+    ('[body]\nlandmarks = 3\n', r"trial\.toml: \[body\] landmarks: expected a table of model name = trial name"),
+    ('[body.landmarks]\nr_wrist = "a"\nchin = "c"\n', r"line 10: \[body\.landmarks\] chin: 'c' is not among the "
+                                                       r"trial's landmarks \(expected one of a, b\)"),
+    ('[body]\nlandmarks = { r_wrist = "a", l_wrist = "a" }\n', r"line 9: \[body\.landmarks\] l_wrist: r_wrist and "
+                                                              r"l_wrist both map to 'a'"),
+    ('[body]\nmodel = "none"\n[body.landmarks]\nr_wrist = "a"\n', r"line 11: \[body\.landmarks\] r_wrist: model = "
+                                                                 r"\"none\" assumes no anatomy"),
+])
+def test_bad_body_tables_name_their_line(tmp_path, block, match):
+    (tmp_path / "trial.toml").write_text(TRIAL_OK + block)
+    with pytest.raises(TrialError, match=match):
+        read_trial(tmp_path)

@@ -54,6 +54,8 @@ import math
 
 import numpy as np
 
+from kinematics import MODEL_LANDMARKS
+
 __all__ = [
     "LANDMARKS",
     "BODY_HEIGHT_M",
@@ -67,32 +69,8 @@ __all__ = [
     "foot_support",
 ]
 
-#: The 23 landmark names, in the order of ``docs/landmarks.md`` (the K axis).
-LANDMARKS: tuple[str, ...] = (
-    "head_vertex",
-    "chin",
-    "cervicale",
-    "suprasternale",
-    "navel",
-    "r_shoulder",
-    "l_shoulder",
-    "r_elbow",
-    "l_elbow",
-    "r_wrist",
-    "l_wrist",
-    "r_hand",
-    "l_hand",
-    "r_hip",
-    "l_hip",
-    "r_knee",
-    "l_knee",
-    "r_ankle",
-    "l_ankle",
-    "r_heel",
-    "l_heel",
-    "r_toe",
-    "l_toe",
-)
+#: The 23 landmark names of the body model (``kinematics.MODEL_LANDMARKS``, ``docs/landmarks.md``): the K axis.
+LANDMARKS: tuple[str, ...] = MODEL_LANDMARKS
 _IDX = {name: k for k, name in enumerate(LANDMARKS)}
 
 #: Standing height of the athlete (m).

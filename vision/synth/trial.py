@@ -144,13 +144,13 @@ def _fmt(v: float, digits: int) -> str:
     return f"{v:.{digits}f}" if np.isfinite(v) else ""
 
 
-def _truth_csvs(trial_names, t, pos, vel, acc, pts2d, visible, exposure, cp_names, cp, cp_px):
-    K = len(LANDMARKS)
+def _truth_csvs(trial_names, landmarks, t, pos, vel, acc, pts2d, visible, exposure, cp_names, cp, cp_px):
+    K = len(landmarks)
     lines = ["frame,time_s,landmark,x_m,y_m,z_m,vx_m_s,vy_m_s,vz_m_s,ax_m_s2,ay_m_s2,az_m_s2"]
     for f in range(len(t)):
         for k in range(K):
             vals = [*pos[f, k], *vel[f, k], *acc[f, k]]
-            lines.append(f"{f},{_fmt(t[f], 9)},{LANDMARKS[k]}," + ",".join(_fmt(v, 9) for v in vals))
+            lines.append(f"{f},{_fmt(t[f], 9)},{landmarks[k]}," + ",".join(_fmt(v, 9) for v in vals))
     points3d = "\n".join(lines) + "\n"
     lines = ["camera,frame,landmark,x_px,y_px,visible,exposure"]
     for c, name in enumerate(trial_names):
@@ -158,7 +158,7 @@ def _truth_csvs(trial_names, t, pos, vel, acc, pts2d, visible, exposure, cp_name
             for k in range(K):
                 x, y = pts2d[c, f, k]
                 lines.append(
-                    f"{name},{f},{LANDMARKS[k]},{_fmt(x, 6)},{_fmt(y, 6)},"
+                    f"{name},{f},{landmarks[k]},{_fmt(x, 6)},{_fmt(y, 6)},"
                     f"{int(visible[c, f, k])},{_fmt(exposure[c, f, k], 4)}"
                 )
     points2d = "\n".join(lines) + "\n"
@@ -217,7 +217,8 @@ def simulated_calibration_clicks(cameras, settings: SynthSettings, control_px: n
     return control, rim
 
 
-def render_synthetic_trial(out_dir, settings: SynthSettings | None = None, *, progress=None) -> SynthTrial:
+def render_synthetic_trial(out_dir, settings: SynthSettings | None = None, *, progress=None,
+                           landmark_names=None) -> SynthTrial:
     """Render a synthetic trial and write its frames and ground truth.
 
     Parameters
@@ -232,6 +233,10 @@ def render_synthetic_trial(out_dir, settings: SynthSettings | None = None, *, pr
     progress : callable, optional
         Called as ``progress(n)`` after each frame (all cameras) with the
         number of frames done so far, ``1 .. n_frames``.
+    landmark_names : sequence of str, optional
+        The names the truth files give the athlete's landmarks, one per
+        entry of :data:`LANDMARKS` in that order (default: those names), as a
+        lab's own marker set would name them.
 
     Returns
     -------
@@ -259,6 +264,11 @@ def render_synthetic_trial(out_dir, settings: SynthSettings | None = None, *, pr
         raise TypeError(f"out_dir: expected a path, got {type(out_dir).__name__}") from None
     if out.exists() and not out.is_dir():
         raise ValueError(f"out_dir: {out} exists and is not a folder")
+    landmarks = LANDMARKS if landmark_names is None else tuple(landmark_names)
+    if len(landmarks) != len(LANDMARKS) or not all(isinstance(n, str) and n for n in landmarks) \
+            or len(set(landmarks)) != len(landmarks):
+        raise ValueError(f"landmark_names: expected {len(LANDMARKS)} different non-empty names, one per landmark of "
+                         f"the athlete (in the order of LANDMARKS), got {landmark_names!r}")
     s = settings
     cameras = build_cameras(s)
     names = tuple(c.name for c in cameras)
@@ -317,7 +327,7 @@ def render_synthetic_trial(out_dir, settings: SynthSettings | None = None, *, pr
         visible=visible,
         exposure=exposure,
         marker_radius_px=radii,
-        landmarks=np.array(LANDMARKS),
+        landmarks=np.array(landmarks),
         cameras=np.array(names),
         control_points_m=cp,
         control_points_px=cp_px,
@@ -326,7 +336,7 @@ def render_synthetic_trial(out_dir, settings: SynthSettings | None = None, *, pr
         fps=np.float64(s.fps),
     )
     atomic_write_bytes(out / "truth" / "truth.npz", buf.getvalue())
-    csvs = _truth_csvs(names, t, pos, vel, acc, pts2d, visible, exposure, cp_names, cp, cp_px)
+    csvs = _truth_csvs(names, landmarks, t, pos, vel, acc, pts2d, visible, exposure, cp_names, cp, cp_px)
     for fname, text in csvs.items():
         atomic_write_text(out / "truth" / fname, text)
     truth_files = ("truth/truth.npz",) + tuple(f"truth/{n}" for n in csvs)
@@ -339,7 +349,7 @@ def render_synthetic_trial(out_dir, settings: SynthSettings | None = None, *, pr
         out_dir=out,
         settings=s,
         cameras=cameras,
-        landmarks=LANDMARKS,
+        landmarks=landmarks,
         fps=s.fps,
         n_frames=T,
         image_size=s.image_size,

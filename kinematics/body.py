@@ -1,8 +1,25 @@
-"""Body-segment tables and segment and whole-body centres of mass.
+"""The body model: its landmarks, a trial's names for them, segment tables, centres of mass, rigid pairs.
+
+Everything kinodigit knows about anatomy is here, once:
+
+* :data:`MODEL_LANDMARKS`, the 23 landmarks of the body model
+  (``docs/landmarks.md``), which the synthetic athlete renders;
+* :class:`BodyModel`, what ``trial.toml``'s ``[body]`` table says about the
+  subject: the segment table (``"deleva"``, ``"dempster"``, or ``"none"`` for
+  a subject that is not a person), the sex, and the trial's own name for each
+  model landmark it names differently (``[body.landmarks]``);
+* :func:`map_body`, the model resolved against a trial's landmark list
+  (:class:`BodyMap`): the segment table in the trial's names, what is missing
+  for it and the lines of ``[body.landmarks]`` that would add it, the rigid
+  pairs in the trial's indices, the joint angles;
+* the body-segment tables (de Leva 1996, Dempster via Winter) and the
+  segment and whole-body centres of mass;
+* :data:`RIGID_PAIRS`, the landmark pairs on one rigid segment, with the
+  largest distance a body allows (:data:`RIGID_MAX_LENGTH_M`).
 
 The default table (``kinematics/data/deleva1996.csv``) is de Leva's (1996)
 adjusted Zatsiorsky-Seluyanov parameters for the 14-segment model whose
-endpoints are this project's landmarks (``docs/landmarks.md``):
+endpoints are the model's landmarks:
 
 * ``head``: ``head_vertex`` -> ``cervicale`` (VERT-CERV)
 * ``trunk``: ``cervicale`` -> MIDH = ``r_hip+l_hip`` (CERV-MIDH)
@@ -31,6 +48,12 @@ same functions applied to landmark velocities or accelerations return the
 centre-of-mass velocity or acceleration; with finite differences this holds
 sample by sample (``body_com(central_difference(x)) ==
 central_difference(body_com(x))`` up to rounding).
+
+Heel to toe is not a rigid pair: the toe tip lies beyond the
+metatarsophalangeal joint, which bends by tens of degrees at push-off. In
+the synthetic athlete, whose foot turns about the ball, the heel-toe distance
+changes by 1.4 and 4.1 % (left, right) over the default trial, while every
+pair of :data:`RIGID_PAIRS` keeps its length exactly (``docs/landmarks.md``).
 """
 
 from __future__ import annotations
@@ -40,15 +63,91 @@ import io
 import math
 import numbers
 import os
-from dataclasses import dataclass
+import difflib
+import re
+from dataclasses import dataclass, field
 from importlib import resources
 from typing import Mapping
 
 import numpy as np
 
-__all__ = ["Segment", "SegmentTable", "SEGMENT_MODELS", "load_segment_table", "segment_com", "body_com", "com_weights"]
+__all__ = [
+    "BODY_MODELS",
+    "JOINT_ANGLES",
+    "MODEL_LANDMARKS",
+    "RIGID_MAX_LENGTH_M",
+    "RIGID_PAIRS",
+    "BodyMap",
+    "BodyModel",
+    "Segment",
+    "SegmentTable",
+    "SEGMENT_MODELS",
+    "body_com",
+    "com_weights",
+    "load_segment_table",
+    "map_body",
+    "segment_com",
+]
 
 SEGMENT_MODELS = {"deleva": "deleva1996.csv", "dempster": "dempster_winter.csv"}
+
+#: Values of ``[body] model``: a segment table, or ``"none"`` for a subject that is not a person.
+BODY_MODELS = (*SEGMENT_MODELS, "none")
+
+#: The body model's landmarks (``docs/landmarks.md``), in the synthetic athlete's order.
+MODEL_LANDMARKS = (
+    "head_vertex", "chin", "cervicale", "suprasternale", "navel",
+    "r_shoulder", "l_shoulder", "r_elbow", "l_elbow", "r_wrist", "l_wrist", "r_hand", "l_hand",
+    "r_hip", "l_hip", "r_knee", "l_knee", "r_ankle", "l_ankle", "r_heel", "l_heel", "r_toe", "l_toe",
+)
+
+#: Landmark pairs on one rigid segment, named: the two ends of a long bone (upper arm, forearm,
+#: thigh, shank), wrist and hand (the hand as one segment), ankle and heel (the rear foot), the
+#: head's two points, the hip joint centres (pelvis), the shoulders and the suprasternale (the
+#: shoulder girdle, through the clavicles), and the cervicale, suprasternale and navel (the thorax).
+#: Pairs that a joint bends (elbow to hand, heel to toe, head to neck) are not listed.
+RIGID_PAIRS = (
+    ("head", "head_vertex", "chin"),
+    ("r_upper_arm", "r_shoulder", "r_elbow"), ("l_upper_arm", "l_shoulder", "l_elbow"),
+    ("r_forearm", "r_elbow", "r_wrist"), ("l_forearm", "l_elbow", "l_wrist"),
+    ("r_hand", "r_wrist", "r_hand"), ("l_hand", "l_wrist", "l_hand"),
+    ("r_thigh", "r_hip", "r_knee"), ("l_thigh", "l_hip", "l_knee"),
+    ("r_shank", "r_knee", "r_ankle"), ("l_shank", "l_knee", "l_ankle"),
+    ("r_rearfoot", "r_ankle", "r_heel"), ("l_rearfoot", "l_ankle", "l_heel"),
+    ("pelvis", "r_hip", "l_hip"),
+    ("shoulders", "r_shoulder", "l_shoulder"),
+    ("r_clavicle", "suprasternale", "r_shoulder"), ("l_clavicle", "suprasternale", "l_shoulder"),
+    ("upper_thorax", "cervicale", "suprasternale"), ("front_trunk", "suprasternale", "navel"),
+    ("back_trunk", "cervicale", "navel"),
+)
+
+#: The largest distance (m) a body allows between the two landmarks of each rigid pair: the
+#: segment's length as a fraction of standing height (Drillis & Contini 1966, as tabled in Winter
+#: 2009, Fig. 4.1; the trunk pairs from the heights of the shoulder, the suprasternale and the navel)
+#: for a 2.10 m athlete, times 1.25 for markers placed off the joint centres and for soft tissue.
+RIGID_MAX_LENGTH_M = {
+    "head": 0.34,  # head height 0.130 H
+    "r_upper_arm": 0.49, "l_upper_arm": 0.49,  # upper arm 0.186 H
+    "r_forearm": 0.38, "l_forearm": 0.38,  # forearm 0.146 H
+    "r_hand": 0.28, "l_hand": 0.28,  # hand 0.108 H (to the fingertip)
+    "r_thigh": 0.64, "l_thigh": 0.64,  # thigh 0.245 H
+    "r_shank": 0.65, "l_shank": 0.65,  # shank 0.246 H
+    "r_rearfoot": 0.40, "l_rearfoot": 0.40,  # foot length 0.152 H
+    "pelvis": 0.50,  # hip width 0.191 H
+    "shoulders": 0.68,  # shoulder width 0.259 H
+    "r_clavicle": 0.34, "l_clavicle": 0.34,  # half of it
+    "upper_thorax": 0.34,  # chest depth, less than half the shoulder width
+    "front_trunk": 0.66, "back_trunk": 0.74,  # 0.25 H and 0.28 H of trunk
+}
+
+#: Joint angles (180 degrees = straight) computed where a trial has their landmarks:
+#: (column of ``kinematics.csv``, proximal landmark, vertex, distal landmark), in model names.
+JOINT_ANGLES = (
+    ("r_elbow_deg", "r_shoulder", "r_elbow", "r_wrist"),
+    ("l_elbow_deg", "l_shoulder", "l_elbow", "l_wrist"),
+    ("r_knee_deg", "r_hip", "r_knee", "r_ankle"),
+    ("l_knee_deg", "l_hip", "l_knee", "l_ankle"),
+)
 
 _COLUMNS = (
     "segment",
@@ -448,3 +547,273 @@ def com_weights(landmarks, table: SegmentTable) -> np.ndarray:
         for i in ix:
             w[i] += m[s] * c / len(ix)
     return w
+
+
+# --- the subject of a trial and the trial's names for the model's landmarks --------------------------------
+
+_SIDE_WORDS = {"r": "r", "l": "l", "right": "r", "left": "l", "rt": "r", "lt": "l"}
+
+#: Other names labs give the model's landmarks (lower case, letters and digits only; ``{s}`` is the
+#: side, ``r`` or ``l``): Plug-in Gait, Qualisys, OpenPose/COCO and plain-English spellings. Used only
+#: to suggest ``[body.landmarks]`` lines, never to map anything unasked.
+_SYNONYMS = {
+    "head_vertex": ("headvertex", "vertex", "vert", "head", "headtop", "tophead", "top", "crown", "htop"),
+    "chin": ("chin", "menton", "jaw"),
+    "cervicale": ("cervicale", "c7", "neck", "cerv", "nape"),
+    "suprasternale": ("suprasternale", "supr", "sternum", "clav", "jugular", "jugularnotch", "sternalnotch"),
+    "navel": ("navel", "omph", "umbilicus", "belly", "umb"),
+    "shoulder": ("{s}shoulder", "{s}sho", "{s}sjc", "{s}shoulderjc", "{s}acromion"),
+    "elbow": ("{s}elbow", "{s}elb", "{s}ejc", "{s}elbowjc"),
+    "wrist": ("{s}wrist", "{s}wri", "{s}wjc", "{s}wristjc"),
+    "hand": ("{s}hand", "{s}fin", "{s}met3", "{s}mcp3", "{s}knuckle"),
+    "hip": ("{s}hip", "{s}hjc", "{s}hipjc"),
+    "knee": ("{s}knee", "{s}kne", "{s}kjc", "{s}kneejc"),
+    "ankle": ("{s}ankle", "{s}ank", "{s}ajc", "{s}anklejc", "{s}malleolus"),
+    "heel": ("{s}heel", "{s}hee", "{s}calcaneus", "{s}cal"),
+    "toe": ("{s}toe", "{s}ttip", "{s}toetip", "{s}bigtoe"),
+}
+
+
+def _synonyms(model_name: str) -> set[str]:
+    side, _, part = model_name.partition("_")
+    if side in ("r", "l") and part in _SYNONYMS:
+        return {v.format(s=side) for v in _SYNONYMS[part]}
+    return set(_SYNONYMS.get(model_name, (model_name.replace("_", ""),)))
+
+
+def _spellings(trial_name: str) -> set[str]:
+    """A trial's landmark name in the forms :data:`_SYNONYMS` uses: ``RShoulder``, ``shoulder_R`` -> ``rshoulder``."""
+    tokens = [t.lower() for t in re.findall(r"[A-Z]+(?![a-z])|[A-Z]?[a-z]+|\d+", trial_name)]
+    if not tokens:
+        return set()
+    out = {"".join(tokens)}
+    if tokens[0] in _SIDE_WORDS:
+        out.add(_SIDE_WORDS[tokens[0]] + "".join(tokens[1:]))
+    if tokens[-1] in _SIDE_WORDS and len(tokens) > 1:
+        out.add(_SIDE_WORDS[tokens[-1]] + "".join(tokens[:-1]))
+    return out
+
+
+def _check_name(value, what: str) -> str:
+    if not isinstance(value, str) or not value.strip():
+        raise ValueError(f"{what}: expected a non-empty landmark name, got {value!r}")
+    return value.strip()
+
+
+@dataclass(frozen=True)
+class BodyModel:
+    """Who was filmed, as ``trial.toml``'s ``[body]`` table says.
+
+    Parameters
+    ----------
+    model : {"deleva", "dempster", "none"}
+        The body-segment table (:data:`SEGMENT_MODELS`), or ``"none"``: the
+        subject is not a person (an animal, an implement, a ball), and no
+        anatomy is assumed anywhere (no centre of mass, no rigid pairs, no
+        joint angles).
+    sex : {"male", "female"}
+        Which columns of the table (Dempster's two are equal).
+    landmarks : mapping of str to str, or tuple of (str, str)
+        Model landmark name (:data:`MODEL_LANDMARKS`) -> the trial's name for
+        it, for the landmarks the trial names differently. Model names the
+        trial uses as they are need no entry. Kept as a tuple of pairs.
+
+    Raises
+    ------
+    ValueError
+        An unknown model or sex, a key that is not a model landmark, a name
+        given twice, or a mapping with ``model="none"``.
+
+    Examples
+    --------
+    >>> BodyModel(landmarks={"head_vertex": "vertex"}).landmarks
+    (('head_vertex', 'vertex'),)
+    >>> BodyModel(model="giraffe")
+    Traceback (most recent call last):
+    ...
+    ValueError: model: expected one of deleva, dempster, none, got 'giraffe'
+    """
+
+    model: str = "deleva"
+    sex: str = "male"
+    landmarks: tuple[tuple[str, str], ...] = field(default=())
+
+    def __post_init__(self):
+        if self.model not in BODY_MODELS:
+            raise ValueError(f"model: expected one of {', '.join(BODY_MODELS)}, got {self.model!r}")
+        if self.sex not in _SEXES:
+            raise ValueError(f"sex: expected 'male' or 'female', got {self.sex!r}")
+        pairs = self.landmarks
+        if isinstance(pairs, Mapping):
+            pairs = tuple(pairs.items())
+        try:
+            pairs = tuple((k, v) for k, v in pairs)
+        except (TypeError, ValueError):
+            raise TypeError(f"landmarks: expected a mapping of model landmark names to the trial's names, "
+                            f"got {self.landmarks!r}") from None
+        seen_keys, seen_values = set(), {}
+        for key, value in pairs:
+            if key not in MODEL_LANDMARKS:
+                close = difflib.get_close_matches(str(key), MODEL_LANDMARKS, n=1)
+                hint = f"; did you mean {close[0]}?" if close else ""
+                raise ValueError(f"landmarks: {key!r} is not a landmark of the body model (expected one of "
+                                 f"{', '.join(MODEL_LANDMARKS)}{hint})")
+            value = _check_name(value, f"landmarks: {key}")
+            if key in seen_keys:
+                raise ValueError(f"landmarks: {key} is given twice")
+            if value in seen_values:
+                raise ValueError(f"landmarks: {seen_values[value]} and {key} both map to {value!r} "
+                                 "(expected one model landmark per trial landmark)")
+            seen_keys.add(key)
+            seen_values[value] = key
+        if pairs and self.model == "none":
+            raise ValueError('landmarks: model = "none" assumes no anatomy, so it takes no landmark mapping '
+                             "(remove the [body.landmarks] lines or name a segment table)")
+        object.__setattr__(self, "landmarks", tuple((k, v.strip()) for k, v in pairs))
+
+    @property
+    def mapping(self) -> dict[str, str]:
+        """Model landmark name -> trial name, for the names given (a new dict)."""
+        return dict(self.landmarks)
+
+
+@dataclass(frozen=True)
+class BodyMap:
+    """A :class:`BodyModel` resolved against a trial's landmark list (made by :func:`map_body`).
+
+    Attributes
+    ----------
+    body : BodyModel
+    landmarks : tuple of str
+        The trial's landmark names (the ``K`` axis).
+    index : dict of str to int
+        Model landmark name -> its index in ``landmarks``, for the model
+        landmarks the trial has (empty for ``model="none"``).
+    table : SegmentTable or None
+        The segment table in the trial's names; None for ``model="none"`` or
+        when a landmark it needs is missing.
+    missing : tuple of str
+        Model landmarks the segment table needs that the trial lacks.
+    suggestions : tuple of str
+        For each of ``missing``, the ``[body.landmarks]`` line that would
+        add it: ``head_vertex = "vertex"`` where one of the trial's names is
+        a known spelling of it, else ``head_vertex = "..."``.
+    rigid_pairs : tuple of (str, int, int, float)
+        ``(name, a, b, max_m)``: the rigid pairs (:data:`RIGID_PAIRS`) whose
+        two landmarks the trial has, as indices into ``landmarks``, with
+        :data:`RIGID_MAX_LENGTH_M`.
+    joint_angles : tuple of (str, int, int, int)
+        ``(column, a, vertex, c)`` of :data:`JOINT_ANGLES` the trial has.
+    notes : tuple of str
+        What is left out and why, one sentence each.
+    """
+
+    body: BodyModel
+    landmarks: tuple[str, ...]
+    index: dict
+    table: SegmentTable | None
+    missing: tuple[str, ...]
+    suggestions: tuple[str, ...]
+    rigid_pairs: tuple[tuple[str, int, int, float], ...]
+    joint_angles: tuple[tuple[str, int, int, int], ...]
+    notes: tuple[str, ...]
+
+    @property
+    def rigid_bounds(self) -> list[tuple[int, int, float]]:
+        """``[(a, b, max_m), ...]`` of :attr:`rigid_pairs`, for the trackers and the body check (a new list)."""
+        return [(a, b, m) for _, a, b, m in self.rigid_pairs]
+
+    def summary(self) -> dict:
+        """The ``body`` entry of ``summary.json``: model, mapping, what is missing and the rigid pairs in force."""
+        names = self.landmarks
+        return {
+            "model": self.body.model,
+            "sex": self.body.sex if self.body.model != "none" else None,
+            "landmarks": {m: names[k] for m, k in self.index.items() if names[k] != m},
+            "centre_of_mass": self.table is not None,
+            "missing": list(self.missing),
+            "add_to_body_landmarks": list(self.suggestions),
+            "rigid_pairs": [{"segment": n, "landmarks": [names[a], names[b]], "max_m": m}
+                            for n, a, b, m in self.rigid_pairs],
+            "notes": list(self.notes),
+        }
+
+
+def _suggestion(model_name: str, candidates: list[str]) -> str:
+    want = _synonyms(model_name)
+    hits = [n for n in candidates if _spellings(n) & want]
+    return f'{model_name} = "{hits[0]}"' if len(hits) == 1 else f'{model_name} = "..."'
+
+
+def map_body(body: BodyModel, landmarks) -> BodyMap:
+    """Resolve a body model against a trial's landmark names.
+
+    Parameters
+    ----------
+    body : BodyModel
+    landmarks : sequence of str, length K
+        The trial's landmark names.
+
+    Returns
+    -------
+    BodyMap
+
+    Raises
+    ------
+    ValueError
+        A mapped name that is not among ``landmarks``, or a trial name that
+        two model landmarks would share (one as it is, one mapped).
+
+    Examples
+    --------
+    >>> bm = map_body(BodyModel(), ["vertex", "chin", "r_elbow", "r_wrist"])
+    >>> bm.table is None, bm.missing[:2], bm.suggestions[0]
+    (True, ('head_vertex', 'cervicale'), 'head_vertex = "vertex"')
+    >>> [(n, a, b) for n, a, b, _ in bm.rigid_pairs]
+    [('r_forearm', 2, 3)]
+    >>> bm = map_body(BodyModel(landmarks={"head_vertex": "vertex"}), ["vertex", "chin"])
+    >>> bm.index, [(n, a, b) for n, a, b, _ in bm.rigid_pairs]
+    ({'head_vertex': 0, 'chin': 1}, [('head', 0, 1)])
+    """
+    if not isinstance(body, BodyModel):
+        raise TypeError(f"body: expected a BodyModel, got {type(body).__name__}")
+    if isinstance(landmarks, str):
+        raise TypeError("landmarks: expected a sequence of landmark names, got a str")
+    names = tuple(str(n) for n in landmarks)
+    position = {n: k for k, n in enumerate(names)}
+    if body.model == "none":
+        return BodyMap(body, names, {}, None, (), (), (), (),
+                       ('model = "none": no anatomy assumed (no centre of mass, joint angles or rigid pairs)',))
+    mapping = body.mapping
+    for model_name, trial_name in mapping.items():
+        if trial_name not in position:
+            raise ValueError(f"landmarks: {model_name} = {trial_name!r}: {trial_name!r} is not among the trial's "
+                             f"landmarks (expected one of {', '.join(names)})")
+    index, owner = {}, {}
+    for model_name in MODEL_LANDMARKS:
+        trial_name = mapping.get(model_name, model_name)
+        if trial_name in position:
+            if trial_name in owner:
+                raise ValueError(f"landmarks: {owner[trial_name]} and {model_name} would both be the trial's "
+                                 f"{trial_name!r} (map one of them to another name)")
+            owner[trial_name] = model_name
+            index[model_name] = position[trial_name]
+    full = load_segment_table(sex=body.sex, model=body.model)
+    missing = tuple(n for n in full.landmarks if n not in index)
+    table = full.with_landmark_names({m: names[k] for m, k in index.items()}) if not missing else None
+    unused = [n for n in names if n not in owner]
+    suggestions = tuple(_suggestion(m, unused) for m in missing)
+    rigid = tuple((seg, index[a], index[b], RIGID_MAX_LENGTH_M[seg]) for seg, a, b in RIGID_PAIRS
+                  if a in index and b in index)
+    angles = tuple((col, index[a], index[v], index[c]) for col, a, v, c in JOINT_ANGLES
+                   if a in index and v in index and c in index)
+    notes = []
+    if missing:
+        notes.append(f"no centre of mass: the {body.model} segment table needs {', '.join(missing)}, which the "
+                     f"trial lacks; add to [body.landmarks] in trial.toml: {'; '.join(suggestions)} "
+                     '(or [body] model = "none" if the subject is not a person)')
+    if not rigid:
+        notes.append("no rigid pairs: no two landmarks of one rigid segment are among the trial's names "
+                     "(the body check and the trackers' rigid tests check nothing; map the names in "
+                     "[body.landmarks])")
+    return BodyMap(body, names, index, table, missing, suggestions, rigid, angles, tuple(notes))
