@@ -40,8 +40,9 @@ SIZE = (320, 240)
 
 
 def _render(n_frames: int) -> Path:
-    from kinodigit import load_truth, make_synthetic_trial, read_trial, simulated_clicks, write_seeds
-    from vision import SynthSettings
+    from kinodigit import load_truth, make_synthetic_trial, read_trial, write_seeds
+    from kinodigit.demo import simulated_clicks
+    from vision.synth import SynthSettings
 
     folder = CACHE / f"{n_frames}"
     if (folder / "seeds.csv").exists():
@@ -94,10 +95,8 @@ def _child(folder: str) -> None:
     read from ``VmHWM``, which is reset between phases: the tracking phase
     ends where ``kinodigit.pipeline`` calls ``reconstruct``.
     """
-    import numpy as np
-
     import kinodigit.pipeline as pipeline
-    from calib import Status
+    from calib import vouched
     from kinodigit import run_trial, write_outputs
 
     phases = {}
@@ -116,8 +115,8 @@ def _child(folder: str) -> None:
     write_outputs(folder, res)
     phases["write outputs"] = _peak_mib(reset=False)
     wall = time.perf_counter() - t0
-    vouched = np.isin(res.status2d, (Status.SEEDED, Status.CORRECTED, Status.TRACKED))
-    print(json.dumps({"wall_s": wall, "n_frames": int(res.status2d.shape[1]), "vouched": float(vouched.mean()),
+    ok = vouched(res.status2d)
+    print(json.dumps({"wall_s": wall, "n_frames": int(res.status2d.shape[1]), "vouched": float(ok.mean()),
                       "phase_peak_mib": phases, "result_mib": _result_bytes(res) / 2**20,
                       "timings_s": res.timings_s}))
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""Benchmark of the two tracking methods of ``kinodigit.track_trial``: per-camera templates and joint 3-D.
+"""Benchmark of the two tracking methods of ``vision.multiview.track_trial``: per-camera templates and joint 3-D.
 
 Run from the repository root::
 
@@ -33,6 +33,7 @@ sys.path.insert(0, str(HERE))
 import bench_tracking as bt  # noqa: E402  (the shared trials, clicks and machine description)
 
 import kinodigit  # noqa: E402
+import vision.multiview  # noqa: E402
 from calib import atomic_write_text  # noqa: E402
 from vision import open_frames  # noqa: E402
 from kinodigit.track_eval import accuracy_table  # noqa: E402
@@ -48,7 +49,7 @@ def run_trial(name: str, options: dict) -> dict:
     spec = kinodigit.read_trial(folder)
     K = truth.visible.shape[2]
     seeds = bt.seeds_for(truth)
-    cols, seconds, doubts = {}, {}, {}
+    cols, seconds = {}, {}
     t0 = time.perf_counter()  # decoding alone, the same frames, same process: the speed reference
     for p, cam in zip(paths, cameras):
         with open_frames(p, camera=cam.name) as frames:
@@ -58,8 +59,9 @@ def run_trial(name: str, options: dict) -> dict:
     for method in METHODS:
         bt.log(f"{name}: track_trial(method={method!r})")
         t0 = time.perf_counter()
-        tt = kinodigit.track_trial(paths, cameras, seeds, n_landmarks=K, out_dir=folder / "out", rounds=3,
-                                   resume=False, method=method, landmarks=spec.landmarks, fps=spec.fps)
+        tt = vision.multiview.track_trial(paths, cameras, seeds, n_landmarks=K, out_dir=folder / "out", rounds=3,
+                                   resume=False, method=method, rigid=kinodigit.trial_body(spec).rigid_bounds,
+                                   fps=spec.fps)
         seconds[method] = time.perf_counter() - t0
         cols[f"track_trial {method}"] = bt._accuracy(tt.xy_px, tt.status, tt.sigma_px, truth)
     table = accuracy_table(cols) + "\n" + bt._extra_rows(cols, [
@@ -89,10 +91,10 @@ def main(argv=None) -> int:
              f"(git {commit}). Every figure is computed by the script.", "",
              f"Machine: {json.dumps(report['machine'])}", "",
              "Trials and clicks: those of `benchmarks/bench_tracking.py` section a, with the trial's true "
-             "calibration. `track_trial template`: `kinodigit.track_trial(..., rounds=3, method='template')` "
+             "calibration. `track_trial template`: `vision.multiview.track_trial(..., rounds=3, method='template')` "
              "(each camera by `vision.track_camera`, cross-camera re-anchoring rounds, run cross-check). "
-             "`track_trial joint`: `method='joint'` (`vision.track_joint` with the default `JointSettings` and "
-             "the rigid pairs of `kinodigit.rigid_segments`: every landmark followed in 3-D and matched in "
+             "`track_trial joint`: `method='joint'` (`vision.multiview.track_joint` with the default `JointSettings` and "
+             "the rigid pairs of `kinematics.body`: every landmark followed in 3-D and matched in "
              "every view at once; then the same run cross-check). Speed: each method's wall time over the time "
              "to decode every frame of every camera once, measured first in the same process (the joint "
              "tracker decodes every frame twice, once per sweep; the template method once, into a cache). `method='auto'`, the default, is joint "

@@ -15,13 +15,13 @@ Synthetic trials are rendered by ``kinodigit.make_synthetic_trial`` into
 ``benchmarks/.cache/`` (git-ignored) and reused while their settings and the
 renderer's source are unchanged. Every trial is seeded like an operator would:
 one click per landmark per camera at its first visible frame, truth plus
-0.5 px Gaussian noise per axis (``kinodigit.simulated_clicks``, seed 0).
+0.5 px Gaussian noise per axis (``kinodigit.demo.simulated_clicks``, seed 0).
 
 Sections:
 
 a. accuracy (``kinodigit.tracking_accuracy``) of ``vision.track_camera`` per
-   camera, ``kinodigit.track_trial(rounds=0)`` (cameras independent) and
-   ``kinodigit.track_trial(rounds=3)`` (cross-camera re-acquisition and
+   camera, ``vision.multiview.track_trial(rounds=0)`` (cameras independent) and
+   ``vision.multiview.track_trial(rounds=3)`` (cross-camera re-acquisition and
    run-level cross-check, the default) side by side on the same clicks, on
    the default 1024x768 two-camera trial and a three-camera trial (120
    degrees apart), with wall time and the anchors added (each checked
@@ -29,7 +29,7 @@ a. accuracy (``kinodigit.tracking_accuracy``) of ``vision.track_camera`` per
 b. speed on one core, every method in the same loop on the same 1280x960 PNG
    frames (decode only, ours, ``skimage.feature.match_template``, OpenCV
    CSRT, hold-last-position), with each method's accuracy;
-c. scaling: ``kinodigit.track_trial(rounds=0)`` with ``workers=2`` (one camera
+c. scaling: ``vision.multiview.track_trial(rounds=0)`` with ``workers=2`` (one camera
    per process) against ``workers=1``;
 d. peak memory (VmHWM) of tracking 100 versus 1000 frames, each in a fresh
    subprocess.
@@ -63,6 +63,7 @@ import cv2
 import kinodigit
 import numpy as np
 import vision
+import vision.multiview
 from calib import Status, atomic_write_text
 from kinodigit import (
     accuracy_table,
@@ -70,11 +71,11 @@ from kinodigit import (
     make_synthetic_trial,
     read_trial,
     seeds_by_camera,
-    simulated_clicks,
     synth_settings_from_options,
     tracking_accuracy,
     write_seeds,
 )
+from kinodigit.demo import simulated_clicks
 from kinodigit.trial import frames_path
 from vision import TrackerSettings, open_frames, track_camera
 
@@ -241,7 +242,7 @@ def trial_cameras(folder: Path) -> tuple[list, list[Path]]:
 
 
 def run_track_trial(folder: Path, truth, *, rounds: int, workers: int | None) -> dict:
-    """``kinodigit.track_trial`` on a trial with the simulated clicks; arrays, wall time and anchor checks.
+    """``vision.multiview.track_trial`` on a trial with the simulated clicks; arrays, wall time and anchor checks.
 
     Every anchor (a key frame added by the cross-camera re-acquisition) is
     checked against the truth: ``anchors_wrong`` counts those more than
@@ -251,9 +252,9 @@ def run_track_trial(folder: Path, truth, *, rounds: int, workers: int | None) ->
     K = truth.visible.shape[2]
     t0 = time.perf_counter()
     spec = read_trial(folder)
-    tt = kinodigit.track_trial(paths, cameras, seeds_for(truth), n_landmarks=K, out_dir=folder / "out",
+    tt = vision.multiview.track_trial(paths, cameras, seeds_for(truth), n_landmarks=K, out_dir=folder / "out",
                                rounds=rounds, workers=workers, resume=False, method="template", fps=spec.fps,
-                               landmarks=spec.landmarks)
+                               rigid=kinodigit.trial_body(spec).rigid_bounds)
     seconds = time.perf_counter() - t0
     wrong = []
     for c, per in enumerate(tt.anchors):
@@ -421,13 +422,13 @@ def _empty_cams(C, T, K):
 
 
 def _scaling_runs_track_trial(folder: Path, per_cam: list, K: int):
-    """``kinodigit.track_trial`` with ``rounds=0`` (cameras tracked independently), a fresh ``out_dir`` each run."""
+    """``vision.multiview.track_trial`` with ``rounds=0`` (cameras tracked independently), a fresh ``out_dir`` each run."""
     cameras, paths = trial_cameras(folder)
 
     def run(workers: int):
         with tempfile.TemporaryDirectory(dir=CACHE, prefix="track_trial-") as tmp:
             t0 = time.perf_counter()
-            tt = kinodigit.track_trial(paths, cameras, per_cam, n_landmarks=K, out_dir=tmp, rounds=0,
+            tt = vision.multiview.track_trial(paths, cameras, per_cam, n_landmarks=K, out_dir=tmp, rounds=0,
                                        workers=workers, resume=False, method="template")
             seconds = time.perf_counter() - t0
         return seconds, list(zip(tt.xy_px, tt.status))
@@ -438,7 +439,7 @@ def section_scaling(cfg: dict, report: dict, folder: Path, truth) -> None:
     log("c. scaling to 2 processes")
     per_cam = seeds_for(truth)
     C, T, K = truth.visible.shape
-    used = "kinodigit.track_trial(..., rounds=0, resume=False, workers=1 or 2, method='template'), a fresh out_dir per run"
+    used = "vision.multiview.track_trial(..., rounds=0, resume=False, workers=1 or 2, method='template'), a fresh out_dir per run"
     run = _scaling_runs_track_trial(folder, per_cam, K)
     seq_best, par_best, same = math.inf, math.inf, True
     for _rep in range(cfg["repeats"]):
@@ -547,7 +548,7 @@ def main(argv=None) -> int:
                           "track_trial_rounds": TRACK_TRIAL_ROUNDS, "click_sigma_px": CLICK_SIGMA_PX,
                           "click_seed": CLICK_SEED, "synth_defaults": dataclasses.asdict(vision.SynthSettings()),
                           "tracker_settings": dataclasses.asdict(TrackerSettings()),
-                          "multiview_settings": dataclasses.asdict(kinodigit.MultiviewSettings())}
+                          "multiview_settings": dataclasses.asdict(vision.multiview.MultiviewSettings())}
     log(f"machine: {report['machine']}")
     if "a" in args.sections:
         section_accuracy(cfg, report)

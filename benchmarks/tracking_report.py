@@ -95,28 +95,28 @@ def markdown(report: dict) -> str:
         f"Trials: `kinodigit.make_synthetic_trial` with {json.dumps(BASE_SYNTH)} and the default motion "
         "(limb occlusions included), other fields default (`vision.SynthSettings`); seeds: one simulated click per "
         f"landmark per camera at its first visible frame, truth + N(0, {CLICK_SIGMA_PX} px) per axis "
-        f"(`kinodigit.simulated_clicks`, seed {CLICK_SEED}). Trackers: `vision.track_camera` and `kinodigit.track_trial` "
+        f"(`kinodigit.demo.simulated_clicks`, seed {CLICK_SEED}). Trackers: `vision.track_camera` and `vision.multiview.track_trial` "
         "with the default `TrackerSettings` and `MultiviewSettings` (recorded in the JSON). "
         f"Trials rendered during this run: {len(report['rendered'])} ({sum(r[1] for r in report['rendered']):.0f} s); "
         "the others were reused from `benchmarks/.cache/` (rendered earlier with the same settings and renderer "
         "source), so the run time excludes their rendering. Definitions: `kinodigit/track_eval.py` (confident = seeded, "
         "corrected or tracked; errors over confident visible samples; an occlusion is an invisible run between "
         "visible frames).", "",
-        f"## Acceptance (issue 3): `kinodigit.track_trial` (rounds={TRACK_TRIAL_ROUNDS[-1]}, the default), "
+        f"## Acceptance (issue 3): `vision.multiview.track_trial` (rounds={TRACK_TRIAL_ROUNDS[-1]}, the default), "
         "default trial, both cameras", "",
         "| criterion | measured | met | `track_camera` alone |", "|---|---|---|---|",
     ]
     out += [f"| {c} | {v} | {'yes' if ok else 'NO'} | {v1} |" for c, v, ok, v1 in acceptance(report)]
     out += ["", "## a. Accuracy: `track_camera` per camera versus `track_trial`", "",
             "Same trials, same clicks. `track_camera`: `vision.track_camera` on each camera alone (sequentially; "
-            "wall time summed). `track_trial r=N`: `kinodigit.track_trial(frames_paths, cameras, seeds, "
+            "wall time summed). `track_trial r=N`: `vision.multiview.track_trial(frames_paths, cameras, seeds, "
             "n_landmarks=K, out_dir=<trial>/out, rounds=N, workers="
             f"{s['track_trial_workers'] if s['track_trial_workers'] is not None else 'default (min(cameras, CPUs))'}"
             ", resume=False, method='template', fps=spec.fps, landmarks=spec.landmarks)` (the joint 3-D tracker, `method='joint'`, the default "
             "with three cameras, is compared in `results/track_joint.md`) with the trial's true calibration (`kinodigit.load_trial_inputs(folder).cameras`); "
             "rounds=0 tracks the cameras independently (no anchors, no cross-check), rounds=3 (the default) "
             "adds the cross-camera re-acquisition rounds, the completion from named marker tracklets "
-            "(`vision.complete_tracks`, given `fps`) and the run-level cross-check (contradicted runs become "
+            "(`vision.multiview.complete_tracks`, given `fps`) and the run-level cross-check (contradicted runs become "
             "PREDICTED, so they count as flagged here). Anchors: the key frames the re-acquisition added "
             f"(`sum(len(v) for a in tracks.anchors for v in a.values())`); each is checked against the truth "
             f"(> {GROSS_PX:g} px from the true point, or placed where the landmark is hidden). Wall time includes "

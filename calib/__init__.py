@@ -3,7 +3,7 @@
 ``calib`` imports neither ``vision`` nor ``kinematics``; both build on it.
 """
 
-from .bundle import BundleResult, bundle_adjust, triangulate_linear
+from .bundle import BundleResult, bundle_adjust
 from .calibfile import (
     CalibrationFileError,
     calibration_to_toml,
@@ -21,6 +21,7 @@ from .calibrate_points import (
 )
 from .camera import (
     Camera,
+    check_camera,
     distort_points,
     look_at_camera,
     pixel_rays,
@@ -57,6 +58,7 @@ from .dlt import (
 )
 from .epipolar import distance_to_curve, epipolar_curve
 from .ellipse import Ellipse, ellipse_conic, ellipse_points, fit_ellipse
+from .geometry import intersect_rays, ray_bundle, ray_gap, triangulate_linear
 from .fileio import atomic_write_bytes, atomic_write_lines, atomic_write_text
 from .interchange import (
     read_anipose_calibration,
@@ -89,10 +91,13 @@ from .paper_errors import (
     tilt_scale_error,
 )
 from .pnp import calibrate_pnp, leave_one_out
-from .provenance import Status, combine_status, status_from_names, status_names
+from .provenance import CLICKED, VOUCHED, Status, combine_status, status_from_names, status_names, vouched
 from .rim_edges import RimEdges, find_rim_edges
 
 __all__ = [
+    "CLICKED",
+    "VOUCHED",
+    "vouched",
     "Camera",
     "project",
     "distort_points",
@@ -135,6 +140,10 @@ __all__ = [
     "BundleResult",
     "bundle_adjust",
     "triangulate_linear",
+    "intersect_rays",
+    "ray_bundle",
+    "ray_gap",
+    "check_camera",
     "Ellipse",
     "fit_ellipse",
     "ellipse_conic",

@@ -26,9 +26,10 @@ from scipy.optimize import least_squares
 from scipy.sparse import lil_matrix
 
 from .calibrate_points import CalibrationError
-from .camera import Camera, project, undistort_points
+from .camera import Camera, project
+from .geometry import triangulate_linear
 
-__all__ = ["BundleResult", "bundle_adjust", "triangulate_linear"]
+__all__ = ["BundleResult", "bundle_adjust"]
 
 
 @dataclass(frozen=True)
@@ -53,32 +54,6 @@ class BundleResult:
     rms_after_px: np.ndarray
     n_observations: np.ndarray
     converged: bool
-
-
-def triangulate_linear(points_px, cameras) -> np.ndarray:
-    """Linear N-view triangulation (normalised coordinates) of ``(C, M, 2)`` distorted pixels -> ``(M, 3)`` m.
-
-    Points seen by fewer than two cameras are NaN.
-    """
-    obs = np.asarray(points_px, float)
-    C, M = obs.shape[:2]
-    A = np.zeros((M, 2 * C, 4))
-    ok = np.zeros((C, M), bool)
-    for c, cam in enumerate(cameras):
-        ideal = undistort_points(obs[c], cam)
-        xn = (ideal[:, 0] - cam.cx_px) / cam.fx_px
-        yn = (ideal[:, 1] - cam.cy_px) / cam.fy_px
-        P = np.hstack([cam.R, cam.t[:, None]])
-        good = np.isfinite(xn) & np.isfinite(yn)
-        ok[c] = good
-        A[:, 2 * c] = np.where(good[:, None], xn[:, None] * P[2] - P[0], 0.0)
-        A[:, 2 * c + 1] = np.where(good[:, None], yn[:, None] * P[2] - P[1], 0.0)
-    _, _, vt = np.linalg.svd(A)
-    X = vt[:, -1]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        out = X[:, :3] / X[:, 3:4]
-    out[ok.sum(axis=0) < 2] = np.nan
-    return out
 
 
 def _camera_params(cam: Camera, refine_focal: bool, refine_k1: bool) -> np.ndarray:

@@ -29,7 +29,7 @@ import numpy as np
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
-from .camera import Camera, _distort_normalized, project
+from .camera import Camera, distort_normalized, project
 from .dlt import camera_from_dlt
 
 __all__ = [
@@ -485,7 +485,7 @@ def refine_camera(
         if n_dist:
             dd = np.zeros(12)
             dd[: len(d)] = d
-            xy = _distort_normalized(xy, dd)
+            xy = distort_normalized(xy, dd)
         u = np.c_[fx * xy[:, 0] + cx, fy * xy[:, 1] + cy]
         return (u - target).ravel()
 

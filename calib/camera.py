@@ -155,14 +155,16 @@ def _check_points(points, name: str, dim: int) -> np.ndarray:
     return arr
 
 
-def _check_camera(camera) -> Camera:
+def check_camera(camera, name: str = "camera") -> Camera:
+    """``camera`` if it is a :class:`Camera`, else a ``TypeError`` naming the parameter ``name``."""
     if not isinstance(camera, Camera):
-        raise TypeError(f"camera: expected a calib.Camera, got {type(camera).__name__}")
+        raise TypeError(f"{name}: expected a calib.Camera, got {type(camera).__name__}")
     return camera
 
 
-def _distort_normalized(xy: np.ndarray, d: np.ndarray) -> np.ndarray:
-    """OpenCV's distortion applied to normalised coordinates ``(..., 2)``."""
+def distort_normalized(xy: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """OpenCV's distortion model applied to normalised coordinates ``(..., 2)``: ``d`` is the 12-coefficient
+    vector (:attr:`Camera.dist12` order)."""
     k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4 = d
     x, y = xy[..., 0], xy[..., 1]
     r2 = x * x + y * y
@@ -175,17 +177,17 @@ def _distort_normalized(xy: np.ndarray, d: np.ndarray) -> np.ndarray:
 
 
 def _undistort_normalized(xyd: np.ndarray, d: np.ndarray, iterations: int = 50) -> np.ndarray:
-    """Invert :func:`_distort_normalized` by Newton's method (to ~1e-15)."""
+    """Invert :func:`distort_normalized` by Newton's method (to ~1e-15)."""
     xy = xyd.copy()
     h = 1e-7
     ex = np.array([h, 0.0])
     ey = np.array([0.0, h])
     for _ in range(iterations):
-        f = _distort_normalized(xy, d) - xyd
+        f = distort_normalized(xy, d) - xyd
         if np.all(~np.isfinite(f) | (np.abs(f) < 1e-15)):
             break
-        jx = (_distort_normalized(xy + ex, d) - _distort_normalized(xy - ex, d)) / (2 * h)
-        jy = (_distort_normalized(xy + ey, d) - _distort_normalized(xy - ey, d)) / (2 * h)
+        jx = (distort_normalized(xy + ex, d) - distort_normalized(xy - ex, d)) / (2 * h)
+        jy = (distort_normalized(xy + ey, d) - distort_normalized(xy - ey, d)) / (2 * h)
         a, c = jx[..., 0], jx[..., 1]
         b, e = jy[..., 0], jy[..., 1]
         det = a * e - b * c
@@ -219,14 +221,14 @@ def project(points_m, camera: Camera) -> np.ndarray:
     >>> project([[0.5, 0.0, 0.0]], cam).tolist()
     [[359.5, 239.5]]
     """
-    camera = _check_camera(camera)
+    camera = check_camera(camera)
     pts = _check_points(points_m, "points_m", 3)
     pc = pts @ camera.R.T + camera.t
     z = pc[..., 2]
     with np.errstate(divide="ignore", invalid="ignore"):
         xy = pc[..., :2] / np.where(z > 0, z, np.nan)[..., None]
     if camera.has_distortion:
-        xy = _distort_normalized(xy, camera.dist12)
+        xy = distort_normalized(xy, camera.dist12)
     out = np.empty_like(xy)
     out[..., 0] = camera.fx_px * xy[..., 0] + camera.cx_px
     out[..., 1] = camera.fy_px * xy[..., 1] + camera.cy_px
@@ -263,7 +265,7 @@ def undistort_points(points_px, camera: Camera) -> np.ndarray:
         NaN stays NaN. Inverse of :func:`distort_points` to ~1e-9 px within
         the image.
     """
-    camera = _check_camera(camera)
+    camera = check_camera(camera)
     pts = _check_points(points_px, "points_px", 2)
     if not camera.has_distortion:
         return pts.copy()
@@ -283,11 +285,11 @@ def distort_points(ideal_px, camera: Camera) -> np.ndarray:
     -------
     (..., 2) float, px
     """
-    camera = _check_camera(camera)
+    camera = check_camera(camera)
     pts = _check_points(ideal_px, "ideal_px", 2)
     if not camera.has_distortion:
         return pts.copy()
-    xy = _distort_normalized(_to_normalized(pts, camera), camera.dist12)
+    xy = distort_normalized(_to_normalized(pts, camera), camera.dist12)
     return _from_normalized(xy, camera)
 
 
@@ -308,7 +310,7 @@ def pixel_rays(points_px, camera: Camera) -> np.ndarray:
     (..., 3) float
         Unit direction vectors in the world frame. NaN stays NaN.
     """
-    camera = _check_camera(camera)
+    camera = check_camera(camera)
     pts = _check_points(points_px, "points_px", 2)
     xy = _to_normalized(pts, camera)
     if camera.has_distortion:

@@ -43,7 +43,7 @@ from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
 
 from .calibrate_points import CalibrationError
-from .camera import Camera, pixel_rays, project, undistort_points
+from .camera import Camera, check_camera, pixel_rays, project, undistort_points
 from .ellipse import Ellipse, fit_ellipse
 
 __all__ = [
@@ -110,12 +110,6 @@ class CirclePose:
         """float, deg: angle of the line of sight to the centre above the ground plane."""
         c = self.center_cam_m / np.linalg.norm(self.center_cam_m)
         return math.degrees(math.asin(float(np.clip(-c @ self.normal_cam, -1, 1))))
-
-
-def _check_camera(camera) -> Camera:
-    if not isinstance(camera, Camera):
-        raise TypeError(f"camera: expected a calib.Camera, got {type(camera).__name__}")
-    return camera
 
 
 def _check_diameter(diameter_m) -> float:
@@ -216,7 +210,7 @@ def _world_camera(camera: Camera, n_cam, c_cam, x_dir_cam) -> Camera:
 
 def circle_pose_candidates(rim_px, camera: Camera, *, diameter_m: float = 2.135):
     """Both closed-form solutions ``[(normal_up_cam, center_cam_m), ...]`` and the ellipse."""
-    camera = _check_camera(camera)
+    camera = check_camera(camera)
     radius = _check_diameter(diameter_m) / 2.0
     ideal = undistort_points(np.asarray(rim_px, float), camera)
     ellipse = fit_ellipse(ideal)
@@ -283,7 +277,7 @@ def circle_pose(
     >>> round(pose.distance_m, 6) == round(float(np.hypot(20, 1.5)), 6)
     True
     """
-    camera = _check_camera(camera)
+    camera = check_camera(camera)
     radius = _check_diameter(diameter_m) / 2.0
     rim = np.asarray(rim_px, float)
     (cands, ellipse) = circle_pose_candidates(rim, camera, diameter_m=diameter_m)
@@ -350,7 +344,7 @@ def ground_length_m(ends_px, camera: Camera) -> float:
     CalibrationError
         If a ray does not meet the ground in front of the camera.
     """
-    camera = _check_camera(camera)
+    camera = check_camera(camera)
     ends = np.asarray(ends_px, float)
     if ends.shape != (2, 2) or not np.all(np.isfinite(ends)):
         raise CalibrationError(f"rod_px: expected the two ends as a (2, 2) array of pixels, got {ends.tolist()}")
@@ -366,6 +360,6 @@ def ground_length_m(ends_px, camera: Camera) -> float:
 
 def ground_tilt_deg(camera: Camera, reference: Camera) -> float:
     """Angle between the ground normals (world ``z``) of two poses of the same camera, deg."""
-    a = _check_camera(camera).R[:, 2]
-    b = _check_camera(reference).R[:, 2]
+    a = check_camera(camera).R[:, 2]
+    b = check_camera(reference, "reference").R[:, 2]
     return math.degrees(math.acos(float(np.clip(a @ b, -1.0, 1.0))))

@@ -163,8 +163,9 @@ def _geometric_fit(xy: np.ndarray, center, axes, angle):
     return p[:2] * scale, np.exp(p[2:4]), float(p[4]), p[5:]
 
 
-def _orthogonal_distances(xy: np.ndarray, center, axes, angle) -> np.ndarray:
-    """Distance of each point to the ellipse (foot point by a 1-D Newton solve on the angle)."""
+def ellipse_distances(xy: np.ndarray, center, axes, angle) -> np.ndarray:
+    """Distance of each point ``(N, 2)`` to the ellipse (centre, semi-axes, angle), px: the foot point by a
+    1-D Newton solve on the angle."""
     c, s = np.cos(angle), np.sin(angle)
     d = xy - center
     u, v = c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]
@@ -238,7 +239,7 @@ def fit_ellipse(points_px, *, outlier_sigma: float = 4.0, min_outlier_px: float 
         center, axes, angle, _ = _geometric_fit(xy[inliers], center, axes, angle)
         angle, a, b = _wrap_angle(angle, *axes)
         axes = np.array([a, b])
-        res = _orthogonal_distances(xy, center, axes, angle)
+        res = ellipse_distances(xy, center, axes, angle)
         sigma = 1.4826 * np.median(res[inliers])
         keep = res <= max(outlier_sigma * sigma, min_outlier_px)
         if keep.sum() < 5 or np.array_equal(keep, inliers):

@@ -16,14 +16,7 @@ import math
 
 import numpy as np
 
-from calib.camera import (
-    Camera,
-    _check_camera,
-    _distort_normalized,
-    _from_normalized,
-    pixel_rays,
-    undistort_points,
-)
+from .camera import Camera, check_camera, distort_points, pixel_rays, undistort_points
 
 __all__ = ["epipolar_curve", "distance_to_curve"]
 
@@ -64,7 +57,7 @@ def epipolar_curve(point_px, camera_from: Camera, camera_to: Camera, *, near_m: 
     >>> round(float(abs(u * w[1] - v * w[0]) / np.hypot(u, v)), 6)
     0.0
     """
-    cam_a, cam_b = _check_camera(camera_from), _check_camera(camera_to)
+    cam_a, cam_b = check_camera(camera_from), check_camera(camera_to)
     p = np.asarray(point_px, dtype=float)
     if p.shape != (2,) or not np.all(np.isfinite(p)):
         raise ValueError(f"point_px: expected a finite (x, y) point in px, got {point_px!r}")
@@ -107,10 +100,8 @@ def epipolar_curve(point_px, camera_from: Camera, camera_to: Camera, *, near_m: 
         s0, s1 = max((-qb - root) / (2 * qa), 0.0), min((-qb + root) / (2 * qa), 1.0)
     if not s0 < s1:
         return np.zeros((0, 2))
-    ideal = n0 + np.linspace(s0, s1, n_points)[:, None] * d
-    if cam_b.has_distortion:
-        ideal = _distort_normalized(ideal, cam_b.dist12)
-    img = _from_normalized(ideal, cam_b)
+    ideal = n0 + np.linspace(s0, s1, n_points)[:, None] * d  # normalised, undistorted
+    img = distort_points(np.c_[cam_b.fx_px * ideal[:, 0] + cam_b.cx_px, cam_b.fy_px * ideal[:, 1] + cam_b.cy_px], cam_b)
     inside = ((img[:, 0] >= -0.5 - margin_px) & (img[:, 0] <= w - 0.5 + margin_px)
               & (img[:, 1] >= -0.5 - margin_px) & (img[:, 1] <= h - 0.5 + margin_px) & np.all(np.isfinite(img), 1))
     return img[inside]

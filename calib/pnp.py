@@ -13,7 +13,6 @@ from .calibrate_points import (
     CalibrationError,
     LeaveOneOut,
     PointCalibration,
-    _residuals,
     check_control_points,
 )
 from .camera import Camera, project
@@ -99,7 +98,7 @@ def calibrate_pnp(
     cam = intrinsics.replace(rvec=tuple(rvec), tvec_m=tuple(tvec))
     if np.any((X[inliers] @ cam.R.T + cam.t)[:, 2] <= 0):
         raise CalibrationError(f"camera {intrinsics.name!r}: PnP put control points behind the camera")
-    res = _residuals(cam, X, x)
+    res = project(X, cam) - x
     return PointCalibration(cam, "pnp", res, inliers, tuple(point_names))
 
 

@@ -11,7 +11,7 @@ import enum
 
 import numpy as np
 
-__all__ = ["Status", "combine_status", "status_names", "status_from_names"]
+__all__ = ["CLICKED", "VOUCHED", "Status", "combine_status", "status_names", "status_from_names", "vouched"]
 
 
 class Status(enum.IntEnum):
@@ -46,6 +46,24 @@ class Status(enum.IntEnum):
         except KeyError:
             allowed = ", ".join(s.label for s in cls)
             raise ValueError(f"status: expected one of {allowed}, got {label!r}") from None
+
+
+#: The statuses of the samples a person or the tracker vouches for (the ones that go into 3-D).
+VOUCHED = (int(Status.SEEDED), int(Status.CORRECTED), int(Status.TRACKED))
+
+#: The statuses of a person's clicks.
+CLICKED = (int(Status.SEEDED), int(Status.CORRECTED))
+
+
+def vouched(status) -> np.ndarray:
+    """Where a status array holds a vouched-for sample (:data:`VOUCHED`): a bool array of its shape.
+
+    Examples
+    --------
+    >>> vouched([1, 2, 3, 4, 6]).tolist()
+    [True, True, True, False, False]
+    """
+    return np.isin(np.asarray(status), VOUCHED)
 
 
 _USABLE = (Status.SEEDED, Status.CORRECTED, Status.TRACKED, Status.PREDICTED, Status.INTERPOLATED)

@@ -50,7 +50,7 @@ from scipy.ndimage import map_coordinates, spline_filter
 
 from .calibrate_points import CalibrationError
 from .camera import Camera, distort_points, undistort_points
-from .ellipse import Ellipse, _orthogonal_distances, ellipse_points, fit_ellipse
+from .ellipse import Ellipse, ellipse_distances, ellipse_points, fit_ellipse
 
 __all__ = ["RimEdges", "find_rim_edges"]
 
@@ -264,7 +264,7 @@ def find_rim_edges(
         while True:
             ellipse = fit_ellipse(pts[ok], outlier_sigma=np.inf)
             res = np.full(len(phi), np.inf)
-            res[ok] = _orthogonal_distances(pts[ok], ellipse.center_px, ellipse.semi_axes_px, ellipse.angle_rad)
+            res[ok] = ellipse_distances(pts[ok], ellipse.center_px, ellipse.semi_axes_px, ellipse.angle_rad)
             sigma = 1.4826 * np.median(res[ok])
             keep = ok & (res <= max(outlier_sigma * sigma, min_outlier_px))
             if keep.sum() < max(min_points, 5):

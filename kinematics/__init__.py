@@ -43,9 +43,15 @@ from .smoothed import Smoothed
 from .smoothing import SMOOTHERS, butterworth_smooth, smooth
 from .splines import reinsch_spline, smoothing_spline
 from .trc_io import TRC_AXES, read_trc, write_trc
-from .triangulate import Triangulation, ray_midpoint, triangulate
-from .triangulate_optimal import fundamental_matrix, triangulate_optimal
-from .triangulate_robust import RobustTriangulation, triangulate_robust
+from .triangulate import (
+    RobustTriangulation,
+    Triangulation,
+    fundamental_matrix,
+    ray_midpoint,
+    triangulate,
+    triangulate_optimal,
+    triangulate_robust,
+)
 from .uncertainty import first_order, smoothing_operators, state_covariance, worst_case
 
 __all__ = [

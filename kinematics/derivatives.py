@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .filters import _check_fps
+from .sampling import check_fps
+
 
 __all__ = ["central_difference"]
 
@@ -62,7 +63,7 @@ def central_difference(x, *, fps: float, order: int = 1) -> np.ndarray:
     >>> central_difference(x_m, fps=10.0, order=2).round(9).tolist()
     [6.0, 6.0, 6.0, 6.0, 6.0]
     """
-    fps = _check_fps(fps)
+    fps = check_fps(fps)
     if isinstance(order, bool) or order not in (1, 2):
         raise ValueError(f"order: expected 1 (velocity) or 2 (acceleration), got {order!r}")
     arr = np.asarray(x)

@@ -37,15 +37,11 @@ import warnings
 import numpy as np
 from scipy import signal
 
+from .sampling import check_fps, finite_runs
+
 __all__ = ["butterworth", "butterworth_sos", "dual_pass_correction"]
 
 _PADTYPES = {"odd": "odd", "reflect": "even", "constant": "constant", None: None}
-
-
-def _check_fps(fps) -> float:
-    if isinstance(fps, bool) or not isinstance(fps, numbers.Real) or not math.isfinite(fps) or fps <= 0:
-        raise ValueError(f"fps: expected a positive finite number of frames per second, got {fps!r}")
-    return float(fps)
 
 
 def _check_order(order) -> int:
@@ -112,7 +108,7 @@ def butterworth_sos(*, fps: float, cutoff_hz: float, order: int = 2) -> np.ndarr
     >>> round(float(abs(h[0]) ** 2), 6)  # amplitude of the double pass at the cut-off
     0.707107
     """
-    fps = _check_fps(fps)
+    fps = check_fps(fps)
     order = _check_order(order)
     nyquist_hz = fps / 2.0
     if (
@@ -128,14 +124,6 @@ def butterworth_sos(*, fps: float, cutoff_hz: float, order: int = 2) -> np.ndarr
     c = dual_pass_correction(order, n_passes=2)
     design_hz = fps / math.pi * math.atan(math.tan(math.pi * cutoff_hz / fps) / c)
     return signal.butter(order, design_hz, btype="low", output="sos", fs=fps)
-
-
-def _finite_runs(finite: np.ndarray) -> list[tuple[int, int]]:
-    """``[start, stop)`` of each run of True in a 1-D boolean array."""
-    edges = np.diff(np.concatenate([[0], finite.astype(np.int8), [0]]))
-    starts = np.flatnonzero(edges == 1)
-    stops = np.flatnonzero(edges == -1)
-    return list(zip(starts.tolist(), stops.tolist()))
 
 
 def butterworth(
@@ -275,7 +263,7 @@ def butterworth(
         if short_runs == "keep":
             out[:, all_finite] = flat[:, all_finite]
     for col in np.flatnonzero(~all_finite):
-        for start, stop in _finite_runs(finite[:, col]):
+        for start, stop in finite_runs(finite[:, col]):
             if stop - start >= min_run:
                 out[start:stop, col] = run_filter(flat[start:stop, col])
             else:

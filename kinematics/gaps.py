@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .sampling import finite_runs
+
 __all__ = ["fill_gaps", "fill_gaps_covariance", "lagrange_weights"]
 
 
@@ -56,18 +58,12 @@ def lagrange_weights(nodes, t) -> np.ndarray:
     return w[0] if np.ndim(t) == 0 else w
 
 
-def _runs(missing: np.ndarray):
-    """(start, stop) of each run of True in a 1-D boolean array."""
-    d = np.diff(np.r_[0, missing.astype(np.int8), 0])
-    return zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1))
-
-
 def _plan(missing: np.ndarray, max_gap: int, method: str, end_points: bool):
     """Yield ``(column, target frames, node frames, weights (targets, nodes))`` of every fill."""
     T = missing.shape[0]
     for col in np.flatnonzero(missing.any(axis=0)):
         m = missing[:, col]
-        for start, stop in _runs(m):
+        for start, stop in finite_runs(m):
             length = stop - start
             if length > max_gap:
                 continue

@@ -29,8 +29,7 @@ import warnings
 import numpy as np
 from scipy import signal
 
-from ._runs import as_real_array, map_runs
-from .filters import _check_fps
+from .sampling import as_real_array, check_fps, map_runs
 from .smoothed import Smoothed
 
 __all__ = ["gram_smooth", "gram_weights"]
@@ -75,7 +74,7 @@ def gram_weights(window: int, polyorder: int, *, deriv: int = 0, pos: int | None
     [5.0, 2.0, -1.0]
     """
     window, polyorder = _check_window(window, polyorder)
-    fps = _check_fps(fps)
+    fps = check_fps(fps)
     if pos is None:
         pos = window // 2
     if isinstance(pos, bool) or not isinstance(pos, numbers.Integral) or not 0 <= pos < window:
@@ -116,7 +115,7 @@ def gram_smooth(x, *, fps: float, window: int = 5, polyorder: int = 2) -> Smooth
     >>> bool(np.allclose(s.velocity, 3.0 - 8.0 * t)), bool(np.allclose(s.acceleration, -8.0))
     (True, True)
     """
-    fps = _check_fps(fps)
+    fps = check_fps(fps)
     window, polyorder = _check_window(window, polyorder)
     arr = as_real_array(x)
 

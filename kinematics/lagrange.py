@@ -37,12 +37,10 @@ quartics (``f'''' = 24``): tested.
 
 from __future__ import annotations
 
-import numbers
 
 import numpy as np
 
-from ._runs import as_real_array
-from .filters import _check_fps
+from .sampling import as_real_array, check_fps
 from .smoothed import Smoothed
 
 __all__ = [
@@ -195,7 +193,7 @@ def lagrange_interpolate(x, t_frames, *, fps: float, deriv: int = 0) -> np.ndarr
     >>> lagrange_interpolate(t**3, [2.5], fps=10.0, deriv=1).round(12).tolist()  # 3 t^2 at 0.25 s
     [0.1875]
     """
-    fps = _check_fps(fps)
+    fps = check_fps(fps)
     deriv = _check_deriv(deriv)
     arr = as_real_array(x)
     T = arr.shape[0]
@@ -235,7 +233,7 @@ def q3_derivatives(x, *, fps: float) -> Smoothed:
     >>> bool(np.allclose(d.velocity, 3 * t**2)), bool(np.allclose(d.acceleration, 6 * t))
     (True, True)
     """
-    fps = _check_fps(fps)
+    fps = check_fps(fps)
     arr = as_real_array(x)
     T = arr.shape[0]
     if T < 5:

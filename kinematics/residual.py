@@ -18,8 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._runs import as_real_array
-from .filters import _check_fps, butterworth
+from .sampling import as_real_array, check_fps
+from .filters import butterworth
 
 __all__ = ["ResidualAnalysis", "residual_analysis"]
 
@@ -86,7 +86,7 @@ def residual_analysis(
     >>> bool(3.0 < float(ra.cutoff_hz) < 9.0), bool(0.007 < float(ra.noise_rms) < 0.013)
     (True, True)
     """
-    fps = _check_fps(fps)
+    fps = check_fps(fps)
     arr = as_real_array(x)
     if freqs_hz is None:
         step = min(0.5, fps / 200.0)

@@ -22,8 +22,8 @@ import warnings
 
 import numpy as np
 
-from ._runs import as_real_array, map_runs
-from .filters import _check_fps, butterworth
+from .sampling import as_real_array, check_fps, map_runs
+from .filters import butterworth
 from .gram import gram_smooth
 from .residual import residual_analysis
 from .smoothed import Smoothed
@@ -76,7 +76,7 @@ def butterworth_smooth(x, *, fps: float, cutoff_hz, order: int = 2, padding: str
     >>> bool(np.allclose(s.velocity[10:-10], 2 * np.pi * np.cos(2 * np.pi * t_s[10:-10]), atol=5e-3))
     True
     """
-    fps = _check_fps(fps)
+    fps = check_fps(fps)
     arr = as_real_array(x)
     cut = np.asarray(cutoff_hz, dtype=float)
     with warnings.catch_warnings(record=True) as caught:

@@ -39,8 +39,7 @@ import numpy as np
 from scipy import linalg, optimize
 from scipy.interpolate import BSpline
 
-from ._runs import as_real_array, map_runs
-from .filters import _check_fps
+from .sampling import as_real_array, check_fps, map_runs
 from .smoothed import Smoothed
 
 __all__ = ["smoothing_spline", "reinsch_spline"]
@@ -103,16 +102,16 @@ def _cached_basis(n: int, m: int) -> _Basis:
     return _Basis(n, m)
 
 
-def _basis(n: int, m: int) -> _Basis:
-    """The decomposition for a run of ``n`` frames; the last 8 of up to 512 frames, or of ``_WINDOW``, are cached.
+def spline_basis(n: int, m: int) -> _Basis:
+    """The decomposition for a run of ``n`` frames; the last 8 of up to 512 frames, or of ``WINDOW_FRAMES``, are cached.
 
     The coordinates of one landmark share their runs, so they are fitted one
     after another with one decomposition; a larger cache grew with the
     number of distinct run lengths, i.e. with the trial's length. Every
-    window of a long run has ``_WINDOW`` frames (16 MB at 1024), so that one
+    window of a long run has ``WINDOW_FRAMES`` frames (16 MB at 1024), so that one
     is kept too.
     """
-    return _cached_basis(n, m) if n <= 512 or n == _WINDOW else _Basis(n, m)
+    return _cached_basis(n, m) if n <= 512 or n == WINDOW_FRAMES else _Basis(n, m)
 
 
 def _check_order(m) -> int:
@@ -158,7 +157,8 @@ def _gcv_lambda(basis: _Basis, z: np.ndarray, y: np.ndarray, gamma: float = 1.0)
 
 #: Runs longer than this many frames are fitted in windows of this length overlapping by ``_OVERLAP``
 #: (the decomposition costs n^2 memory and n^3 time); see :func:`_windowed`.
-_WINDOW, _OVERLAP = 1024, 256
+#: Frames of one window of a long run (splines longer than this are fitted window by window).
+WINDOW_FRAMES, _OVERLAP = 1024, 256
 
 
 def _windowed(fit, block: np.ndarray, cols):
@@ -172,23 +172,23 @@ def _windowed(fit, block: np.ndarray, cols):
     chooses its own ``lambda`` by GCV.
     """
     n = block.shape[0]
-    if n <= _WINDOW:
+    if n <= WINDOW_FRAMES:
         return fit(block, cols)
-    step = _WINDOW - _OVERLAP
-    starts = list(range(0, n - _WINDOW, step)) + [n - _WINDOW]
+    step = WINDOW_FRAMES - _OVERLAP
+    starts = list(range(0, n - WINDOW_FRAMES, step)) + [n - WINDOW_FRAMES]
     outs = [np.zeros(block.shape) for _ in range(3)]
     weight = np.zeros(n)
     for a in starts:
-        w = np.ones(_WINDOW)
+        w = np.ones(WINDOW_FRAMES)
         margin = _OVERLAP // 4  # no weight within a quarter overlap of a window's end, then a linear ramp
         ramp = np.clip((np.arange(_OVERLAP) + 0.5 - margin) / (_OVERLAP - 2 * margin), 0.0, 1.0)
         if a > 0:
             w[:_OVERLAP] = ramp
-        if a + _WINDOW < n:
+        if a + WINDOW_FRAMES < n:
             w[-_OVERLAP:] = ramp[::-1]
-        for o, r in zip(outs, fit(block[a:a + _WINDOW], cols)):
-            o[a:a + _WINDOW] += w[:, None] * r
-        weight[a:a + _WINDOW] += w
+        for o, r in zip(outs, fit(block[a:a + WINDOW_FRAMES], cols)):
+            o[a:a + WINDOW_FRAMES] += w[:, None] * r
+        weight[a:a + WINDOW_FRAMES] += w
     return tuple(o / weight[:, None] for o in outs)
 
 
@@ -232,7 +232,7 @@ def smoothing_spline(x, *, fps: float, order: int = 2, lam: float | None = None,
     >>> bool(np.allclose(s.position, 1.0 + 2.0 * t)), bool(np.allclose(s.velocity, 2.0))
     (True, True)
     """
-    fps = _check_fps(fps)
+    fps = check_fps(fps)
     m = _check_order(order)
     if isinstance(gamma, bool) or not isinstance(gamma, numbers.Real) or not (math.isfinite(gamma) and gamma > 0):
         raise ValueError(f"gamma: expected a positive number (1 classic GCV, 1.4 modified), got {gamma!r}")
@@ -247,7 +247,7 @@ def smoothing_spline(x, *, fps: float, order: int = 2, lam: float | None = None,
 
     def fit(block: np.ndarray, cols):
         n = block.shape[0]
-        basis = _basis(n, m)
+        basis = spline_basis(n, m)
         z = basis.U.T @ block
         lv = np.full(block.shape[1], float(lam)) if lam is not None else _gcv_lambda(basis, z, block, gamma)
         used.extend(lv.tolist())
@@ -299,7 +299,7 @@ def reinsch_spline(x, *, fps: float, s: float, order: int = 2) -> Smoothed:
     >>> round(float(np.sum((sm.position - y) ** 2)), 6) == round(50 * 0.05**2, 6)
     True
     """
-    fps = _check_fps(fps)
+    fps = check_fps(fps)
     m = _check_order(order)
     if isinstance(s, bool) or not isinstance(s, numbers.Real) or not math.isfinite(s) or s < 0:
         raise ValueError(f"s: expected a residual sum of squares >= 0, got {s!r}")
@@ -311,7 +311,7 @@ def reinsch_spline(x, *, fps: float, s: float, order: int = 2) -> Smoothed:
 
     def run(block: np.ndarray, cols):
         n = block.shape[0]
-        basis = _basis(n, m)
+        basis = spline_basis(n, m)
         z = basis.U.T @ block
         lv = np.empty(block.shape[1])
         for j in range(block.shape[1]):

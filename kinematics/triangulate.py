@@ -1,5 +1,17 @@
-"""3-D reconstruction of image points seen by two or more calibrated cameras.
+"""Triangulation of image points seen by two or more calibrated cameras, with 3-D covariance.
 
+Three methods, one concept (the geometry they share is ``calib``'s:
+:func:`calib.triangulate_linear`, :func:`calib.intersect_rays`,
+:func:`calib.ray_gap`):
+
+* :func:`triangulate`, the N-view linear (DLT) method with its residuals
+  and ray gaps;
+* :func:`triangulate_optimal`, the optimal two-view method;
+* :func:`triangulate_robust`, the maximum-likelihood refinement with
+  outlier views and covariance (the pipeline's default);
+* :func:`ray_midpoint`, the paper's two-view method.
+
+**Linear.**
 :func:`triangulate` is the N-view linear (DLT) method: each view that saw a
 point contributes two rows ``x P3 - P1`` and ``y P3 - P2`` of a homogeneous
 system ``A X = 0``, written in normalised camera coordinates (distortion
@@ -16,6 +28,39 @@ unknowns are of order 1 wherever the trial takes place.
 :func:`ray_midpoint` is the classic two-view method: the midpoint of the
 shortest segment between the two viewing rays, whose length (the *ray gap*)
 measures how well the two views agree.
+
+**Optimal two-view (Hartley and Sturm 1997).**
+Under Gaussian image noise the maximum-likelihood 3-D point from two views
+is the one whose projections are the closest pair of pixels that satisfy
+the epipolar constraint ``x2^T F x1 = 0``. Hartley and Sturm find that pair
+exactly (a degree-6 polynomial); OpenCV implements it as
+``cv2.correctMatches``. The corrected pair is then triangulated linearly,
+and since its rays intersect exactly the linear solution is the optimum.
+
+The fundamental matrix comes from the two calibrated cameras:
+``F = K2^-T [t]_x R K1^-1`` with the relative pose ``R = R2 R1^T``,
+``t = t2 - R t1``. ``cv2.correctMatches`` works on ideal (undistorted)
+pixels, so distortion is removed first and put back before triangulating.
+
+**Robust.**
+:func:`triangulate_robust` does, for every point at once (vectorised):
+
+1. **Start**: the N-view linear solution (:func:`triangulate`).
+2. **Refine**: Gauss-Newton (Levenberg-Marquardt damped) on the reprojection
+   residuals weighted by each sample's ``sigma_px``, i.e. the
+   maximum-likelihood point under independent Gaussian pixel noise, lens
+   distortion included (Jacobians by forward differences of ``calib.project``).
+3. **Test**: ``chi2 = sum_c |r_c|^2 / sigma_c^2`` has ``2 n - 3`` degrees of
+   freedom for ``n`` views. If it exceeds the ``1 - alpha`` quantile and
+   ``n >= 3``, each view is left out in turn and the subset with the lowest
+   chi2 is kept; repeated while the test fails and at least three views
+   remain. The threshold is thus scaled to each sample's own ``sigma_px``,
+   not a fixed pixel count. A two-view point that fails is kept but marked
+   inconsistent (two views cannot say which one is wrong).
+4. **Covariance**: first-order propagation of the pixel sigmas,
+   ``Sigma_X = (J^T W J)^-1`` with ``J`` the ``2n x 3`` projection Jacobian at
+   the solution and ``W = diag(1 / sigma^2)``: the paper's ``delta f = sum
+   E_i df/dx_i`` in its covariance (root-sum-square) form.
 """
 
 from __future__ import annotations
@@ -24,11 +69,14 @@ import itertools
 from dataclasses import dataclass
 from typing import Sequence
 
+import cv2
 import numpy as np
+from scipy import stats
 
-from calib import Camera, pixel_rays, project, undistort_points
+from calib import Camera, distort_points, intersect_rays, pixel_rays, project, ray_gap, triangulate_linear, undistort_points
 
-__all__ = ["Triangulation", "triangulate", "ray_midpoint"]
+__all__ = ["Triangulation", "triangulate", "ray_midpoint", "fundamental_matrix", "triangulate_optimal",
+           "RobustTriangulation", "triangulate_robust"]
 
 
 @dataclass(frozen=True)
@@ -99,33 +147,6 @@ def _check_views(points_px, cameras, *, name_points: str = "points_px") -> tuple
     return arr.astype(float, copy=False), cams
 
 
-def _normalising_similarity(cams: list[Camera]) -> tuple[np.ndarray, float]:
-    """World centre and scale that make the DLT unknowns of order 1."""
-    centres = np.array([c.center_m for c in cams])
-    axes = np.array([c.R[2] for c in cams])  # optical axes in the world
-    proj = np.eye(3)[None] - axes[:, :, None] * axes[:, None, :]
-    lhs = proj.sum(axis=0)
-    rhs = np.einsum("cij,cj->i", proj, centres)
-    if np.linalg.cond(lhs) < 1e8:
-        centre = np.linalg.solve(lhs, rhs)
-    else:  # (nearly) parallel optical axes: no convergence point
-        centre = centres.mean(axis=0)
-    scale = float(np.sqrt(np.mean(np.sum((centres - centre) ** 2, axis=1))))
-    return centre, (scale if scale > 0 else 1.0)
-
-
-def _ray_gap(c1, u1, c2, u2) -> np.ndarray:
-    """Distance between the lines ``c1 + s u1`` and ``c2 + t u2`` (unit ``u``)."""
-    w = c2 - c1
-    n = np.cross(u1, u2)
-    n_norm = np.linalg.norm(n, axis=-1)
-    parallel = n_norm < 1e-12
-    with np.errstate(divide="ignore", invalid="ignore"):
-        skew = np.abs(np.sum(w * n, axis=-1)) / n_norm
-    along = np.linalg.norm(np.cross(w, u1), axis=-1)
-    return np.where(parallel, along, skew)
-
-
 def triangulate(points_px, cameras: Sequence[Camera], *, min_views: int = 2) -> Triangulation:
     """Linear (DLT) triangulation of image points seen by two or more cameras.
 
@@ -182,27 +203,7 @@ def triangulate(points_px, cameras: Sequence[Camera], *, min_views: int = 2) -> 
     ok = n_seen >= min_views
     used = seen & ok[None, :]
 
-    centre, scale = _normalising_similarity(cams)
-    rows = np.zeros((n_pts, 2 * n_views, 4))
-    for c, cam in enumerate(cams):
-        ideal = undistort_points(flat[c], cam)
-        xn = (ideal[:, 0] - cam.cx_px) / cam.fx_px  # K^-1 (zero skew)
-        yn = (ideal[:, 1] - cam.cy_px) / cam.fy_px
-        # P = [R | t] in the normalised world X = centre + scale * X'
-        p = np.hstack([cam.R, ((cam.R @ centre + cam.t) / scale)[:, None]])
-        m = used[c]
-        rows[m, 2 * c] = xn[m, None] * p[2] - p[0]
-        rows[m, 2 * c + 1] = yn[m, None] * p[2] - p[1]
-
-    points = np.full((n_pts, 3), np.nan)
-    if ok.any():
-        _, _, vh = np.linalg.svd(rows[ok])
-        h = vh[:, -1, :]
-        w = h[:, 3]
-        finite_w = np.abs(w) > 1e-12
-        sol = np.full((h.shape[0], 3), np.nan)
-        sol[finite_w] = centre + scale * h[finite_w, :3] / w[finite_w, None]
-        points[ok] = sol
+    points = triangulate_linear(flat, cams, min_views=min_views)
 
     residuals = np.full((n_views, n_pts), np.nan)
     rays = []
@@ -219,7 +220,7 @@ def triangulate(points_px, cameras: Sequence[Camera], *, min_views: int = 2) -> 
     for i, j in itertools.combinations(range(n_views), 2):
         both = used[i] & used[j]
         if both.any():
-            g = _ray_gap(cams[i].center_m, rays[i][both], cams[j].center_m, rays[j][both])
+            g = ray_gap(cams[i].center_m, rays[i][both], cams[j].center_m, rays[j][both])
             gap[both] = np.maximum(gap[both], g)
     gap[~ok] = np.nan
 
@@ -270,19 +271,331 @@ def ray_midpoint(points_px, cameras: Sequence[Camera]) -> tuple[np.ndarray, np.n
     pts, cams = _check_views(points_px, cameras)
     if len(cams) != 2:
         raise ValueError(f"cameras: expected exactly 2 cameras for the two-ray midpoint, got {len(cams)}")
-    c1, c2 = cams[0].center_m, cams[1].center_m
-    u1 = pixel_rays(pts[0], cams[0])
-    u2 = pixel_rays(pts[1], cams[1])
-    w0 = c1 - c2
-    b = np.sum(u1 * u2, axis=-1)
-    d = u1 @ w0
-    e = u2 @ w0
-    denom = 1.0 - b * b
-    gap = _ray_gap(c1, u1, c2, u2)
-    parallel = ~(np.linalg.norm(np.cross(u1, u2), axis=-1) >= 1e-12)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s = (b * e - d) / denom
-        t = (e - b * d) / denom
-    mid = 0.5 * ((c1 + s[..., None] * u1) + (c2 + t[..., None] * u2))
-    mid[parallel] = np.nan
-    return mid, gap
+    origins, (u1, u2) = np.array([c.center_m for c in cams]), (pixel_rays(pts[0], cams[0]), pixel_rays(pts[1], cams[1]))
+    seen = np.isfinite(u1).all(axis=-1) & np.isfinite(u2).all(axis=-1)
+    gap = ray_gap(origins[0], u1, origins[1], u2)
+    mid = intersect_rays(origins, np.stack([u1, u2], axis=-2), np.repeat(seen[..., None], 2, axis=-1).astype(float))
+    return mid, np.where(seen, gap, np.nan)
+
+
+def fundamental_matrix(camera1: Camera, camera2: Camera) -> np.ndarray:
+    """The fundamental matrix ``F`` with ``x2^T F x1 = 0`` for ideal pixels ``x1, x2``.
+
+    Examples
+    --------
+    >>> from calib import look_at_camera, project
+    >>> a = look_at_camera("A", position_m=(30, 0, 2), target_m=(0, 0, 1), image_size=(1000, 800), focal_px=3000.0)
+    >>> b = look_at_camera("B", position_m=(0, 30, 2), target_m=(0, 0, 1), image_size=(1000, 800), focal_px=3000.0)
+    >>> X = np.array([0.3, -0.2, 1.4])
+    >>> x1, x2 = np.r_[project(X, a), 1.0], np.r_[project(X, b), 1.0]
+    >>> bool(abs(x2 @ fundamental_matrix(a, b) @ x1) < 1e-9)
+    True
+    """
+    for name, cam in (("camera1", camera1), ("camera2", camera2)):
+        if not isinstance(cam, Camera):
+            raise TypeError(f"{name}: expected a calib.Camera, got {type(cam).__name__}")
+    R = camera2.R @ camera1.R.T
+    t = camera2.t - R @ camera1.t
+    tx = np.array([[0.0, -t[2], t[1]], [t[2], 0.0, -t[0]], [-t[1], t[0], 0.0]])
+    F = np.linalg.inv(camera2.K).T @ tx @ R @ np.linalg.inv(camera1.K)
+    return F / np.linalg.norm(F)
+
+
+def triangulate_optimal(points_px, cameras: Sequence[Camera]) -> Triangulation:
+    """Maximum-likelihood triangulation of points seen by exactly two cameras.
+
+    Parameters
+    ----------
+    points_px : (2, N, 2) float, px
+        Distorted pixels in the two views (any point shape); NaN missing.
+    cameras : sequence of two calib.Camera
+
+    Returns
+    -------
+    Triangulation
+        As :func:`triangulate`; ``reproj_px`` and ``residuals_px`` are
+        measured against the pixels given (not the corrected ones), and the
+        ray gap is that of the given pixels.
+
+    Examples
+    --------
+    >>> from calib import look_at_camera, project
+    >>> cams = [look_at_camera(n, position_m=p, target_m=(0, 0, 1), image_size=(1000, 800), focal_px=3000.0)
+    ...         for n, p in (("A", (30, 0, 2)), ("B", (0, 30, 2)))]
+    >>> X = np.array([[0.3, -0.2, 1.4]])
+    >>> px = np.stack([project(X, c) for c in cams])
+    >>> bool(np.allclose(triangulate_optimal(px, cams).points_m, X, atol=1e-9))
+    True
+    """
+    pts, cams = _check_views(points_px, cameras)
+    if len(cams) != 2:
+        raise ValueError(f"cameras: expected exactly 2 cameras for optimal two-view triangulation, got {len(cams)}")
+    lead = pts.shape[1:-1]
+    flat = pts.reshape(2, -1, 2)
+    both = np.isfinite(flat).all(axis=-1).all(axis=0)
+    corrected = np.full_like(flat, np.nan)
+    if both.any():
+        ideal = [undistort_points(flat[c, both], cams[c]) for c in range(2)]
+        F = fundamental_matrix(cams[0], cams[1])
+        n1, n2 = cv2.correctMatches(F, ideal[0][None].astype(np.float64), ideal[1][None].astype(np.float64))
+        for c, n in enumerate((n1, n2)):
+            corrected[c, both] = distort_points(np.asarray(n, dtype=float).reshape(-1, 2), cams[c])
+    tri = triangulate(corrected, cams)
+    base = triangulate(flat, cams)  # for the ray gap and the observed-pixel residuals
+    residuals = np.full((2, flat.shape[1]), np.nan)
+    for c in range(2):
+        residuals[c, both] = np.linalg.norm(project(tri.points_m[both], cams[c]) - flat[c, both], axis=-1)
+    reproj = np.sqrt(np.mean(residuals**2, axis=0))
+    return Triangulation(
+        points_m=tri.points_m.reshape(lead + (3,)),
+        reproj_px=reproj.reshape(lead),
+        n_cameras=base.n_cameras.reshape(lead),
+        ray_gap_m=base.ray_gap_m.reshape(lead),
+        residuals_px=residuals.reshape((2,) + lead),
+        used=base.used.reshape((2,) + lead),
+    )
+
+_STEP_M = 1e-6
+
+
+@dataclass(frozen=True)
+class RobustTriangulation:
+    """Result of :func:`triangulate_robust` (``...`` the input's point shape).
+
+    Attributes
+    ----------
+    points_m : (..., 3) float, m
+    cov_m2 : (..., 3, 3) float, m²
+        First-order covariance of ``points_m`` from the pixel sigmas.
+    sigma_m : (...) float, m
+        ``sqrt(trace(cov_m2))``: the expected 3-D RMS error.
+    reproj_px : (...) float, px
+        RMS reprojection distance over the views used.
+    chi2 : (...) float
+        ``sum |r|^2 / sigma^2`` over the views used.
+    consistent : (...) bool
+        The chi2 test passed (False also where not triangulated).
+    n_cameras : (...) int
+        Views that saw the point.
+    n_used : (...) int
+        Views kept after outlier rejection.
+    ray_gap_m : (...) float, m
+        Largest pairwise ray gap among the views used.
+    residuals_px : (C, ...) float, px
+        Reprojection distance in every view that saw the point (rejected
+        views too, so a reviewer sees how far off they were).
+    used : (C, ...) bool
+    rejected : (C, ...) bool
+        Seen but rejected as outliers.
+    """
+
+    points_m: np.ndarray
+    cov_m2: np.ndarray
+    sigma_m: np.ndarray
+    reproj_px: np.ndarray
+    chi2: np.ndarray
+    consistent: np.ndarray
+    n_cameras: np.ndarray
+    n_used: np.ndarray
+    ray_gap_m: np.ndarray
+    residuals_px: np.ndarray
+    used: np.ndarray
+    rejected: np.ndarray
+
+    def __post_init__(self):
+        for name in self.__dataclass_fields__:
+            arr = np.array(getattr(self, name))
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+
+
+def _residuals_and_jacobian(X, obs, cams, use):
+    """Residuals (C, N, 2) px and Jacobians (C, N, 2, 3) px/m of the views in ``use``."""
+    C, N = use.shape
+    r = np.zeros((C, N, 2))
+    J = np.zeros((C, N, 2, 3))
+    for c, cam in enumerate(cams):
+        m = use[c]
+        if not m.any():
+            continue
+        x = X[m]
+        p0 = project(x, cam)
+        r[c, m] = p0 - obs[c, m]
+        for k in range(3):
+            dx = x.copy()
+            dx[:, k] += _STEP_M
+            J[c, m, :, k] = (project(dx, cam) - p0) / _STEP_M
+    bad = ~np.isfinite(r).all(axis=-1) & use  # behind a camera
+    r[~use] = 0.0
+    J[~use] = 0.0
+    r[bad] = 0.0
+    J[bad] = 0.0
+    return r, J, bad
+
+
+def _refine(X0, obs, cams, use, sigma, iterations: int = 8):
+    """Weighted Gauss-Newton with LM damping, all points at once."""
+    X = X0.copy()
+    w = np.where(use, 1.0 / sigma**2, 0.0)  # (C, N)
+    ok = np.isfinite(X).all(axis=-1) & (use.sum(axis=0) >= 2)
+    lam = np.full(X.shape[0], 1e-6)
+    r, J, _ = _residuals_and_jacobian(np.where(ok[:, None], X, 0.0), obs, cams, use & ok)
+    cost = np.einsum("cn,cni,cni->n", w, r, r)
+    for _ in range(iterations):
+        A = np.einsum("cn,cnij,cnik->njk", w, J, J)
+        g = np.einsum("cn,cnij,cni->nj", w, J, r)
+        diag = np.einsum("njj->nj", A)
+        Ad = A + (lam[:, None] * np.maximum(diag, 1e-12))[:, :, None] * np.eye(3)
+        Ad[~ok] = np.eye(3)
+        step = -np.linalg.solve(Ad, g[..., None])[..., 0]
+        step[~ok] = 0.0
+        Xn = X + step
+        rn, Jn, _ = _residuals_and_jacobian(np.where(ok[:, None], Xn, 0.0), obs, cams, use & ok)
+        cn = np.einsum("cn,cni,cni->n", w, rn, rn)
+        better = ok & (cn <= cost)
+        X[better] = Xn[better]
+        r[:, better], J[:, better], cost[better] = rn[:, better], Jn[:, better], cn[better]
+        lam = np.where(better, lam * 0.3, lam * 10.0)
+        if np.all(np.abs(step[ok]) < 1e-10):
+            break
+    A = np.einsum("cn,cnij,cnik->njk", w, J, J)
+    return X, cost, A, r
+
+
+def triangulate_robust(
+    points_px,
+    cameras: Sequence[Camera],
+    *,
+    sigma_px=1.0,
+    alpha: float = 1e-3,
+    reject_outliers: bool = True,
+    refine: bool = True,
+) -> RobustTriangulation:
+    """Maximum-likelihood triangulation with sigma-scaled outlier rejection and covariance.
+
+    Parameters
+    ----------
+    points_px : (C, N, 2) float, px
+        Distorted pixels (any point shape ``(C, ..., 2)``); NaN not seen.
+    cameras : sequence of calib.Camera, length C
+    sigma_px : float or (C, N) float, px
+        Standard deviation of each image coordinate of each sample (the
+        tracker's ``sigma_px``); a number applies to all. Must be > 0 where a
+        point is seen.
+    alpha : float
+        False-alarm probability of the chi2 test for a consistent point.
+    reject_outliers : bool
+        Leave out views that fail the test (see the module docstring).
+    refine : bool
+        Nonlinear refinement; without it the linear points are returned
+        (their covariance still from the Jacobian at them).
+
+    Returns
+    -------
+    RobustTriangulation
+
+    Examples
+    --------
+    >>> from calib import look_at_camera
+    >>> cams = [look_at_camera(n, position_m=p, target_m=(0, 0, 1), image_size=(1000, 800), focal_px=3000.0)
+    ...         for n, p in (("A", (30, 0, 2)), ("B", (0, 30, 2)), ("C", (-25, -15, 3)))]
+    >>> X = np.array([[0.3, -0.2, 1.4], [0.0, 0.1, 0.5]])
+    >>> px = np.stack([project(X, c) for c in cams])
+    >>> px[1, 0] += (40.0, -25.0)                      # a wrong match in camera B
+    >>> tri = triangulate_robust(px, cams, sigma_px=0.5)
+    >>> bool(np.allclose(tri.points_m, X, atol=1e-9)), tri.rejected[:, 0].tolist()
+    (True, [False, True, False])
+    """
+    pts, cams = _check_views(points_px, cameras)
+    C = len(cams)
+    if C < 2:
+        raise ValueError(f"cameras: expected at least 2 cameras to triangulate, got {C}")
+    if not (isinstance(alpha, float) and 0.0 < alpha < 1.0):
+        raise ValueError(f"alpha: expected a probability between 0 and 1, got {alpha!r}")
+    lead = pts.shape[1:-1]
+    obs = pts.reshape(C, -1, 2)
+    N = obs.shape[1]
+    sig = np.asarray(sigma_px, dtype=float)
+    try:
+        sig = np.broadcast_to(sig.reshape(sig.shape[:1] + (-1,)) if sig.ndim >= 2 else sig, (C, N)).copy()
+    except ValueError:
+        raise ValueError(f"sigma_px: expected a number or an array of shape (C, N) = {(C, N)}, got shape {np.shape(sigma_px)}") from None
+    seen = np.isfinite(obs).all(axis=-1)
+    if np.any(~(sig[seen] > 0)):
+        c, n = np.argwhere(seen & ~(sig > 0))[0]
+        raise ValueError(f"sigma_px: expected a positive finite sigma for every seen sample; camera {c}, point {n} has {sig[c, n]!r}")
+    sig[~seen] = 1.0
+
+    def solve(use):
+        masked = np.where(use[..., None], obs, np.nan)
+        X0 = np.array(triangulate(masked, cams).points_m) if use.any() else np.full((N, 3), np.nan)
+        if refine:
+            return _refine(X0, obs, cams, use, sig)
+        X, cost, A, r = _refine(X0, obs, cams, use, sig, iterations=0)
+        return X0.copy(), cost, A, r
+
+    use = seen & (seen.sum(axis=0) >= 2)[None]
+    X, cost, A, _ = solve(use)
+    n_used = use.sum(axis=0)
+    with np.errstate(invalid="ignore"):
+        limit = np.where(n_used >= 2, stats.chi2.ppf(1.0 - alpha, np.maximum(2 * n_used - 3, 1)), np.inf)
+    if reject_outliers:
+        for _ in range(C - 2):
+            fail = (cost > limit) & (n_used >= 3)
+            if not fail.any():
+                break
+            best_cost = np.full(N, np.inf)
+            best_c = np.full(N, -1)
+            trials = {}
+            for c in range(C):
+                cand = fail & use[c]
+                if not cand.any():
+                    continue
+                u = use.copy()
+                u[:, ~cand] = False
+                u[c, cand] = False
+                Xc, cc, Ac, _ = solve(u)
+                better = cand & (cc < best_cost)
+                best_cost[better], best_c[better] = cc[better], c
+                trials[c] = (Xc, cc, Ac)
+            for c, (Xc, cc, Ac) in trials.items():
+                pick = best_c == c
+                X[pick], cost[pick], A[pick] = Xc[pick], cc[pick], Ac[pick]
+                use[c, pick] = False
+            n_used = use.sum(axis=0)
+            limit = np.where(n_used >= 2, stats.chi2.ppf(1.0 - alpha, np.maximum(2 * n_used - 3, 1)), np.inf)
+    ok = (n_used >= 2) & np.isfinite(X).all(axis=-1)
+    cov = np.full((N, 3, 3), np.nan)
+    good = ok & (np.abs(np.linalg.det(A)) > 0)
+    cov[good] = np.linalg.inv(A[good])
+    X[~ok] = np.nan
+    residuals = np.full((C, N), np.nan)
+    for c, cam in enumerate(cams):
+        m = seen[c] & ok
+        if m.any():
+            residuals[c, m] = np.linalg.norm(project(X[m], cam) - obs[c, m], axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        reproj = np.sqrt(np.where(use, residuals**2, 0.0).sum(axis=0) / n_used)
+    reproj[~ok] = np.nan
+    rays = [pixel_rays(obs[c], cam) for c, cam in enumerate(cams)]
+    gap = np.full(N, -np.inf)
+    for i, j in itertools.combinations(range(C), 2):
+        both = use[i] & use[j] & ok
+        if both.any():
+            gap[both] = np.maximum(gap[both], ray_gap(cams[i].center_m, rays[i][both], cams[j].center_m, rays[j][both]))
+    gap[~ok] = np.nan
+    chi2 = np.where(ok, cost, np.nan)
+    return RobustTriangulation(
+        points_m=X.reshape(lead + (3,)),
+        cov_m2=cov.reshape(lead + (3, 3)),
+        sigma_m=np.sqrt(np.trace(cov, axis1=-2, axis2=-1)).reshape(lead),
+        reproj_px=reproj.reshape(lead),
+        chi2=chi2.reshape(lead),
+        consistent=(ok & (cost <= limit)).reshape(lead),
+        n_cameras=seen.sum(axis=0).reshape(lead),
+        n_used=np.where(ok, n_used, 0).reshape(lead),
+        ray_gap_m=gap.reshape(lead),
+        residuals_px=residuals.reshape((C,) + lead),
+        used=(use & ok).reshape((C,) + lead),
+        rejected=(seen & ~use & ok).reshape((C,) + lead),
+    )

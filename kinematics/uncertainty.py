@@ -27,7 +27,7 @@ import warnings
 
 import numpy as np
 
-from ._runs import finite_runs
+from .sampling import finite_runs
 from .gram import gram_smooth
 from .smoothing import butterworth_smooth
 from .splines import smoothing_spline
@@ -88,11 +88,11 @@ def _spline_operators(n: int, *, fps: float, order: int, lam: float):
     """
     from scipy.interpolate import BSpline
 
-    from .splines import _WINDOW, _basis
+    from .splines import WINDOW_FRAMES, spline_basis
 
-    if n < order + 2 or n > _WINDOW or not (np.isfinite(lam) and lam > 0):
+    if n < order + 2 or n > WINDOW_FRAMES or not (np.isfinite(lam) and lam > 0):
         return None
-    basis = _basis(n, order)
+    basis = spline_basis(n, order)
     spl = BSpline(basis.t, basis.V * basis.gain(lam)[None, :], basis.k)
     out = np.empty((3, n, n))
     for d in range(3):

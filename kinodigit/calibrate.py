@@ -51,7 +51,6 @@ from calib import (
     CONTROL_POINTS_FILE,
     CalibrationError,
     Camera,
-    Status,
     atomic_write_bytes,
     atomic_write_text,
     bundle_adjust,
@@ -69,6 +68,7 @@ from calib import (
     read_control_points,
     tilt_scale_error,
     write_calibration,
+    vouched,
 )
 
 from .calibrate_rim import circle_rig_step
@@ -428,7 +428,7 @@ def _bundle_step(folder, spec, names3, pts, clicks, cams, reports, *, every: int
         raise TrialError(f"bundle_every: expected a positive number of frames, got {every!r}")
     n_frames = len(open_frames(frames_path(folder, spec.cameras[0]), camera=spec.cameras[0].name))
     xy, _, _, status = read_tracks2d(path, spec, n_frames)
-    good = np.isin(status, (int(Status.SEEDED), int(Status.CORRECTED), int(Status.TRACKED)))
+    good = vouched(status)
     xy = np.where(good[..., None], xy, np.nan)[:, ::every]
     obs = xy.reshape(len(cams), -1, 2)
     index = {n: i for i, n in enumerate(names3)}

@@ -16,10 +16,10 @@ from calib import (
     CONTROL_CLICKS_FILE,
     CalibrationError,
     Camera,
-    Status,
     circle_rig,
     find_rim_edges,
     read_control_clicks,
+    vouched,
 )
 
 from .trial import TrialError, frames_path
@@ -89,7 +89,7 @@ def common_points(folder: Path, spec, *, every: int = 5):
 
         n_frames = len(open_frames(frames_path(folder, spec.cameras[0]), camera=spec.cameras[0].name))
         xy, _, _, status = read_tracks2d(tracks, spec, n_frames)
-        good = np.isin(status, (int(Status.SEEDED), int(Status.CORRECTED), int(Status.TRACKED)))
+        good = vouched(status)
         xy = np.where(good[..., None], xy, np.nan)[:, ::every]
         return xy.reshape(len(names), -1, 2), str(tracks)
     return None

@@ -14,7 +14,7 @@ import logging
 import sys
 from pathlib import Path
 
-__all__ = ["build_parser", "main"]
+__all__ = ["build_parser", "count_argument", "main"]
 
 
 class _Progress:
@@ -86,7 +86,7 @@ def _synth_settings(args):
     return synth_settings_from_options(options)
 
 
-def _count(low: int):
+def count_argument(low: int):
     """An argparse type: an integer >= ``low``."""
     def parse(text: str) -> int:
         try:
@@ -115,12 +115,12 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
                    help="robust: ML refinement and sigma-scaled outlier-view rejection (default); linear: DLT only")
     g.add_argument("--release-landmark", default=None, help="landmark whose release parameters go into summary.json")
     g = p.add_argument_group("tracking")
-    g.add_argument("--rounds", type=_count(0), default=3,
+    g.add_argument("--rounds", type=count_argument(0), default=3,
                    help="cross-camera re-acquisition rounds after tracking (0: cameras independent; default 3)")
     g.add_argument("--tracker", choices=("auto", "template", "joint"), default="auto",
                    help="template: each camera alone, then cross-camera rounds; joint: every landmark in 3-D in all "
                         "cameras at once; auto (default): joint with three or more cameras, else template")
-    g.add_argument("--workers", type=_count(1), default=None,
+    g.add_argument("--workers", type=count_argument(1), default=None,
                    help="processes tracking cameras at once (default: one per camera, up to the CPUs)")
     g.add_argument("--no-resume", action="store_true",
                    help="track again even where results saved in out/.tracking/ are still valid")

@@ -1,7 +1,7 @@
 """``kinodigit track TRIAL``: track every camera, write ``out/tracks2d.csv`` and a tracking summary.
 
 A thin shell over :func:`kinodigit.pipeline.track_inputs` and
-:func:`kinodigit.tracking.track_summary`.
+:func:`vision.multiview.tracking.track_summary`.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ COMMAND = "track"
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
-    from .cli import _count
+    from .cli import count_argument
 
     p = subparsers.add_parser(
         COMMAND, help="track the seeded landmarks of every camera; write out/tracks2d.csv and a summary",
@@ -30,9 +30,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                     "write out/tracks2d.csv and out/track_summary.json. An interrupted run resumes.",
     )
     p.add_argument("trial", type=Path, help="trial folder (see docs/trial-format.md)")
-    p.add_argument("--workers", type=_count(1), default=None, help="processes tracking cameras at once (default: one "
+    p.add_argument("--workers", type=count_argument(1), default=None, help="processes tracking cameras at once (default: one "
                                                              "per camera, up to the CPUs)")
-    p.add_argument("--rounds", type=_count(0), default=3, help="cross-camera re-acquisition rounds (0: none; default 3)")
+    p.add_argument("--rounds", type=count_argument(0), default=3, help="cross-camera re-acquisition rounds (0: none; default 3)")
     p.add_argument("--tracker", choices=("auto", "template", "joint"), default="auto",
                    help="template: each camera alone, then cross-camera rounds; joint: every landmark in 3-D in all "
                         "cameras at once; auto (default): joint with three or more cameras, else template")
@@ -41,7 +41,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def format_track_summary(summary: dict) -> str:
-    """A short text report of :func:`kinodigit.tracking.track_summary`."""
+    """A short text report of :func:`vision.multiview.tracking.track_summary`."""
     lines = [f"{'camera':<12}{'tracked':>9}{'flagged':>9}{'lost':>9}  (fractions of frames with a sample)"]
     for cam, per in summary["per_camera"].items():
         n = sum(v["frames"] for v in per.values()) or 1
@@ -85,7 +85,7 @@ def report_skipped(skipped) -> int:
 def run(args, progress) -> int:
     from .pipeline import load_trial_inputs, track_inputs, trial_body
     from .settings import RunSettings
-    from .tracking import track_summary
+    from vision.multiview import track_summary
     from .tracks_io import write_tracks2d
 
     inputs = load_trial_inputs(args.trial)

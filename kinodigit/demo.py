@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from calib import Status
+from calib import vouched
 
 from .evaluate import evaluate_run, format_table, load_truth
 from .pipeline import run_trial, write_outputs
@@ -182,8 +182,8 @@ def run_demo(out, *, synth_settings=None, run_settings: RunSettings | None = Non
         if round_ == review_rounds:
             break
         # the operator steps through what the tracker does not vouch for: lost and flagged samples
-        vouched = np.isin(result.status2d, (Status.SEEDED, Status.CORRECTED, Status.TRACKED))
-        more = operator_reclicks(np.where(vouched[..., None], result.tracks_px, np.nan), truth.points2d_px,
+        ok = vouched(result.status2d)
+        more = operator_reclicks(np.where(ok[..., None], result.tracks_px, np.nan), truth.points2d_px,
                                  truth.visible, click_sigma_px=click_sigma_px, seed=seed + 1 + round_)
         if not more:
             break

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from calib import Status
+from calib import Status, vouched
 from kinematics import body_com
 
 __all__ = ["ErrorStats", "Truth", "error_stats", "evaluate_run", "format_table", "load_truth"]
@@ -106,10 +106,10 @@ def evaluate_run(result, truth: Truth, *, trim_frames: int = 0) -> dict:
         raise ValueError("truth: landmarks differ from the run's trial.toml")
     visible = truth.visible
     err2d = _norm(result.tracks_px, truth.points2d_px)
-    vouched = np.isin(result.status2d, (Status.SEEDED, Status.CORRECTED, Status.TRACKED)) & np.isfinite(err2d)
+    ok = vouched(result.status2d) & np.isfinite(err2d)
     flagged = (result.status2d == Status.PREDICTED) & np.isfinite(err2d)
-    lost_fraction = float(1.0 - (vouched & visible).sum() / max(int(visible.sum()), 1))
-    unflagged_gross = int((vouched & visible & (err2d > 2.0)).sum())
+    lost_fraction = float(1.0 - (ok & visible).sum() / max(int(visible.sum()), 1))
+    unflagged_gross = int((ok & visible & (err2d > 2.0)).sum())
 
     table = result.recon.body.table if result.recon.body is not None else None  # in the trial's names
     lm = truth.landmarks
@@ -119,7 +119,7 @@ def evaluate_run(result, truth: Truth, *, trim_frames: int = 0) -> dict:
     com_a_true = body_com(truth.accelerations_m_s2, lm, table) if table is not None else no_com
     sl = slice(trim_frames, len(truth.time_s) - trim_frames)
     rows = {
-        "2-D vouched-for (px)": error_stats(np.where(visible & vouched, err2d, np.nan)),
+        "2-D vouched-for (px)": error_stats(np.where(visible & ok, err2d, np.nan)),
         "2-D flagged (px)": error_stats(np.where(visible & flagged, err2d, np.nan)),
         "3-D unsmoothed (mm)": error_stats(1000 * _norm(result.recon.raw_m, truth.positions_m)),
         "3-D smoothed (mm)": error_stats(1000 * _norm(result.recon.points_m, truth.positions_m)),

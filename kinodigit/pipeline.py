@@ -22,11 +22,12 @@ from calib import (
     Status,
     atomic_write_text,
     read_calibration,
+    vouched,
 )
 from kinematics import BodyMap, map_body
 from vision import FrameError, open_frames
+from vision.multiview import TrialTracks, track_summary, track_trial
 
-from .multiview import CONFIDENT_2D
 from .reconstruct import (
     Reconstruction,
     reconstruct,
@@ -34,7 +35,6 @@ from .reconstruct import (
     write_reconstruction,
 )
 from .settings import RunSettings, run_body
-from .tracking import TrialTracks, track_summary, track_trial
 from .tracks_io import write_tracks2d
 from .trial import (
     TrialError,
@@ -140,7 +140,7 @@ def trial_body(spec: TrialSpec, settings: RunSettings | None = None) -> BodyMap:
 
 def track_inputs(inputs: TrialInputs, *, settings: RunSettings | None = None, workers: int | None = None,
                  resume: bool = True, progress=None) -> TrialTracks:
-    """Track every camera of a loaded trial (:func:`kinodigit.tracking.track_trial`).
+    """Track every camera of a loaded trial (:func:`vision.multiview.track_trial`).
 
     The body's rigid pairs in the trial's names (:func:`trial_body`) drive
     the rigid tests; with ``[body] model = "none"`` there are none.
@@ -190,8 +190,8 @@ def run_trial(folder, *, settings: RunSettings | None = None, progress=None, wor
     tracks = track_inputs(inputs, settings=settings, workers=workers, resume=resume, progress=progress)
     timings.update(tracks.timings_s)
     # flagged (predicted) and lost samples are the tracker's guesses: only vouched-for ones go into 3-D
-    vouched = np.isin(tracks.status, CONFIDENT_2D)
-    recon = reconstruct(np.where(vouched[..., None], tracks.xy_px, np.nan), tracks.status, cameras, fps=spec.fps,
+    ok = vouched(tracks.status)
+    recon = reconstruct(np.where(ok[..., None], tracks.xy_px, np.nan), tracks.status, cameras, fps=spec.fps,
                         landmarks=spec.landmarks, settings=settings, sigma_px=tracks.sigma_px, body=spec.body)
     timings.update(recon.timings_s)
     return RunResult(

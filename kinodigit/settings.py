@@ -6,7 +6,8 @@ import math
 from dataclasses import dataclass, field
 
 from kinematics import BODY_MODELS, BodyModel
-from vision import TrackerSettings, TrackletSettings
+from vision import TrackerSettings
+from vision.multiview import TrackletSettings
 
 __all__ = ["RunSettings", "RECONSTRUCTION_SMOOTHERS", "run_body"]
 
@@ -74,15 +75,15 @@ class RunSettings:
         the summary, e.g. ``"r_hand"`` for a throw.
     multiview_rounds : int
         Rounds of cross-camera re-acquisition after tracking (0: cameras tracked
-        independently and not cross-checked; see ``kinodigit.tracking``).
+        independently and not cross-checked; see ``vision.multiview.tracking``).
     tracking_method : {"auto", "template", "joint"}
-        ``kinodigit.track_trial``'s ``method`` (auto: the joint 3-D tracker
+        ``vision.multiview.track_trial``'s ``method`` (auto: the joint 3-D tracker
         with three or more cameras, else per-camera templates; see
-        ``kinodigit.tracking_joint``).
+        ``vision.multiview.tracking``).
     tracker : vision.TrackerSettings
-    tracklets : vision.TrackletSettings
+    tracklets : vision.multiview.TrackletSettings
         Completion of lost and flagged samples from named marker tracklets
-        (:func:`vision.complete_tracks`; ``enabled=False`` turns it off).
+        (:func:`vision.multiview.complete_tracks`; ``enabled=False`` turns it off).
     """
 
     cutoff_hz: float = 10.0

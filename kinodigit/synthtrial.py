@@ -14,7 +14,7 @@ from pathlib import Path
 
 from calib import write_calibration
 from kinematics import MODEL_LANDMARKS, BodyModel
-from vision import SynthSettings, render_synthetic_trial
+from vision.synth import SynthSettings, render_synthetic_trial
 
 from .trial import CameraSource, TrialError, TrialSpec, write_trial
 

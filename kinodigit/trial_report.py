@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from calib import Status, atomic_write_bytes
+from calib import Status, atomic_write_bytes, vouched
 
 from .htmlreport import STYLE, figure, html_table, png_base64, write_csv
 from .tracks_io import read_tracks2d
@@ -113,7 +113,7 @@ def write_trial_report(folder) -> Path:
     cams = spec.camera_names
 
     # per camera and landmark: what the tracker vouched for, flagged, lost
-    conf = np.isin(st, (Status.SEEDED, Status.CORRECTED, Status.TRACKED))
+    conf = vouched(st)
     rows2d = []
     for c in range(C):
         for k in range(K):

@@ -1,7 +1,13 @@
-"""vision: frames from folders and videos, template tracking, synthetic rendered trials.
+"""vision: frames from folders and videos, and tracking landmarks in them.
 
-Builds on ``calib`` only. Image points are ``(x, y)`` pixels with the origin
-at the centre of the top-left pixel (``docs/conventions.md``).
+Builds on ``calib`` and ``kinematics``. Image points are ``(x, y)`` pixels
+with the origin at the centre of the top-left pixel
+(``docs/conventions.md``). This package holds what one camera's images
+show: frame sources and a decode-once cache, template matching, marker
+centres and profiles, the template tracker of one camera (with re-tracking
+after a correction) and marker detection and linking. Everything that
+tracks across cameras is :mod:`vision.multiview`; the synthetic trial
+renderer is :mod:`vision.synth` (neither is loaded by ``import vision``).
 """
 
 from .cache import CachedFrames
@@ -16,18 +22,12 @@ from .frames import (
     to_grey_float32,
 )
 from .marker_fit import MarkerFit, MarkerProfile, fit_marker, marker_profile
-from .subpixel import Match, ScoreMap, correlation_map, extract_template, find_peaks, match_template, subpixel_peak
-from .synth import LANDMARKS, SynthSettings, SynthTrial, render_synthetic_trial
-from .retrack import retrack_camera
-from .rigid import rigid_pairs
-from .track import KEY_STATUSES, TrackResult, track_camera
-from .track_settings import TrackerSettings
-from .joint import JointSettings, JointTrackResult, track_joint
-from .video import VideoFrames
-from .tracklets import Tracklet, detect_markers, link_tracklets
-from .tracklet_labels import TrackletSettings, name_tracklets
-from .tracklet_fill import TrackletReport, complete_tracks
 from .run_extend import extend_runs
+from .subpixel import Match, ScoreMap, correlation_map, extract_template, find_peaks, match_template, subpixel_peak
+from .track import KEY_STATUSES, TrackResult, retrack_camera, track_camera
+from .track_settings import TrackerSettings
+from .tracklets import Tracklet, detect_markers, link_tracklets
+from .video import VideoFrames
 
 __all__ = [
     "FrameError",
@@ -53,23 +53,11 @@ __all__ = [
     "TrackerSettings",
     "TrackResult",
     "track_camera",
-    "track_joint",
-    "JointSettings",
-    "JointTrackResult",
     "retrack_camera",
-    "rigid_pairs",
     "KEY_STATUSES",
     "Tracklet",
     "detect_markers",
     "link_tracklets",
-    "TrackletSettings",
-    "TrackletReport",
-    "complete_tracks",
     "extend_runs",
-    "name_tracklets",
     "CachedFrames",
-    "LANDMARKS",
-    "SynthSettings",
-    "SynthTrial",
-    "render_synthetic_trial",
 ]

@@ -67,7 +67,8 @@ class FrameError(ValueError):
     """
 
 
-def _prefix(camera: str | None) -> str:
+def camera_prefix(camera: str | None) -> str:
+    """The start of a frame error's message: ``"camera A: "``, or nothing without a camera name."""
     return f"camera {camera}: " if camera is not None else ""
 
 
@@ -162,7 +163,7 @@ def list_frame_files(folder, *, camera: str | None = None) -> list[Path]:
     ['f1.png', 'f2.png', 'f10.png']
     """
     folder = Path(os.fspath(folder))
-    pre = _prefix(camera)
+    pre = camera_prefix(camera)
     if not folder.is_dir():
         what = "is not a folder" if folder.exists() else "folder not found"
         raise FrameError(f"{pre}{folder}: {what} (expected a folder of {_IMAGE_KINDS} frame images)")
@@ -302,7 +303,7 @@ class FrameSource(abc.ABC):
         w, h = self.image_size
         if frame.shape != (h, w):
             raise FrameError(
-                f"{_prefix(self.camera)}{name}: frame {index} is {_size_text(frame.shape)}, "
+                f"{camera_prefix(self.camera)}{name}: frame {index} is {_size_text(frame.shape)}, "
                 f"expected {w}x{h} px (the size of frame 0)"
             )
 
@@ -313,7 +314,7 @@ class FrameSource(abc.ABC):
 
 def _decode_image_file(path: Path, *, camera: str | None, index: int | None, expect: str | None = None):
     """(grey float32 frame, its file's sample format) of one image file; ``expect``: the format it must have."""
-    where = f"{_prefix(camera)}{path}" + (f" (frame {index})" if index is not None else "")
+    where = f"{camera_prefix(camera)}{path}" + (f" (frame {index})" if index is not None else "")
     try:
         data = np.fromfile(path, dtype=np.uint8)
     except OSError as exc:
@@ -408,7 +409,7 @@ class ImageFolderFrames(FrameSource):
     def _read(self, index: int) -> np.ndarray:
         path = self.slots[index]
         if path is None:
-            raise FrameError(f"{_prefix(self.camera)}{self.path}: frame {index} is missing (no file numbered "
+            raise FrameError(f"{camera_prefix(self.camera)}{self.path}: frame {index} is missing (no file numbered "
                              f"{self.missing[index]} between its neighbours; expected one file per frame)")
         frame, _ = _decode_image_file(path, camera=self.camera, index=index, expect=self.sample_format)
         self._check_size(frame, index, str(path))
@@ -498,10 +499,10 @@ def open_frames(path, *, camera: str | None = None) -> FrameSource:
     if p.is_dir():
         return ImageFolderFrames(p, camera=camera)
     if not p.exists():
-        raise FrameError(f"{_prefix(camera)}{p}: not found (expected a folder of frame images or a video file)")
+        raise FrameError(f"{camera_prefix(camera)}{p}: not found (expected a folder of frame images or a video file)")
     if p.suffix.lower() in IMAGE_SUFFIXES:
         raise FrameError(
-            f"{_prefix(camera)}{p}: a single image (expected a folder of frame images or a video file)"
+            f"{camera_prefix(camera)}{p}: a single image (expected a folder of frame images or a video file)"
         )
     from vision.video import VideoFrames  # here: vision.video builds on this module
 

@@ -30,16 +30,15 @@ import math
 
 import numpy as np
 
-from calib import Status
+from calib import CLICKED, VOUCHED, Status
 
 from .frames import FrameError
 from .marker_fit import fit_marker, marker_profile
-from .track_refine import _half, _symmetric, fitted_sigma
+from .track_refine import feature_half_px, fitted_sigma, symmetric_at
 from .track_settings import TrackerSettings
 
 __all__ = ["extend_runs"]
 
-_CONFIDENT = (int(Status.SEEDED), int(Status.CORRECTED), int(Status.TRACKED))
 
 
 def _frame(frames, t: int, cache: dict):
@@ -55,14 +54,14 @@ def _frame(frames, t: int, cache: dict):
 
 def _profile(frames, xy, status, k: int, s: TrackerSettings, cache: dict):
     """The marker profile of landmark ``k`` from a whole view, or None."""
-    order = [t for t in np.flatnonzero(np.isin(status[:, k], (int(Status.SEEDED), int(Status.CORRECTED))))]
+    order = [t for t in np.flatnonzero(np.isin(status[:, k], CLICKED))]
     order += [t for t in np.flatnonzero(status[:, k] == int(Status.TRACKED))][:: max(1, 5)]
     for t in order[:40]:
         img = _frame(frames, int(t), cache)
         if img is None:
             continue
-        half = _half(img, tuple(xy[t, k]))
-        centre, _, sym = _symmetric(img, tuple(xy[t, k]), half, s)
+        half = feature_half_px(img, tuple(xy[t, k]))
+        centre, _, sym = symmetric_at(img, tuple(xy[t, k]), half, s)
         need = s.fit_min_symmetry if status[t, k] != int(Status.TRACKED) else s.fit_track_symmetry
         if centre is not None and sym >= need:
             try:
@@ -145,7 +144,7 @@ def extend_runs(frames, xy_px, status, sigma_px, score, *, max_frames: int = 5, 
     T, K = st.shape
     added = np.zeros((T, K), dtype=bool)
     cache: dict = {}
-    conf = np.isin(st, _CONFIDENT)
+    conf = np.isin(st, VOUCHED)
     for k in range(K) if max_frames else ():
         runs = np.flatnonzero(np.diff(np.r_[0, conf[:, k].astype(np.int8), 0]))  # starts and stops
         if not runs.size:

@@ -1,4 +1,4 @@
-"""Normalised cross-correlation template tracking of one camera's landmarks.
+"""Normalised cross-correlation template tracking of one camera's landmarks, and re-tracking after a correction.
 
 :func:`track_camera` follows every seeded landmark of one camera through its
 frames with :func:`vision.subpixel.correlation_map` (``TM_CCOEFF_NORMED``
@@ -11,7 +11,7 @@ frame by frame, in two passes:
 each landmark is (re-)anchored at every one of its *key frames* in both
 passes: manual clicks (``SEEDED``, ``CORRECTED``) and the positions a
 re-acquisition across cameras found (``TRACKED`` key frames, see
-``kinodigit.multiview``). Between two key frames a landmark is thus tracked
+``vision.multiview``). Between two key frames a landmark is thus tracked
 from both ends and the passes are *reconciled*: where both are confident
 they must agree within ``fb_tolerance_px`` (or three of their combined
 sigmas), and their mean is kept; where they disagree one of them drifted and
@@ -117,6 +117,11 @@ partly hidden: it is fitted with the marker's radial profile from the click
 what covers it, and kept at the fitted centre when enough of the marker
 agrees; else it is flagged (``flag_asymmetric``).
 
+Re-tracking after a person corrects a sample (the review page):
+:func:`retrack_camera` changes only the samples between the correction and
+the next key frame or confident agreement in each direction (see its
+docstring); everything else is kept bit for bit.
+
 Bad input does not stop the camera: a seed outside the image, at a frame
 that does not exist, or too close to the border for a template, and a frame
 that cannot be read (a missing file in a numbered sequence, a size change),
@@ -137,11 +142,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from calib.provenance import Status
-from vision.frames import FrameError, FrameSource
-from vision.track_refine import _refine
-from vision.track_settings import TrackerSettings
-from vision.track_state import (
+from calib import Status
+from .frames import FrameError, FrameSource
+from .track_refine import refine_samples
+from .track_settings import TrackerSettings
+from .track_state import (
     CONFIDENT,
     CONFIRMING,
     GAVE_UP,
@@ -152,7 +157,8 @@ from vision.track_state import (
     decide,
 )
 
-__all__ = ["TrackerSettings", "TrackResult", "track_camera", "KEY_STATUSES"]
+__all__ = ["KEY_STATUSES", "TrackArrays", "TrackResult", "TrackerSettings", "parse_seeds", "reconcile_passes", "retrack_camera",
+           "track_camera"]
 
 logger = logging.getLogger(__name__)
 
@@ -213,7 +219,13 @@ class TrackResult:
 
 
 @dataclass
-class _Arrays:
+class TrackArrays:
+    """One camera's tracking arrays while they are made (T frames, K landmarks), changed in place.
+
+    ``xy (T, K, 2)`` px, ``score``, ``sigma (T, K)`` px, ``status (T, K)`` int8, and the messages of
+    what was skipped.
+    """
+
     xy: np.ndarray
     score: np.ndarray
     sigma: np.ndarray
@@ -221,8 +233,8 @@ class _Arrays:
     skipped: list = field(default_factory=list)
 
     @staticmethod
-    def empty(n_frames: int, n_landmarks: int) -> _Arrays:
-        return _Arrays(np.full((n_frames, n_landmarks, 2), np.nan), np.full((n_frames, n_landmarks), np.nan),
+    def empty(n_frames: int, n_landmarks: int) -> TrackArrays:
+        return TrackArrays(np.full((n_frames, n_landmarks, 2), np.nan), np.full((n_frames, n_landmarks), np.nan),
                        np.full((n_frames, n_landmarks), np.nan),
                        np.full((n_frames, n_landmarks), int(Status.MISSING), dtype=np.int8))
 
@@ -233,7 +245,7 @@ class _Arrays:
         self.sigma[t, k] = sg
 
 
-def _parse_seeds(seeds, n_landmarks: int, n_frames: int, size: tuple[int, int], skipped: list):
+def parse_seeds(seeds, n_landmarks: int, n_frames: int, size: tuple[int, int], skipped: list):
     """Key frames ``{k: {t: (x, y, status)}}``; bad clicks are skipped (listed in ``skipped``)."""
     if not isinstance(seeds, Mapping):
         raise TypeError(f"seeds: expected a mapping landmark index -> (frame, x_px, y_px) clicks, got {type(seeds).__name__}")
@@ -303,8 +315,8 @@ def _frames_in(frames, start: int, stop: int, step: int, shape: tuple[int, int],
         yield t, img.astype(np.float32, copy=False)
 
 
-def _run_pass(frames, keys, *, start: int, step: int, shape, settings: TrackerSettings, other: _Arrays | None,
-              tick=None, stop=None, skipped: list) -> _Arrays:
+def _run_pass(frames, keys, *, start: int, step: int, shape, settings: TrackerSettings, other: TrackArrays | None,
+              tick=None, stop=None, skipped: list) -> TrackArrays:
     """One pass over frames ``start, start + step, ...`` with every landmark of ``keys``.
 
     ``other``: samples already known (the other pass, or the rest of an
@@ -313,7 +325,7 @@ def _run_pass(frames, keys, *, start: int, step: int, shape, settings: TrackerSe
     """
     s = settings
     n_frames = len(frames)
-    out = _Arrays.empty(n_frames, other.status.shape[1] if other is not None else max(keys) + 1)
+    out = TrackArrays.empty(n_frames, other.status.shape[1] if other is not None else max(keys) + 1)
     tracks = {k: LandmarkTrack(k, s) for k in sorted(keys)}
     history: collections.deque = collections.deque(maxlen=_HISTORY_FRAMES)
     finished: set[int] = set()
@@ -354,13 +366,13 @@ def _nearest_key_distance(keys_k: dict, t: int, direction: int) -> int:
     return min((abs(t - tk) for tk in before), default=math.inf)
 
 
-def _reconcile(fwd: _Arrays, bwd: _Arrays | None, keys, s: TrackerSettings):
+def reconcile_passes(fwd: TrackArrays, bwd: TrackArrays | None, keys, s: TrackerSettings):
     """Merge the two passes (:mod:`vision.track`); returns (arrays, fb_gap_px)."""
     T, K = fwd.status.shape
     gap = np.full((T, K), np.nan)
     if bwd is None:
         return fwd, gap
-    out = _Arrays(fwd.xy.copy(), fwd.score.copy(), fwd.sigma.copy(), fwd.status.copy())
+    out = TrackArrays(fwd.xy.copy(), fwd.score.copy(), fwd.sigma.copy(), fwd.status.copy())
     conf_codes = (int(Status.TRACKED),)
     for k in range(K):
         keys_k = keys.get(k, {})
@@ -424,7 +436,7 @@ def _check_common(frames, settings, n_landmarks, progress):
     return s, n_frames, size
 
 
-def _result(arr: _Arrays, gap, skipped) -> TrackResult:
+def _result(arr: TrackArrays, gap, skipped) -> TrackResult:
     return TrackResult(arr.xy, arr.score, arr.sigma, arr.status, gap, tuple(dict.fromkeys(skipped)))
 
 
@@ -490,7 +502,7 @@ def track_camera(frames, seeds, *, n_landmarks: int, settings: TrackerSettings |
     s, n_frames, size = _check_common(frames, settings, n_landmarks, progress)
     shape = (size[1], size[0])
     skipped: list[str] = []
-    keys = _parse_seeds(seeds, int(n_landmarks), n_frames, size, skipped)
+    keys = parse_seeds(seeds, int(n_landmarks), n_frames, size, skipped)
     subset = None
     if landmarks is not None or previous is not None:
         if landmarks is None or not isinstance(previous, TrackResult):
@@ -507,7 +519,7 @@ def track_camera(frames, seeds, *, n_landmarks: int, settings: TrackerSettings |
         logger.warning("%s", msg)
     if not keys:
         logger.info("track_camera: no usable seeds, every landmark stays missing")
-        return _result(_Arrays.empty(n_frames, int(n_landmarks)), np.full((n_frames, int(n_landmarks)), np.nan),
+        return _result(TrackArrays.empty(n_frames, int(n_landmarks)), np.full((n_frames, int(n_landmarks)), np.nan),
                        skipped)
     first = min(min(v) for v in keys.values())
     last = max(max(v) for v in keys.values())
@@ -520,9 +532,9 @@ def track_camera(frames, seeds, *, n_landmarks: int, settings: TrackerSettings |
             progress(min(done[0], total), total)
 
     tic = time.perf_counter()
-    base = _Arrays.empty(n_frames, int(n_landmarks))
+    base = TrackArrays.empty(n_frames, int(n_landmarks))
     if subset is not None:  # the other landmarks, as they were
-        base = _Arrays(previous.xy_px.copy(), previous.score.copy(), previous.sigma_px.copy(),
+        base = TrackArrays(previous.xy_px.copy(), previous.score.copy(), previous.sigma_px.copy(),
                        previous.status.copy())
         base.status[:, list(keys)] = int(Status.MISSING)
     fwd = _run_pass(frames, keys, start=first, step=1, shape=shape, settings=s, other=base, tick=tick,
@@ -531,15 +543,15 @@ def track_camera(frames, seeds, *, n_landmarks: int, settings: TrackerSettings |
     if last > 0:
         other = fwd
         if subset is not None:
-            other = _Arrays(base.xy.copy(), base.score.copy(), base.sigma.copy(), base.status.copy())
+            other = TrackArrays(base.xy.copy(), base.score.copy(), base.sigma.copy(), base.status.copy())
             cols = list(keys)
             other.xy[:, cols], other.status[:, cols] = fwd.xy[:, cols], fwd.status[:, cols]
         bwd = _run_pass(frames, keys, start=last, step=-1, shape=shape, settings=s, other=other, tick=tick,
                         skipped=skipped)
-    arr, gap = _reconcile(fwd, bwd, keys, s)
-    _refine(frames, arr, keys, s, shape, skipped, tick=tick)
+    arr, gap = reconcile_passes(fwd, bwd, keys, s)
+    refine_samples(frames, arr, keys, s, shape, skipped, tick=tick)
     if subset is not None:
-        out = _Arrays(previous.xy_px.copy(), previous.score.copy(), previous.sigma_px.copy(), previous.status.copy())
+        out = TrackArrays(previous.xy_px.copy(), previous.score.copy(), previous.sigma_px.copy(), previous.status.copy())
         full_gap = previous.fb_gap_px.copy()
         for k in subset:
             out.xy[:, k], out.score[:, k], out.sigma[:, k], out.status[:, k] = (
@@ -549,3 +561,115 @@ def track_camera(frames, seeds, *, n_landmarks: int, settings: TrackerSettings |
     elapsed = time.perf_counter() - tic
     logger.info("track_camera: %d frames, %d landmarks in %.1f s", n_frames, len(keys), elapsed)
     return _result(arr, gap, skipped)
+
+
+def retrack_camera(frames, result: TrackResult, seeds, *, landmark: int, frame: int, xy_px,
+                   status: int = int(Status.CORRECTED), settings: TrackerSettings | None = None,
+                   progress=None) -> TrackResult:
+    """Re-track one landmark from a corrected point, leaving every other sample as it was.
+
+    The correction becomes a key frame (``status``, default ``CORRECTED``).
+    From it the landmark is tracked forwards and backwards until the next
+    key frame of that landmark in each direction, or until the new track
+    agrees with the old one (both confident, within ``fb_tolerance_px``)
+    in two consecutive frames; those two and the samples beyond are kept as
+    they were. Other landmarks' confident samples are places taken, as
+    during tracking.
+
+    Parameters
+    ----------
+    frames : FrameSource or sequence of (H, W) float ndarray
+        The camera's frames, as given to :func:`track_camera`.
+    result : TrackResult
+        The camera's current tracks.
+    seeds : mapping int -> sequence of (frame, x_px, y_px[, status])
+        The key frames the result was tracked from (the correction is added
+        to them; a key of ``landmark`` at ``frame`` is replaced).
+    landmark, frame : int
+        Which sample was corrected.
+    xy_px : (2,) float, px
+        The corrected point.
+    status : int
+        ``Status.CORRECTED`` (a person's correction) or another key status.
+    settings : TrackerSettings, optional
+    progress : callable (done, total), optional
+        Called after each frame a pass processes (``total`` is the number
+        of frames: an upper bound, since the passes stop early).
+
+    Returns
+    -------
+    TrackResult
+        A new result; ``result`` is not modified.
+
+    Examples
+    --------
+    >>> from vision import track_camera
+    >>> yy, xx = np.mgrid[0:40, 0:60]
+    >>> frames = [np.exp(-((xx - 20 - 1.5 * t) ** 2 + (yy - 20) ** 2) / 8.0) for t in range(6)]
+    >>> res = track_camera(frames, {0: [(0, 20.0, 20.0)]}, n_landmarks=1)
+    >>> drift = np.zeros((6, 1, 2)); drift[3:, 0, 0] = 5.0  # the track jumped 5 px at frame 3
+    >>> bad = TrackResult(res.xy_px + drift, res.score, res.sigma_px, res.status)
+    >>> new = retrack_camera(frames, bad, {0: [(0, 20.0, 20.0)]}, landmark=0, frame=3, xy_px=(24.5, 20.0))
+    >>> new.status[:, 0].tolist(), new.xy_px[:, 0, 0].round(2).tolist()
+    ([1, 3, 3, 2, 3, 3], [20.0, 21.5, 23.0, 24.5, 26.0, 27.5])
+    """
+    s, n_frames, size = _check_common(frames, settings, result.n_landmarks, progress)
+    if not isinstance(result, TrackResult):
+        raise TypeError(f"result: expected a TrackResult, got {type(result).__name__}")
+    if result.n_frames != n_frames:
+        raise ValueError(f"result: expected {n_frames} frames (as frames), got {result.n_frames}")
+    k, f = operator.index(landmark), operator.index(frame)
+    if not 0 <= k < result.n_landmarks:
+        raise ValueError(f"landmark: expected an index 0..{result.n_landmarks - 1}, got {k}")
+    x, y = (float(v) for v in xy_px)
+    shape = (size[1], size[0])
+    skipped = list(result.skipped)
+    keys = parse_seeds({j: c for j, c in seeds.items()}, result.n_landmarks, n_frames, size, skipped)
+    fixed = parse_seeds({k: [(f, x, y, int(status))]}, result.n_landmarks, n_frames, size, [])
+    if not fixed:
+        raise ValueError(f"xy_px: the correction ({x:g}, {y:g}) px at frame {f} is outside frames 0..{n_frames - 1} "
+                         f"or the {size[0]}x{size[1]} px image (or within {_BORDER_PX:g} px of its border)")
+    keys_k = {**keys.get(k, {}), **fixed[k]}
+    old = TrackArrays(result.xy_px.copy(), result.score.copy(), result.sigma_px.copy(), result.status.copy())
+    new = TrackArrays(old.xy.copy(), old.score.copy(), old.sigma.copy(), old.status.copy())
+    new.store(f, k, int(status), (x, y), 1.0, s.seed_sigma_px)
+    others = TrackArrays(old.xy.copy(), old.score.copy(), old.sigma.copy(), old.status.copy())
+    others.status[:, k] = int(Status.MISSING)
+    changed = [f]
+    done = [0]
+
+    def tick():
+        done[0] += 1
+        if progress is not None:
+            progress(min(done[0], n_frames), n_frames)
+
+    for step in (1, -1):
+        agree = [0, None]  # frames in a row the new track agrees with the old one, and the first of them
+
+        def stop(j, t, arr, step=step, agree=agree):
+            if t == f:
+                return False
+            if t in keys_k:
+                return True
+            ok = (arr.status[t, j] == Status.TRACKED and old.status[t, j] in CONFIDENT
+                  and math.dist(arr.xy[t, j], old.xy[t, j]) <= s.fb_tolerance_px)
+            agree[0] = agree[0] + 1 if ok else 0
+            agree[1] = (t if agree[0] == 1 else agree[1]) if ok else None
+            return agree[0] >= 2
+
+        part = _run_pass(frames, {k: keys_k}, start=f, step=step, shape=shape, settings=s, other=others,
+                         stop=stop, skipped=skipped, tick=tick)
+        kept_from = agree[1] if agree[0] >= 2 else None  # the old samples it agreed with stay as they were
+        t = f + step
+        while (0 <= t < n_frames and t not in keys_k and t != kept_from
+               and part.status[t, k] != Status.MISSING):
+            new.store(t, k, part.status[t, k], part.xy[t, k], part.score[t, k], part.sigma[t, k])
+            changed.append(t)
+            t += step
+    redo = TrackArrays(new.xy, new.score, new.sigma, new.status.copy())
+    redo.status[[t for t in range(n_frames) if t not in changed], :] = int(Status.MISSING)
+    redo.status[:, [j for j in range(result.n_landmarks) if j != k]] = int(Status.MISSING)
+    refine_samples(frames, redo, {k: keys_k}, s, shape, skipped, frames_to_do=changed)
+    gap = result.fb_gap_px.copy()
+    gap[changed, k] = np.nan
+    return _result(new, gap, skipped)

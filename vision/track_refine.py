@@ -14,18 +14,22 @@ import math
 
 import numpy as np
 
-from calib.provenance import Status
-from vision.frames import FrameError
-from vision.marker_fit import fit_marker, marker_profile
-from vision.subpixel import blob_scale, extract_template, match_template
-from vision.track_settings import TrackerSettings
+from calib import Status
+from .frames import FrameError
+from .marker_fit import fit_marker, marker_profile
+from .subpixel import blob_scale, extract_template, match_template
+from .track_settings import TrackerSettings
 
-__all__: list[str] = []  # internal to vision.track
+__all__ = ["feature_half_px", "fitted_sigma", "refine_samples", "symmetric_at", "symmetry_thresholds"]
 
 
-def _refine(frames, arr, keys, s: TrackerSettings, shape, skipped: list, *, frames_to_do=None,
+def refine_samples(frames, arr, keys, s: TrackerSettings, shape, skipped: list, *, frames_to_do=None,
             tick=None) -> None:
-    """Centre of symmetry of confident samples, and the reported sigma (:mod:`vision.track`); in place."""
+    """Centre of symmetry of confident samples, and the reported sigma (:mod:`vision.track`); in place.
+
+    ``arr`` is a :class:`vision.track.TrackArrays` of one camera; ``frames_to_do`` limits the work to those
+    frames (a re-track); ``tick()`` is called once per frame.
+    """
     T, K = arr.status.shape
     tracked = arr.status == Status.TRACKED
     clicked = arr.status == Status.SEEDED  # a click on a marker is moved to its centre too (status kept)
@@ -65,8 +69,8 @@ def _refine(frames, arr, keys, s: TrackerSettings, shape, skipped: list, *, fram
             todo.sort(key=lambda k: tracked[t, k])  # the clicks first: they give the profiles first
             for k in todo:
                 if k not in halves:  # the feature's size, at its first tracked sample
-                    halves[k] = _half(frame, arr.xy[t, k])
-                centre, sg, sym = _symmetric(frame, tuple(arr.xy[t, k]), halves[k], s)
+                    halves[k] = feature_half_px(frame, arr.xy[t, k])
+                centre, sg, sym = symmetric_at(frame, tuple(arr.xy[t, k]), halves[k], s)
                 whole = s.fit_track_symmetry if tracked[t, k] else s.fit_min_symmetry
                 if fit and k not in profiles and centre is not None and sym >= whole:
                     try:
@@ -122,7 +126,7 @@ def fitted_sigma(fit, s: TrackerSettings) -> float:
     return math.hypot(s.fit_sigma_scale * fit.sigma_px / max(fit.inlier_fraction, 1e-3), s.sigma_floor_px)
 
 
-def _half(frame, xy) -> int:
+def feature_half_px(frame, xy) -> int:
     """Half size of the symmetry test's patch: the feature's size (:func:`vision.subpixel.blob_scale`)."""
     return max(3, round(1.5 * blob_scale(frame, xy)))
 
@@ -144,7 +148,7 @@ def symmetry_thresholds(scores, symmetric, s: TrackerSettings) -> np.ndarray:
     return out
 
 
-def _symmetric(frame, xy, half: int, s: TrackerSettings):
+def symmetric_at(frame, xy, half: int, s: TrackerSettings):
     """(centre, sigma of the centre, symmetry score) of a point-symmetric feature at ``xy``, or (None, nan, score)."""
     h, w = frame.shape
     c = xy

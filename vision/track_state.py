@@ -19,10 +19,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from calib.provenance import Status
+from calib import Status
 
-from vision.motion import Prediction, predict_position
-from vision.subpixel import (
+from .motion import Prediction, predict_position
+from .subpixel import (
     Match,
     blob_scale,
     correlation_map,

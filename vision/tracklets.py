@@ -10,7 +10,7 @@ the other's nearest (the tracklet's prediction to the detection and back),
 within the tracklet's gate, and the next-nearest on both sides is at least
 ``margin_px`` farther. Anything less certain ends the tracklet and starts a
 new one, so a tracklet is one marker throughout; which landmark it is, is
-decided elsewhere (:mod:`vision.tracklet_labels`).
+decided elsewhere (:mod:`vision.multiview.naming`).
 
 The prediction is the constant-acceleration extrapolation of the last
 three samples (constant velocity from two; the position itself for a

@@ -16,7 +16,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from vision.frames import FrameError, FrameSource, _prefix, to_grey_float32
+from .frames import FrameError, FrameSource, camera_prefix, to_grey_float32
 
 __all__ = ["VideoFrames"]
 
@@ -72,7 +72,7 @@ class VideoFrames(FrameSource):
     def __init__(self, path, *, camera: str | None = None):
         self.camera = camera
         self.path = Path(os.fspath(path))
-        self._where = f"{_prefix(camera)}{self.path}"
+        self._where = f"{camera_prefix(camera)}{self.path}"
         if not self.path.is_file():
             raise FrameError(f"{self._where}: video file not found")
         cap = self._open()

@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from calib import Status, project, read_calibration
+from calib import Status, project, read_calibration, vouched
 from vision import TrackerSettings, open_frames
 from kinematics import (
     RIGID_PAIRS,
@@ -157,7 +157,7 @@ def _per_landmark_mm(raw_m, truth) -> np.ndarray:
 def _paper_processing(tracks, status, cameras, fps, landmarks, table) -> Reconstruction:
     """Ray midpoint of the first two views that see each point; Gram 3-point (and 5-point) smoothing."""
     C, T, K, _ = tracks.shape
-    ok = np.isin(status, (Status.SEEDED, Status.CORRECTED, Status.TRACKED)) & np.isfinite(tracks[..., 0])
+    ok = vouched(status) & np.isfinite(tracks[..., 0])
     raw, gap = np.full((T, K, 3), np.nan), np.full((T, K), np.nan)
     n_cams = ok.sum(axis=0)
     done = np.zeros((T, K), bool)

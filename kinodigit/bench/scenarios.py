@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from vision import SynthSettings
+from vision.synth import SynthSettings
 
 __all__ = ["Scenario", "scenario_matrix", "BASE_OPTIONS", "QUICK_OPTIONS"]
 

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from calib import Status
+from calib import Status, vouched
 from kinematics import RIGID_PAIRS
 
 from ..trial import TrialError
@@ -73,7 +73,7 @@ def flagged_samples(status, sigma_px, *, ray_gap_m=None, segment_frames=None, ma
         raise ValueError(f"max_sigma_px: expected a number > 0, got {max_sigma_px!r}")
     C, T, K = st.shape
     out = []
-    tracked = np.isin(st, (int(Status.SEEDED), int(Status.CORRECTED), int(Status.TRACKED)))
+    tracked = vouched(st)
     for c in range(C):
         for k in range(K):
             if not tracked[c, :, k].any():

@@ -28,7 +28,7 @@ from calib import Status, epipolar_curve, read_calibration, status_names
 from ..trial import TrialError, frames_path, read_trial
 from .flags import flagged_samples, read_3d_flags
 from .retrack import read_or_empty_tracks, retrack_click
-from .store import UNSEEN, ReviewStore, StaleEdit, _click_from
+from .store import UNSEEN, ReviewStore, StaleEdit, click_from
 
 __all__ = ["create_app", "serve_review", "ReviewServer"]
 
@@ -192,7 +192,7 @@ def create_app(folder, *, token: str):
         if "before" not in d:
             return UNSEEN
         try:
-            return _click_from(d["before"], "before")
+            return click_from(d["before"], "before")
         except TrialError as exc:
             raise ValueError(str(exc)) from None
 

@@ -31,7 +31,7 @@ from calib import Status, atomic_write_text
 
 from ..trial import Seed, TrialError, TrialSpec, read_seeds, write_seeds
 
-__all__ = ["Click", "Edit", "ReviewStore", "StaleEdit", "EDITS_FILE", "EDITS_FORMAT_VERSION", "UNSEEN"]
+__all__ = ["Click", "Edit", "ReviewStore", "StaleEdit", "EDITS_FILE", "EDITS_FORMAT_VERSION", "UNSEEN", "click_from"]
 
 EDITS_FILE = "edits.json"
 EDITS_FORMAT_VERSION = 1
@@ -81,7 +81,8 @@ def _click_dict(c: Click | None):
     return None if c is None else c.as_dict()
 
 
-def _click_from(d, where: str) -> Click | None:
+def click_from(d, where: str) -> Click | None:
+    """The :class:`Click` an ``edits.json`` entry holds (None for an empty one); a TrialError names ``where``."""
     if d is None:
         return None
     if not isinstance(d, dict) or set(d) != {"x_px", "y_px", "status"}:
@@ -177,7 +178,7 @@ class ReviewStore:
             w = f"{where}: edits[{i}]"
             try:
                 edits.append(Edit(int(e["n"]), str(e["kind"]), cams[e["camera"]], int(e["frame"]), lms[e["landmark"]],
-                                  _click_from(e["before"], w + ".before"), _click_from(e["after"], w + ".after")))
+                                  click_from(e["before"], w + ".before"), click_from(e["after"], w + ".after")))
             except (KeyError, TypeError, ValueError) as exc:
                 raise TrialError(f"{w}: expected n, kind, a camera and landmark of trial.toml, frame, before, "
                                  f"after ({exc!r})") from None

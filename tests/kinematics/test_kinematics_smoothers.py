@@ -182,7 +182,7 @@ def test_long_runs_are_fitted_in_windows_that_give_the_whole_run_fit(monkeypatch
     t = np.arange(1400) / 100.0
     x = np.c_[np.sin(2 * np.pi * 0.7 * t), np.cos(2 * np.pi * 1.3 * t)] + 0.001 * rng.normal(size=(1400, 2))
     windowed = S.smoothing_spline(x, fps=100.0, order=3, lam=282.0)
-    monkeypatch.setattr(S, "_WINDOW", 10**9)
+    monkeypatch.setattr(S, "WINDOW_FRAMES", 10**9)
     whole = S.smoothing_spline(x, fps=100.0, order=3, lam=282.0)
     for q in ("position", "velocity", "acceleration"):
         ref = getattr(whole, q)

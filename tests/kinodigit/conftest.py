@@ -6,10 +6,10 @@ from kinodigit import (
     load_truth,
     make_synthetic_trial,
     read_trial,
-    simulated_clicks,
     write_seeds,
 )
-from vision import SynthSettings
+from kinodigit.demo import simulated_clicks
+from vision.synth import SynthSettings
 
 # A small trial: big enough for the tracker (markers ~6 px radius), small enough to render in seconds.
 SMALL = SynthSettings(image_size=(512, 384), duration_s=0.3, fps=100.0, seed=7)

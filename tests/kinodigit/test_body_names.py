@@ -11,7 +11,8 @@ import csv
 import json
 import shutil
 
-from kinodigit import load_truth, read_trial, simulated_clicks, write_seeds
+from kinodigit import load_truth, read_trial, write_seeds
+from kinodigit.demo import simulated_clicks
 from kinodigit.cli import main
 
 from .conftest import SMALL

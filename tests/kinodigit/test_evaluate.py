@@ -2,7 +2,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from kinodigit import error_stats, simulated_clicks
+from kinodigit import error_stats
+from kinodigit.demo import simulated_clicks
 
 
 def test_error_stats_by_hand():
@@ -34,7 +35,7 @@ def test_simulated_clicks_bad_shapes():
 
 
 def test_operator_reclicks_only_long_gaps_in_view():
-    from kinodigit import operator_reclicks
+    from kinodigit.demo import operator_reclicks
 
     truth = np.arange(2 * 12 * 1 * 2, dtype=float).reshape(2, 12, 1, 2)
     vis = np.ones((2, 12, 1), dtype=bool)

@@ -30,9 +30,10 @@ import cv2
 import numpy as np
 import pytest
 
-from kinodigit import load_truth, make_synthetic_trial, read_trial, simulated_clicks, write_seeds
+from kinodigit import load_truth, make_synthetic_trial, read_trial, write_seeds
+from kinodigit.demo import simulated_clicks
 from kinodigit.cli import main
-from vision import SynthSettings
+from vision.synth import SynthSettings
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "reliability.md"
 OUTPUTS = ("tracks2d.csv", "points3d.csv", "kinematics.csv", "summary.json")

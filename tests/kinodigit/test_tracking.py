@@ -1,4 +1,4 @@
-"""Tests of kinodigit.tracking (whole-trial tracking, resume) and kinodigit.cmd_track."""
+"""Tests of whole-trial tracking through the pipeline (vision.multiview.track_trial, resume) and kinodigit.cmd_track."""
 
 import json
 
@@ -46,7 +46,8 @@ def test_joint_method_tracks_a_three_camera_trial_saves_and_resumes(tmp_path):
     """The joint 3-D tracker on a three-camera trial: accurate where it vouches, saved, loaded again."""
     import dataclasses
 
-    from kinodigit import load_truth, make_synthetic_trial, read_trial, simulated_clicks, write_seeds
+    from kinodigit import load_truth, make_synthetic_trial, read_trial, write_seeds
+    from kinodigit.demo import simulated_clicks
 
     from .conftest import SMALL
 
@@ -81,7 +82,7 @@ def test_unknown_tracking_method_is_refused():
 def test_tracklet_completion_adds_samples_on_the_right_markers(small_trial):
     """Two cameras, template tracker: the named tracklets fill lost samples, none on a wrong marker."""
     from kinodigit import load_truth
-    from vision import TrackletSettings
+    from vision.multiview import TrackletSettings
 
     truth = load_truth(small_trial)
     inputs = load_trial_inputs(small_trial)

@@ -110,14 +110,14 @@ def test_a_seed_on_a_flat_patch_is_reported():
     assert res.status[0, 0] == Status.SEEDED and (res.status[1:, 0] == Status.LOST).all()
 
 def test_reconciliation_flags_a_confident_sample_the_other_pass_doubted_elsewhere():
-    from vision.track import _Arrays, _reconcile
+    from vision.track import TrackArrays, reconcile_passes
 
-    fwd, bwd = _Arrays.empty(3, 1), _Arrays.empty(3, 1)
+    fwd, bwd = TrackArrays.empty(3, 1), TrackArrays.empty(3, 1)
     for arr, t, st, xy in ((fwd, 0, Status.SEEDED, (10, 10)), (bwd, 0, Status.SEEDED, (10, 10)),
                            (fwd, 1, Status.PREDICTED, (11, 10)), (bwd, 1, Status.TRACKED, (30, 40)),
                            (fwd, 2, Status.TRACKED, (12, 10)), (bwd, 2, Status.PREDICTED, (12.2, 10))):
         arr.store(t, 0, st, xy, 0.9, 0.1)
-    out, gap = _reconcile(fwd, bwd, {0: {0: (10, 10, int(Status.SEEDED))}}, TrackerSettings())
+    out, gap = reconcile_passes(fwd, bwd, {0: {0: (10, 10, int(Status.SEEDED))}}, TrackerSettings())
     assert out.status[1, 0] == Status.PREDICTED  # 36 px from where the forward pass expected it: flagged
     assert_allclose(gap[1, 0], np.hypot(19, 30))  # the disagreement is recorded
     assert out.status[2, 0] == Status.TRACKED  # the doubting pass agrees within 1 px: kept

@@ -19,11 +19,10 @@ import math
 
 import numpy as np
 
-from calib import Camera, pixel_rays
+from calib import Camera, check_camera, pixel_rays
 
 from .body import CIRCLE_RADIUS_M
-from .markers import _check_camera
-from .scene import SynthSettings, _check_settings
+from .scene import SynthSettings, check_settings
 
 __all__ = ["render_background", "RIM_WIDTH_M"]
 
@@ -114,8 +113,8 @@ def render_background(camera: Camera, settings: SynthSettings) -> np.ndarray:
     (H, W) float32, grey levels
         No noise, blur or gain (see :func:`finish_image`).
     """
-    camera = _check_camera(camera)
-    settings = _check_settings(settings)
+    camera = check_camera(camera)
+    settings = check_settings(settings)
     w, h = camera.image_size
     radius = max(_BACKDROP_RADIUS_M, 3.0 * settings.distance_m, 3.0 * float(np.hypot(*camera.center_m[:2])))
     ground_p, backdrop_p = _texture_params(settings.seed, radius)

@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from calib import Camera, project
+from calib import Camera, check_camera, project
 
 __all__ = [
     "MARKER_BRIGHT",
@@ -40,16 +40,12 @@ MARKER_BRIGHT = 230.0
 MARKER_RING = 25.0
 #: Radius of the inner bright disk as a fraction of the marker radius.
 MARKER_INNER_FRACTION = 0.55
-_NEAR_M = 0.05
+#: Nearest depth in front of a camera at which a point is drawn, m.
+NEAR_M = 0.05
 
 
-def _check_camera(camera) -> Camera:
-    if not isinstance(camera, Camera):
-        raise TypeError(f"camera: expected a calib.Camera, got {type(camera).__name__}")
-    return camera
-
-
-def _check_image(image, camera: Camera, name: str = "image") -> np.ndarray:
+def check_image(image, camera: Camera, name: str = "image") -> np.ndarray:
+    """``image`` as an array of the camera's ``(height, width)``, or a ValueError naming ``name``."""
     img = np.asarray(image)
     w, h = camera.image_size
     if img.shape != (h, w):
@@ -59,7 +55,8 @@ def _check_image(image, camera: Camera, name: str = "image") -> np.ndarray:
     return img
 
 
-def _check_radius(marker_radius_m) -> float:
+def check_radius(marker_radius_m) -> float:
+    """A marker radius as a positive float (m), or a TypeError/ValueError naming it."""
     if isinstance(marker_radius_m, bool) or not isinstance(marker_radius_m, (int, float, np.floating)):
         raise TypeError(f"marker_radius_m: expected a number, got {type(marker_radius_m).__name__}")
     r = float(marker_radius_m)
@@ -127,7 +124,8 @@ def disk_coverage(center_px, radius_px: float, window) -> np.ndarray:
     return np.clip(cov, 0.0, 1.0)
 
 
-def _window(cx: float, cy: float, half: float, size: tuple[int, int]):
+def pixel_window(cx: float, cy: float, half: float, size: tuple[int, int]):
+    """``(x0, y0, width, height)`` of the pixels within ``half`` of ``(cx, cy)``, clipped to the image ``size``."""
     w, h = size
     x0 = max(int(math.floor(cx - half)), 0)
     x1 = min(int(math.ceil(cx + half)) + 1, w)
@@ -166,13 +164,13 @@ def draw_marker(image, center_px, radius_px: float, *, mask=None) -> np.ndarray:
     if out.ndim != 2:
         raise ValueError(f"image: expected a 2-D grey image, got shape {out.shape}")
     h, w = out.shape
-    _marker_into(out, np.asarray(center_px, dtype=float), float(radius_px), (w, h), mask)
+    marker_into(out, np.asarray(center_px, dtype=float), float(radius_px), (w, h), mask)
     return out
 
 
-def _marker_into(out, q, r_o: float, size, mask=None, occ=None):
+def marker_into(out, q, r_o: float, size, mask=None, occ=None):
     """Draw a marker into ``out`` in place; return its outer coverage in its window."""
-    win = _window(q[0], q[1], r_o + 1.0, size)
+    win = pixel_window(q[0], q[1], r_o + 1.0, size)
     x0, y0, nx, ny = win
     if nx <= 0 or ny <= 0 or not r_o > 0:
         return np.zeros((max(ny, 0), max(nx, 0)))
@@ -205,15 +203,15 @@ def draw_markers(image, points_m, camera: Camera, *, marker_radius_m: float) -> 
     -------
     (H, W) float32
     """
-    camera = _check_camera(camera)
-    out = np.array(_check_image(image, camera), dtype=np.float32, copy=True)
+    camera = check_camera(camera)
+    out = np.array(check_image(image, camera), dtype=np.float32, copy=True)
     pts = np.asarray(points_m, dtype=float)
     if pts.ndim != 2 or pts.shape[1] != 3:
         raise ValueError(f"points_m: expected shape (P, 3), got {pts.shape}")
-    r_m = _check_radius(marker_radius_m)
+    r_m = check_radius(marker_radius_m)
     q = project(pts, camera)
     z = (pts @ camera.R.T + camera.t)[:, 2]
     for k in np.argsort(-np.where(np.isfinite(z), z, np.inf), kind="stable"):
-        if z[k] > _NEAR_M and np.all(np.isfinite(q[k])):
-            _marker_into(out, q[k], camera.fx_px * r_m / z[k], camera.image_size)
+        if z[k] > NEAR_M and np.all(np.isfinite(q[k])):
+            marker_into(out, q[k], camera.fx_px * r_m / z[k], camera.image_size)
     return out

@@ -32,20 +32,19 @@ import math
 import cv2
 import numpy as np
 
-from calib import Camera, project
+from calib import Camera, check_camera, project
 
 from .body import LANDMARKS
 from .markers import (
-    _NEAR_M,
-    _check_camera,
-    _check_image,
-    _check_radius,
-    _marker_into,
-    _window,
+    NEAR_M,
+    check_image,
+    check_radius,
+    marker_into,
+    pixel_window,
     disk_coverage,
     draw_markers,
 )
-from .scene import SynthSettings, _check_settings, control_points_m
+from .scene import SynthSettings, check_settings, control_points_m
 from .segments import SEGMENTS, Segment, body_segments, segment_endpoints
 
 __all__ = [
@@ -81,7 +80,7 @@ class _Capsule:
 
     def __init__(self, ends_cam, ends_px, seg: Segment, camera: Camera):
         self.za, self.zb = float(ends_cam[0, 2]), float(ends_cam[1, 2])
-        self.ok = self.za > _NEAR_M and self.zb > _NEAR_M
+        self.ok = self.za > NEAR_M and self.zb > NEAR_M
         p = ends_px
         self.pa, self.pb = p[0], p[1]
         f = camera.fx_px
@@ -139,8 +138,8 @@ def _landmark_geometry(positions_m, camera: Camera, marker_radius_m: float):
     q = project(positions_m, camera)
     z = (positions_m @ camera.R.T + camera.t)[:, 2]
     with np.errstate(divide="ignore", invalid="ignore"):
-        r = np.where(z > _NEAR_M, camera.fx_px * marker_radius_m / z, 0.0)
-    ok = (z > _NEAR_M) & np.all(np.isfinite(q), axis=1)
+        r = np.where(z > NEAR_M, camera.fx_px * marker_radius_m / z, 0.0)
+    ok = (z > NEAR_M) & np.all(np.isfinite(q), axis=1)
     order = np.argsort(-np.where(ok, z, np.inf), kind="stable")  # far to near
     return q, z, r, ok, order
 
@@ -168,12 +167,12 @@ def marker_radii_px(positions_m, camera: Camera, *, marker_radius_m: float) -> n
     (..., K) float, px
         NaN for points behind the camera.
     """
-    camera = _check_camera(camera)
-    r_m = _check_radius(marker_radius_m)
+    camera = check_camera(camera)
+    r_m = check_radius(marker_radius_m)
     x = np.asarray(positions_m, dtype=float)
     z = (x @ camera.R.T + camera.t)[..., 2]
     with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(z > _NEAR_M, camera.fx_px * r_m / z, np.nan)
+        return np.where(z > NEAR_M, camera.fx_px * r_m / z, np.nan)
 
 
 def _check_markers(markers, K: int) -> np.ndarray:
@@ -210,7 +209,7 @@ def _markers_pass(out, q, z, r, ok, order, caps, size, draw) -> np.ndarray:
     for k in order:
         if not (draw[k] and ok[k]):
             continue
-        win = _window(q[k, 0], q[k, 1], r[k] + 1.0, size)
+        win = pixel_window(q[k, 0], q[k, 1], r[k] + 1.0, size)
         x0, y0, nx, ny = win
         if nx <= 0 or ny <= 0:
             continue
@@ -223,7 +222,7 @@ def _markers_pass(out, q, z, r, ok, order, caps, size, draw) -> np.ndarray:
             alpha, depth, _ = cap.field(X, Y)
             occ = np.maximum(occ, np.where(depth < z[k], alpha, 0.0))
         if out is not None:
-            cov = _marker_into(out, q[k], r[k], size, occ=occ)
+            cov = marker_into(out, q[k], r[k], size, occ=occ)
         else:
             cov = disk_coverage(q[k], r[k], win)
         weight = cov * (1.0 - occ)
@@ -265,9 +264,9 @@ def marker_exposure(
         count); NaN for landmarks without a marker. A landmark is
         *visible* when its exposure is at least :data:`VISIBLE_EXPOSURE`.
     """
-    camera = _check_camera(camera)
+    camera = check_camera(camera)
     x = _check_positions(positions_m)
-    r_m = _check_radius(marker_radius_m)
+    r_m = check_radius(marker_radius_m)
     draw = _check_markers(markers, len(x))
     q, z, r, ok, order = _landmark_geometry(x, camera, r_m)
     return _markers_pass(None, q, z, r, ok, order, _capsules(x, camera, segments), camera.image_size, draw)
@@ -295,10 +294,10 @@ def draw_body(image, positions_m, camera: Camera, *, marker_radius_m: float, seg
         As :func:`marker_exposure`, computed from the very coverage that is
         drawn.
     """
-    camera = _check_camera(camera)
-    out = np.array(_check_image(image, camera), dtype=np.float32, copy=True)
+    camera = check_camera(camera)
+    out = np.array(check_image(image, camera), dtype=np.float32, copy=True)
     x = _check_positions(positions_m)
-    r_m = _check_radius(marker_radius_m)
+    r_m = check_radius(marker_radius_m)
     draw = _check_markers(markers, len(x))
     w, h = camera.image_size
     caps = _capsules(x, camera, segments)
@@ -342,7 +341,7 @@ def frame_gain(time_s: float, settings: SynthSettings) -> float:
     >>> frame_gain(0.0, SynthSettings(brightness_drift=0.1))
     0.95
     """
-    settings = _check_settings(settings)
+    settings = check_settings(settings)
     return 1.0 + settings.brightness_drift * (float(time_s) / settings.duration_s - 0.5)
 
 
@@ -366,7 +365,7 @@ def finish_image(image, *, settings: SynthSettings, gain: float = 1.0, rng=None)
         ``round(255 * v)`` or ``round(65535 * v)`` of the relative grey level
         ``v``, clipped to the range.
     """
-    settings = _check_settings(settings)
+    settings = check_settings(settings)
     img = np.asarray(image, dtype=np.float32)
     if img.ndim != 2:
         raise ValueError(f"image: expected a 2-D grey image, got shape {img.shape}")
@@ -414,7 +413,7 @@ def render_frame(
         Share of each marker that shows (:func:`marker_exposure`); visible
         where ``exposure >= VISIBLE_EXPOSURE``.
     """
-    settings = _check_settings(settings)
+    settings = check_settings(settings)
     for name, v in (("frame_index", frame_index), ("camera_index", camera_index)):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
             raise ValueError(f"{name}: expected a non-negative int, got {v!r}")
@@ -445,9 +444,9 @@ def render_calibration_image(
     points_px : (P, 2) float, px
         True distorted projections of :func:`~vision.synth.scene.control_points_m`.
     """
-    camera = _check_camera(camera)
-    settings = _check_settings(settings)
-    _check_image(background, camera, "background")
+    camera = check_camera(camera)
+    settings = check_settings(settings)
+    check_image(background, camera, "background")
     pts = control_points_m()
     out = draw_markers(background, pts, camera, marker_radius_m=settings.marker_radius_m)
     q = project(pts, camera)

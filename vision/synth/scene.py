@@ -358,11 +358,12 @@ def frame_times_s(settings: SynthSettings) -> np.ndarray:
     >>> frame_times_s(SynthSettings(fps=10.0, duration_s=0.3)).tolist()
     [0.0, 0.1, 0.2, 0.3]
     """
-    _check_settings(settings)
+    check_settings(settings)
     return np.arange(settings.n_frames) / settings.fps
 
 
-def _check_settings(settings) -> SynthSettings:
+def check_settings(settings) -> SynthSettings:
+    """``settings`` if it is a :class:`SynthSettings`, else a TypeError."""
     if not isinstance(settings, SynthSettings):
         raise TypeError(f"settings: expected a SynthSettings, got {type(settings).__name__}")
     return settings
@@ -388,7 +389,7 @@ def build_cameras(settings: SynthSettings) -> tuple[Camera, ...]:
     >>> np.round(cam.center_m, 6).tolist()
     [50.0, 0.0, 1.5]
     """
-    s = _check_settings(settings)
+    s = check_settings(settings)
     cams = []
     for c, name in enumerate(s.names):
         az = math.radians(s.azimuth_deg + c * s.angle_deg)

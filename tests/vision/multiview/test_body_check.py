@@ -1,4 +1,4 @@
-"""The body's check of tracked samples (``kinodigit.rigid_check``): truth by construction.
+"""The body's check of tracked samples (``vision.multiview.rigid_check``): truth by construction.
 
 A right arm (shoulder, elbow, wrist, hand) swings in front of two cameras
 at one height; its markers keep their distances exactly. Wrong samples are
@@ -11,7 +11,7 @@ import pytest
 
 from calib import Status, look_at_camera, project
 from kinematics import BodyModel, map_body
-from kinodigit import rigid_check, segment_lengths
+from vision.multiview import rigid_check, segment_lengths
 
 NAMES = ["r_shoulder", "r_elbow", "r_wrist", "r_hand", "l_shoulder"]
 SEGMENTS = map_body(BodyModel(), NAMES).rigid_bounds  # upper arm, forearm, hand, shoulders

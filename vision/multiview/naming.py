@@ -1,7 +1,7 @@
 """Which landmark each marker tracklet is: from the trackers' own samples, the other cameras and the body.
 
 :func:`complete_tracks` fills what the trackers (:func:`vision.track_camera`,
-:func:`vision.track_joint`) left lost or flagged in calibrated cameras. Every
+:func:`vision.multiview.track_joint`) left lost or flagged in calibrated cameras. Every
 camera's markers are detected in every frame and linked into tracklets
 (:mod:`vision.tracklets`); a tracklet gets a landmark's name by three rules,
 in this order, and keeps none when any of them is in doubt:
@@ -59,16 +59,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from calib import Camera, Status, project, triangulate_linear, undistort_points
+from calib import VOUCHED, Camera, Status, project, triangulate_linear, undistort_points
 
 from .rigid import pair_lengths, rigid_pairs
-from .tracklets import Tracklet
+from ..tracklets import Tracklet
 
 __all__ = ["TrackletSettings", "name_tracklets"]
 
 
-_CONFIDENT = (int(Status.SEEDED), int(Status.CORRECTED), int(Status.TRACKED))
-_FLAGGED = int(Status.PREDICTED)
 
 
 @dataclass(frozen=True)
@@ -187,21 +185,6 @@ class TrackletSettings:
                 raise ValueError(f"{name}: expected an integer >= 1, got {v!r}")
 
 
-def _triangulate(Q, cameras) -> np.ndarray:
-    """(T, K, 3) m from (C, T, K, 2) px where two or more views are finite (grouped by camera set)."""
-    C, T, K, _ = Q.shape
-    ok = np.isfinite(Q[..., 0])
-    out = np.full((T, K, 3), np.nan)
-    code = sum(ok[c].astype(np.int64) << c for c in range(C))
-    for m in np.unique(code):
-        cams = [c for c in range(C) if (m >> c) & 1]
-        if len(cams) < 2:
-            continue
-        sel = code == m
-        out[sel] = triangulate_linear(Q[cams][:, sel], [cameras[c] for c in cams])
-    return out
-
-
 def _normalised(tr: Tracklet, cam: Camera) -> np.ndarray:
     """(n, 2) normalised image coordinates (lens distortion removed) of a tracklet's points."""
     ideal = undistort_points(tr.xy_px, cam)
@@ -294,7 +277,7 @@ class _Groups:
 
 def _known(xy, status, tracklets, nodes, label):
     """(C, T, K, 2): confident samples plus named tracklets."""
-    Q = np.where(np.isin(status, _CONFIDENT)[..., None], xy, np.nan)
+    Q = np.where(np.isin(status, VOUCHED)[..., None], xy, np.nan)
     for u, k in label.items():
         c, n = nodes[u]
         tr = tracklets[c][n]
@@ -309,7 +292,7 @@ def _group_xyz(members, nodes, tracklets, cameras, shape):
         c, n = nodes[u]
         tr = tracklets[c][n]
         Qm[c, tr.frames, 0] = tr.xy_px
-    return _triangulate(Qm, cameras)[:, 0]
+    return triangulate_linear(Qm, cameras)[:, 0]
 
 
 def _body_scores(Xm, F, k, X3, partners, s: TrackletSettings):
@@ -471,7 +454,7 @@ def _refute(groups, label, nodes, tracklets, cameras, xy_px, status, partners_fi
     for _, root, k in named:
         mem = groups.members[root]
         Q = _known(xy_px, pending, tracklets, nodes, kept)
-        X3 = _triangulate(Q, cameras)
+        X3 = triangulate_linear(Q, cameras)
         partners = pair_lengths(X3, partners_fixed) if partners_fixed is not None else rigid_pairs(X3)
         mine = set(mem)
         other_marker = any((i in mine and kept.get(j, k) != k) or (j in mine and kept.get(i, k) != k)
@@ -504,7 +487,7 @@ def name_tracklets(tracklets, cameras, xy_px, status, *, fps: float, rigid=None,
     status = given.astype(np.int8, copy=True)  # refuted groups' tracked voters become PREDICTED here
     C, _, K = status.shape
     nodes = [(c, n) for c in range(C) for n in range(len(tracklets[c]))]
-    conf = np.isin(status, _CONFIDENT)
+    conf = np.isin(status, VOUCHED)
     votes, forbid, conflicted = [], [], 0
     for c, n in nodes:
         tr = tracklets[c][n]
@@ -562,7 +545,7 @@ def name_tracklets(tracklets, cameras, xy_px, status, *, fps: float, rigid=None,
     refuted = _refute(groups, label, nodes, tracklets, cameras, xy_px, status, partners_fixed, edges, s)
     for _ in range(10):
         Q = _known(xy_px, status, tracklets, nodes, label)
-        X3 = _triangulate(Q, cameras)
+        X3 = triangulate_linear(Q, cameras)
         partners = pair_lengths(X3, partners_fixed) if partners_fixed is not None else rigid_pairs(X3)
         pairs_of: dict[int, set] = {}  # rigid partners known by name, measured or not
         named = partners_fixed if partners_fixed is not None else [(p, q) for p, v in partners.items() for q, _, _ in v]

@@ -1,10 +1,9 @@
-"""What one camera's tracker cannot know: the other cameras.
+"""What one camera's tracker cannot know: whether the other cameras agree with it.
 
 Markers look alike, so after an occlusion a single camera cannot tell which
 landmark reappeared. The other cameras can: a landmark seen (confidently)
-by them lies on their viewing rays, so its image in the camera that lost it
-is predicted to a few pixels. These functions use this, on the tracks of
-all cameras of a trial (``(C, T, K, 2)`` px, distorted, NaN missing):
+by them lies on their viewing rays. These functions use this, on the tracks
+of all cameras of a trial (``(C, T, K, 2)`` px, distorted, NaN missing):
 
 * :func:`crosscheck` flags every confident sample that no other camera
   agrees with: the midpoint of its ray and the other camera's ray
@@ -15,16 +14,11 @@ all cameras of a trial (``(C, T, K, 2)`` px, distorted, NaN missing):
   two cameras both samples of a disagreeing pair are flagged, with more the
   odd one out;
 * :func:`verify_runs` judges whole tracked runs by the same votes: an
-  identity belongs to a run, not to a frame;
-* :func:`find_anchors` predicts, for every sample a camera lacks, where the
-  other cameras put the landmark (the rays' intersection when two or more see
-  it; else the point of the one ray nearest to the landmark's 3-D track
-  interpolated in time) and looks there for the landmark's template. A
-  single clear match, not on another landmark, becomes a *key frame*
-  (status ``TRACKED``) from which :func:`vision.track_camera` tracks the
-  landmark forwards and backwards.
+  identity belongs to a run, not to a frame.
 
-All take the cameras in the order of axis 0; none changes its inputs.
+Re-finding what a camera lost from the others is :mod:`vision.multiview.anchors`;
+both read :class:`MultiviewSettings`. All take the cameras in the order of
+axis 0; none changes its inputs.
 """
 
 from __future__ import annotations
@@ -34,13 +28,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from calib import Camera, Status, pixel_rays, project
-from vision import FrameError, correlation_map, extract_template, find_peaks, match_template
+from calib import CLICKED, Camera, Status, intersect_rays, pixel_rays, project, vouched
 
-__all__ = ["MultiviewSettings", "crosscheck", "verify_runs", "find_anchors", "seed_templates", "read_frame", "CONFIDENT_2D"]
-
-#: Statuses of samples the tracker (or a person) vouches for.
-CONFIDENT_2D = (int(Status.SEEDED), int(Status.CORRECTED), int(Status.TRACKED))
+__all__ = ["MultiviewSettings", "check_tracks", "crosscheck", "verify_runs"]
 
 
 @dataclass(frozen=True)
@@ -73,7 +63,7 @@ class MultiviewSettings:
         let through wrong identities, so it is off by default).
     rigid_check : bool
         Flag tracked samples that break the body's rigid segments
-        (:func:`kinodigit.body_check.rigid_check`; needs the landmark
+        (:func:`vision.multiview.body_check.rigid_check`; needs the landmark
         names), before each re-anchoring round (so that the flagged samples
         are looked for again) and in the final cross-check. On by default:
         on the benchmark's two-camera trial at 120 degrees it took the
@@ -86,7 +76,7 @@ class MultiviewSettings:
         confirms (:func:`verify_runs`).
     accel_reach_m_per_frame2, max_reach_m : float
         Re-acquisition from the landmark's own 3-D motion
-        (:mod:`kinodigit.reacquire3d`): the search sphere's radius grows by
+        (:mod:`vision.multiview.anchors`): the search sphere's radius grows by
         this times the squared frames since the last triangulated sample
         (m per frame^2; 0.0025 is half of 50 m/s^2 at 100 frames/s), and no
         search is made once it exceeds ``max_reach_m``.
@@ -130,7 +120,8 @@ class MultiviewSettings:
                 raise ValueError(f"{name}: expected an integer >= 1, got {v!r}")
 
 
-def _check(xy_px, status, cameras):
+def check_tracks(xy_px, status, cameras):
+    """``(xy, status)`` of a trial's tracks ``(C, T, K, 2)``, ``(C, T, K)``, checked against ``cameras``."""
     xy = np.asarray(xy_px, dtype=float)
     st = np.asarray(status)
     if xy.ndim != 4 or xy.shape[-1] != 2:
@@ -142,33 +133,6 @@ def _check(xy_px, status, cameras):
     return xy, st
 
 
-def read_frame(frames, t: int):
-    """Frame ``t`` of a camera as float32, or None if it cannot be read (the tracker skipped it too)."""
-    try:
-        return np.asarray(frames[int(t)], dtype=np.float32)
-    except FrameError:
-        return None
-
-
-def _intersect(origins, dirs, weights):
-    """Least-squares intersection of rays (..., V, 3) with weights (..., V) (0: unused).
-
-    Solves ``sum_v w_v (I - d_v d_v^T) X = sum_v w_v (I - d_v d_v^T) o_v``
-    for unit ``d_v``, with the sums formed directly: no ``(..., V, 3, 3)``
-    projector array (on two views of 3,000 frames x 23 landmarks the peak
-    went from 23.7 to 15.7 MiB).
-    """
-    w = np.asarray(weights, dtype=float)
-    A = np.einsum("...v,...vi,...vj->...ij", w, dirs, dirs)
-    A = w.sum(axis=-1)[..., None, None] * np.eye(3) - A
-    along = np.einsum("...vi,...vi->...v", dirs, origins)  # d . o of each ray
-    b = np.einsum("...v,...vi->...i", w, origins) - np.einsum("...v,...vi->...i", w * along, dirs)
-    out = np.full(A.shape[:-1], np.nan)
-    ok = np.linalg.det(A) > 1e-12
-    out[ok] = np.linalg.solve(A[ok], b[ok][..., None])[..., 0]
-    return out
-
-
 def _agreement(xy, st, sig, cameras, s: MultiviewSettings):
     """Per sample: (agrees with some other camera, seen by another camera) masks, and pairwise disagreement.
 
@@ -176,7 +140,7 @@ def _agreement(xy, st, sig, cameras, s: MultiviewSettings):
     the landmark confidently and their rays do not meet.
     """
     C = xy.shape[0]
-    conf = np.isin(st, CONFIDENT_2D) & np.isfinite(xy).all(axis=-1)
+    conf = vouched(st) & np.isfinite(xy).all(axis=-1)
     rays = np.stack([pixel_rays(np.where(conf[c, ..., None], xy[c], np.nan), cam) for c, cam in enumerate(cameras)])
     centres = np.stack([cam.center_m for cam in cameras])
     agree = np.zeros(st.shape, dtype=bool)
@@ -189,7 +153,7 @@ def _agreement(xy, st, sig, cameras, s: MultiviewSettings):
                 continue
             o = np.broadcast_to(np.stack([centres[a], centres[b]]), both.shape + (2, 3))
             d = np.stack([rays[a], rays[b]], axis=-2)
-            X = _intersect(o, np.nan_to_num(d), both[..., None].astype(float) * np.ones(2))
+            X = intersect_rays(o, np.nan_to_num(d), both[..., None].astype(float) * np.ones(2))
             ea = np.linalg.norm(project(X, cameras[a]) - xy[a], axis=-1)
             eb = np.linalg.norm(project(X, cameras[b]) - xy[b], axis=-1)
             tol_a = np.maximum(s.min_px, s.n_sigma * np.nan_to_num(sig[a], nan=0.0))
@@ -208,7 +172,7 @@ def _agreement(xy, st, sig, cameras, s: MultiviewSettings):
             if not fixed.any():
                 continue
             o = np.broadcast_to(centres[others], n.shape + (len(others), 3))
-            X = _intersect(o, np.nan_to_num(np.moveaxis(rays[others], 0, -2)),
+            X = intersect_rays(o, np.nan_to_num(np.moveaxis(rays[others], 0, -2)),
                            np.moveaxis(conf[others], 0, -1).astype(float))
             e = np.linalg.norm(project(X, cameras[a]) - xy[a], axis=-1)
             tol = np.maximum(s.min_px, s.n_sigma * np.nan_to_num(sig[a], nan=0.0))
@@ -245,7 +209,7 @@ def verify_runs(xy_px, status, sigma_px, cameras, *, settings: MultiviewSettings
     Parameters and returns as :func:`crosscheck`.
     """
     s = settings or MultiviewSettings()
-    xy, st = _check(xy_px, status, cameras)
+    xy, st = check_tracks(xy_px, status, cameras)
     sig = np.broadcast_to(np.asarray(sigma_px, dtype=float), st.shape)
     C, T, K = st.shape
     conf, agree, seen, disagree = _agreement(xy, st, sig, cameras, s)
@@ -270,7 +234,7 @@ def verify_runs(xy_px, status, sigma_px, cameras, *, settings: MultiviewSettings
         blamed[a] |= blame_a
         blamed[b] |= blame_b
     flagged = blamed & tracked
-    clicked = np.isin(st, (int(Status.SEEDED), int(Status.CORRECTED)))
+    clicked = np.isin(st, CLICKED)
     for i, (c, k, a, b) in enumerate(runs):
         votes = int(seen[c, a:b, k].sum())
         bad = int(blamed[c, a:b, k].sum())
@@ -319,205 +283,7 @@ def crosscheck(xy_px, status, sigma_px, cameras, *, settings: MultiviewSettings 
     [True, True]
     """
     s = settings or MultiviewSettings()
-    xy, st = _check(xy_px, status, cameras)
+    xy, st = check_tracks(xy_px, status, cameras)
     sig = np.broadcast_to(np.asarray(sigma_px, dtype=float), st.shape)
     conf, agree, seen_by_other, _ = _agreement(xy, st, sig, cameras, s)
     return conf & seen_by_other & ~agree
-
-
-def _interp_track(X):
-    """(T, 3) 3-D track with NaN gaps -> per frame (nearest-before index, nearest-after index)."""
-    T = X.shape[0]
-    ok = np.isfinite(X).all(axis=-1)
-    idx = np.arange(T)
-    before = np.where(ok, idx, -1)
-    before = np.maximum.accumulate(before)
-    after = np.where(ok, idx, T)
-    after = np.minimum.accumulate(after[::-1])[::-1]
-    return before, after
-
-
-def _predict(c, xy, conf, cameras, X_tri, s: MultiviewSettings):
-    """Where the other cameras put each landmark in camera c.
-
-    Returns ``(point (T, K, 2), segment dict (t, k) -> (M, 2) polyline)``:
-    a point where two or more other cameras see the landmark (their rays'
-    intersection, projected); a segment where one does (the part of its ray
-    within reach of the landmark's 3-D track, projected); NaN / absent
-    where none does or the track is too far away in time.
-    """
-    C, T, K, _ = xy.shape
-    others = [b for b in range(C) if b != c]
-    centres = np.stack([cameras[b].center_m for b in others])
-    rays = np.stack([pixel_rays(np.where(conf[b, ..., None], xy[b], np.nan), cameras[b]) for b in others])
-    n_other = conf[others].sum(axis=0)  # (T, K)
-    X = np.full((T, K, 3), np.nan)
-    multi = n_other >= 2
-    if multi.any():
-        o = np.broadcast_to(centres, (T, K, len(others), 3))
-        d = np.moveaxis(rays, 0, -2)
-        w = np.moveaxis(conf[others], 0, -1).astype(float)
-        Xm = _intersect(o, np.nan_to_num(d), w)
-        X[multi] = Xm[multi]
-    segments = {}
-    single = (n_other == 1) if s.single_ray else np.zeros_like(multi)
-    steps = np.linspace(-1.0, 1.0, 41)
-    for k in range(K):
-        before, after = _interp_track(X_tri[:, k])
-        for t in np.flatnonzero(single[:, k]):
-            b_i = int(np.flatnonzero(conf[others, t, k])[0])
-            near = [u for u in (before[t], after[t]) if 0 <= u < T and abs(u - t) <= s.max_interp_frames]
-            if not near:
-                continue
-            gap = min(abs(u - t) for u in near)
-            o, d = centres[b_i], rays[b_i, t, k]
-            depths = [float(np.dot(X_tri[u, k] - o, d)) for u in near]
-            reach = s.reach_m + s.reach_m_per_frame * gap
-            lo, hi = min(depths) - reach, max(depths) + reach
-            pts = o + d * (0.5 * (lo + hi) + 0.5 * (hi - lo) * steps)[:, None]
-            segments[(int(t), k)] = project(pts, cameras[c])
-    return project(X, cameras[c]), segments
-
-
-def _on_segment(frame, template, seg, s: MultiviewSettings):
-    """The single clear match of ``template`` within ``search_px`` of the polyline ``seg``, or None."""
-    h, w = frame.shape
-    lo = np.floor(seg.min(axis=0)) - s.search_px
-    hi = np.ceil(seg.max(axis=0)) + s.search_px
-    lo = np.maximum(lo, 0)
-    hi = np.minimum(hi, [w - 1, h - 1])
-    if np.any(hi <= lo):
-        return None
-    centre = 0.5 * (lo + hi)
-    radius = int(math.ceil(max(hi - lo) / 2)) + 1
-    smap = correlation_map(frame, template, centre_xy_px=tuple(centre), search_radius_px=radius)
-    if smap.failure:
-        return None
-    peaks = [(np.array(smap.xy_px(i, j)), sc) for i, j, sc in find_peaks(smap.scores, min_separation_px=2,
-                                                                            max_peaks=32)]
-    a, b = seg[:-1], seg[1:]
-
-    def dist(p):
-        ab = b - a
-        u = np.clip(np.sum((p - a) * ab, axis=1) / np.maximum(np.sum(ab * ab, axis=1), 1e-12), 0, 1)
-        return float(np.min(np.linalg.norm(p - (a + u[:, None] * ab), axis=1)))
-
-    on = [(p, sc) for p, sc in peaks if dist(p) <= s.search_px]
-    good = [(p, sc) for p, sc in on if sc >= s.min_score]
-    if len(good) != 1:
-        return None
-    rivals = [sc for p, sc in on if sc >= good[0][1] - s.margin and p is not good[0][0]]
-    if rivals:
-        return None
-    m = match_template(frame, template, centre_xy_px=tuple(good[0][0]), search_radius_px=2)
-    return np.array(m.xy_px) if m.found else None
-
-
-def find_anchors(frames, xy_px, status, cameras, keys, *, templates, settings: MultiviewSettings | None = None):
-    """Key frames for samples a camera lacks, placed by the other cameras (see the module docstring).
-
-    Parameters
-    ----------
-    frames : sequence of FrameSource, length C
-        Each camera's frames (a :class:`vision.CachedFrames` avoids decoding again).
-    xy_px : (C, T, K, 2) float, px
-    status : (C, T, K) int
-    cameras : sequence of calib.Camera, length C
-    keys : sequence of mapping int -> set of int, length C
-        Per camera, the key frames each landmark already has (no anchor is
-        placed within ``anchor_spacing`` frames of one).
-    templates : mapping (camera, landmark) -> (h, w) float32 ndarray
-        The landmark's appearance in that camera (e.g. the patch at its seed).
-    settings : MultiviewSettings, optional
-
-    Returns
-    -------
-    list of dict int -> list of (frame, x_px, y_px, status)
-        Per camera, the anchors per landmark (status ``TRACKED``), ready to
-        join the seeds of :func:`vision.track_camera`.
-    """
-    s = settings or MultiviewSettings()
-    xy, st = _check(xy_px, status, cameras)
-    C, T, K, _ = xy.shape
-    conf = np.isin(st, CONFIDENT_2D) & np.isfinite(xy).all(axis=-1)
-    # 3-D where two or more cameras are confident (for single-ray placement)
-    X_tri = np.full((T, K, 3), np.nan)
-    n_conf = conf.sum(axis=0)
-    if (n_conf >= 2).any():
-        rays = np.stack([pixel_rays(np.where(conf[c, ..., None], xy[c], np.nan), cam) for c, cam in enumerate(cameras)])
-        o = np.broadcast_to(np.stack([cam.center_m for cam in cameras]), (T, K, C, 3))
-        Xa = _intersect(o, np.nan_to_num(np.moveaxis(rays, 0, -2)), np.moveaxis(conf, 0, -1).astype(float))
-        X_tri[n_conf >= 2] = Xa[n_conf >= 2]
-    out = []
-    for c in range(C):
-        pred, segments = _predict(c, xy, conf, cameras, X_tri, s)
-        need = ~conf[c] & np.isfinite(pred).all(axis=-1)
-        for t, k in segments:
-            need[t, k] = not conf[c, t, k]
-        anchors: dict[int, list] = {}
-        last = {k: sorted(keys[c].get(k, ())) for k in range(K)}
-        for t in np.flatnonzero(need.any(axis=1)):
-            frame = None
-            for k in np.flatnonzero(need[t]):
-                k = int(k)
-                tpl = templates.get((c, k))
-                if tpl is None:
-                    continue
-                near = [u for u in last[k] if abs(u - t) < s.anchor_spacing]
-                if near:
-                    continue
-                p = pred[t, k]
-                w, h = cameras[c].image_size
-                half = tpl.shape[0] // 2
-                seg = segments.get((int(t), k))
-                if seg is None and not (half <= p[0] <= w - 1 - half and half <= p[1] <= h - 1 - half):
-                    continue
-                if frame is None:
-                    frame = read_frame(frames[c], t)
-                    if frame is None:
-                        break
-                m = _unique_match(frame, tpl, p, s) if seg is None else _on_segment(frame, tpl, seg, s)
-                if m is None:
-                    continue
-                others = np.flatnonzero(conf[c, t] & (np.arange(K) != k))
-                if others.size and np.min(np.linalg.norm(xy[c, t, others] - m, axis=-1)) < s.min_separation_px:
-                    continue
-                anchors.setdefault(k, []).append((int(t), float(m[0]), float(m[1]), int(Status.TRACKED)))
-                last[k] = sorted([*last[k], int(t)])
-        out.append(anchors)
-    return out
-
-
-def _unique_match(frame, template, centre, s: MultiviewSettings):
-    """The template's match near ``centre`` if it is single and clear, else None."""
-    radius = math.ceil(s.search_px) + 2
-    smap = correlation_map(frame, template, centre_xy_px=tuple(centre), search_radius_px=radius)
-    if smap.failure:
-        return None
-    peaks = [(smap.xy_px(i, j), sc) for i, j, sc in find_peaks(smap.scores, min_separation_px=2)]
-    if not peaks:
-        return None
-    best_xy, best = peaks[0]  # highest first
-    if best < s.min_score or math.dist(best_xy, centre) > s.search_px:
-        return None  # the best match is elsewhere: not a clear match at the predicted point
-    if any(sc >= best - s.margin for xy, sc in peaks[1:] if math.dist(xy, best_xy) > 2):
-        return None
-    near = [(best_xy, best)]
-    m = match_template(frame, template, centre_xy_px=near[0][0], search_radius_px=2)
-    if not m.found or math.dist(m.xy_px, centre) > s.search_px:
-        return None
-    return np.array(m.xy_px)
-
-
-def seed_templates(frames, keys_xy, *, half_px: int = 10) -> dict:
-    """The patch at each landmark's first key frame per camera: ``{(camera, landmark): (2h+1, 2h+1)}``."""
-    out = {}
-    for c, per in enumerate(keys_xy):
-        for k, clicks in per.items():
-            if not clicks:
-                continue
-            t, x, y = min(clicks)[:3]
-            frame = read_frame(frames[c], t)
-            if frame is not None:
-                out[(c, k)] = extract_template(frame, (x, y), half_px=half_px)
-    return out

@@ -2,7 +2,7 @@
 
 Two cameras that follow the wrong marker can agree with each other: with
 two cameras at one height the wrong marker often lies on the right epipolar
-line, and the rays meet. :func:`kinodigit.multiview.verify_runs` cannot see
+line, and the rays meet. :func:`vision.multiview.verify_runs` cannot see
 that; the body can. :func:`rigid_check` tests every confident sample against
 the trial's rigid segments (the body's rigid pairs, :data:`kinematics.RIGID_PAIRS`
 in the trial's names, :func:`kinematics.map_body`) in two ways:
@@ -48,15 +48,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from calib import Status, pixel_rays
+from calib import CLICKED, Status, pixel_rays, vouched
 
-from .multiview import CONFIDENT_2D
-from .reacquire3d import track_positions_3d
+from .anchors import track_positions_3d
 
 __all__ = ["rigid_check", "segment_lengths"]
-
-_CLICKED = (int(Status.SEEDED), int(Status.CORRECTED))
-
 
 def _check_positive(name: str, v) -> float:
     if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v) or v < 0:
@@ -96,8 +92,8 @@ def segment_lengths(xy_px, status, cameras, *, segments, tol_m: float = 0.02, to
     xy = np.asarray(xy_px, dtype=float)
     st = np.asarray(status)
     finite = np.isfinite(xy).all(axis=-1)
-    X = track_positions_3d(xy, np.isin(st, CONFIDENT_2D) & finite, cameras)
-    Xc = track_positions_3d(xy, np.isin(st, _CLICKED) & finite, cameras)
+    X = track_positions_3d(xy, vouched(st) & finite, cameras)
+    Xc = track_positions_3d(xy, np.isin(st, CLICKED) & finite, cameras)
     return _lengths(X, Xc, _segments(segments, xy.shape[2]), tol_m, tol_fraction, min_frames)
 
 
@@ -272,9 +268,9 @@ def rigid_check(xy_px, status, cameras, *, segments, tol_m: float = 0.02, tol_fr
     tol_m, tol_fraction = _check_positive("tol_m", tol_m), _check_positive("tol_fraction", tol_fraction)
     span_fraction = _check_positive("span_fraction", span_fraction)
     same_px = _check_positive("same_px", same_px)
-    conf = np.isin(st, CONFIDENT_2D) & np.isfinite(xy).all(axis=-1)
+    conf = vouched(st) & np.isfinite(xy).all(axis=-1)
     X = track_positions_3d(xy, conf, cameras)
-    Xc = track_positions_3d(xy, np.isin(st, _CLICKED) & conf, cameras)
+    Xc = track_positions_3d(xy, np.isin(st, CLICKED) & conf, cameras)
     lengths = _lengths(X, Xc, _segments(segments, K), tol_m, tol_fraction, 5)
     blame = _blame_3d(X, lengths, K)
     trusted = np.isfinite(X).all(axis=-1) & ~blame

@@ -1,4 +1,4 @@
-"""The joint tracker's per-frame decisions (vision.joint_assign): hypotheses, ambiguity, shared peaks, rigid tests.
+"""The joint tracker's per-frame decisions (vision.multiview.assign): hypotheses, ambiguity, shared peaks, rigid tests.
 
 Truth by construction: two cameras at right angles look at known 3-D
 points; the candidates are their exact projections (or a deliberate decoy).
@@ -10,8 +10,8 @@ import numpy as np
 from numpy.testing import assert_allclose
 
 from calib import look_at_camera, project
-from vision.joint import JointSettings
-from vision.joint_assign import Cand, Geometry, choose, exclude_3d, exclude_shared, unproven, with_rays
+from vision.multiview import JointSettings
+from vision.multiview.assign import Cand, Geometry, choose, exclude_3d, exclude_shared, unproven, with_rays
 
 SIZE = (640, 480)
 

@@ -1,15 +1,26 @@
-"""Private helper: apply a smoother to each finite run of each column.
+"""Sampled signals: the frame rate, ``(T, ...)`` arrays and their runs of finite samples.
 
-Time is axis 0; a column is one coordinate of one landmark. Columns with no
-missing sample are processed together (one call); the others run by run.
-Runs shorter than a smoother's minimum stay NaN and are counted.
+Time is axis 0; a column is one coordinate of one landmark. :func:`map_runs`
+applies a smoother to each finite run of each column: columns with no
+missing sample are processed together (one call), the others run by run;
+runs shorter than a smoother's minimum stay NaN and are counted.
 """
 
 from __future__ import annotations
 
+import math
+import numbers
+
 import numpy as np
 
-__all__ = ["as_real_array", "finite_runs", "map_runs"]
+__all__ = ["as_real_array", "check_fps", "finite_runs", "map_runs"]
+
+
+def check_fps(fps) -> float:
+    """``fps`` as a float, or a ValueError naming it: a positive finite number of frames per second."""
+    if isinstance(fps, bool) or not isinstance(fps, numbers.Real) or not math.isfinite(fps) or fps <= 0:
+        raise ValueError(f"fps: expected a positive finite number of frames per second, got {fps!r}")
+    return float(fps)
 
 
 def as_real_array(x, name: str = "x") -> np.ndarray:

@@ -1,26 +1,41 @@
 """Tracking a whole trial: every camera (in parallel), cross-checked and re-anchored across cameras.
 
 :func:`track_trial` runs :func:`vision.track_camera` on every camera, one
-process per camera up to ``workers``, each frame decoded once per camera
+process per camera up to ``workers`` (:mod:`vision.multiview.workers`: they
+end with the process that started them), each frame decoded once per camera
 (:class:`vision.CachedFrames`, cache files under ``out/.cache/``). Then,
 with two or more calibrated cameras, it alternates (``rounds`` times at
 most) between
 
-1. :func:`kinodigit.multiview.find_anchors`: where a camera lost a
+1. :func:`vision.multiview.find_anchors`: where a camera lost a
    landmark that two other cameras see, a single clear match at the point
    they predict becomes a key frame of that camera (status ``TRACKED``);
-   :func:`kinodigit.reacquire3d.find_anchors_3d`: where no two cameras see
+   :func:`vision.multiview.find_anchors_3d`: where no two cameras see
    it, the landmark's own 3-D motion says where to look in all of them;
 2. re-tracking the cameras that got new key frames,
 
 and finally flags (``PREDICTED``) every tracked run that the other
-cameras contradict (:func:`kinodigit.multiview.verify_runs`).
+cameras contradict (:func:`vision.multiview.verify_runs`) or that breaks
+the body's rigid pairs (:func:`vision.multiview.rigid_check`), then
+completes lost and flagged samples from named marker tracklets
+(:func:`vision.multiview.complete_tracks`).
+
+With ``method="joint"``, and by default (``"auto"``) with three or more
+cameras, the joint 3-D tracker (:func:`vision.multiview.track_joint`,
+:func:`run_joint`) replaces the per-camera tracking and the rounds. On the
+issue-3 benchmark protocol (one click per landmark per camera, no further
+clicks) it follows half again as many visible samples as the per-camera
+template tracker with three cameras, with no unflagged gross error either
+(``benchmarks/results/track_joint.md``). With two cameras a wrong pair of
+markers agrees with itself too often: there ``auto`` keeps the template
+tracker.
 
 Every camera's result of every round is saved as it is made
 (``out/.tracking/<camera>-r<round>.npz``, atomically, with a key made of
 the camera's key frames, the tracker settings and the frame files' sizes
-and times): an interrupted run started again loads what is done and goes on
-from there.
+and times), and the joint tracker's as ``out/.tracking/joint.npz`` (keyed
+by the frames, seeds, both trackers' settings and the rigid pairs): an
+interrupted run started again loads what is done and goes on from there.
 """
 
 from __future__ import annotations
@@ -37,26 +52,21 @@ from pathlib import Path
 
 import numpy as np
 
-from calib import Status, atomic_write_bytes
-from vision import (
-    CachedFrames,
-    JointSettings,
-    TrackerSettings,
-    TrackletSettings,
-    TrackResult,
-    complete_tracks,
-    open_frames,
-    track_camera,
-)
+from calib import Status, atomic_write_bytes, vouched
 
-from .gapclose3d import GapCloseSettings, close_gaps_3d
-from .multiview import MultiviewSettings, find_anchors, seed_templates, verify_runs
+from ..cache import CachedFrames
+from ..frames import open_frames
+from ..track import TrackResult, track_camera
+from ..track_settings import TrackerSettings
+from .anchors import find_anchors, find_anchors_3d, seed_templates
 from .body_check import rigid_check
-from .reacquire3d import find_anchors_3d
-from .tracking_joint import JOINT_METHODS, run_joint
+from .completion import complete_tracks
+from .crosscheck import MultiviewSettings, verify_runs
+from .joint import JointSettings, track_joint
+from .naming import TrackletSettings
 from .workers import process_pool
 
-__all__ = ["TrialTracks", "track_trial", "track_summary"]
+__all__ = ["JOINT_METHODS", "TrialTracks", "run_joint", "track_trial", "track_summary"]
 
 logger = logging.getLogger(__name__)
 
@@ -142,7 +152,7 @@ def _camera_job(frames_path, camera: str, cache_path, seeds_c, n_landmarks: int,
 
 def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, settings: TrackerSettings | None = None,
                 multiview: MultiviewSettings | None = None, rounds: int = 3, workers: int | None = None,
-                resume: bool = True, keep_cache: bool = False, gap_closing: GapCloseSettings | None = None,
+                resume: bool = True, keep_cache: bool = False,
                 method: str = "auto", rigid=None, joint: JointSettings | None = None,
                 fps: float | None = None, tracklets: TrackletSettings | None = None,
                 progress=None) -> TrialTracks:
@@ -167,35 +177,31 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, sett
         Processes tracking cameras at once (default: ``min(C, CPUs)``; 1 runs in this process).
     resume : bool
         Load the results saved by an earlier, interrupted run with the same inputs.
-    gap_closing : kinodigit.gapclose3d.GapCloseSettings, optional
-        Also link 3-D tracklets of unexplained markers to landmarks lost by
-        every camera (:func:`kinodigit.gapclose3d.close_gaps_3d`); off by
-        default (see its module docstring for what it measured).
     keep_cache : bool
         Keep the decoded frames (``out/.cache/``, 2 bytes per pixel per
         frame) for later re-tracking; by default they are deleted at the end.
     method : {"auto", "template", "joint"}
         ``"template"``: each camera tracked alone (:func:`vision.track_camera`)
         then the re-anchoring rounds; ``"joint"``: every landmark followed in
-        3-D in all cameras at once (:func:`vision.track_joint`,
-        :mod:`kinodigit.tracking_joint`), then the same final cross-check;
+        3-D in all cameras at once (:func:`vision.multiview.track_joint`,
+        :mod:`vision.multiview.tracking`), then the same final cross-check;
         ``"auto"`` (default): joint with three or more cameras, else template
-        (:mod:`kinodigit.tracking_joint` says why).
+        (:mod:`vision.multiview.tracking` says why).
     rigid : sequence of (int, int, float), optional
         ``(a, b, max_m)``: the landmark pairs on one rigid segment, as
         indices, with the largest distance a body allows between them
         (``kinematics.map_body(...).rigid_bounds``). They drive the joint
-        tracker's rigid tests, the body check (:func:`kinodigit.rigid_check`)
+        tracker's rigid tests, the body check (:func:`vision.multiview.rigid_check`)
         and the tracklet naming. An empty sequence: no anatomy is assumed
         (``[body] model = "none"``); None: no body check, and the tracklet
         naming finds rigid pairs from the trial's own 3-D distances.
-    joint : vision.JointSettings, optional
+    joint : vision.multiview.JointSettings, optional
     fps : float, optional
         The frame rate. Given (and with two or more cameras and ``rounds``
         > 0, or the joint method), the lost and flagged samples are then
         completed from marker tracklets named by the cameras and the body
-        (:func:`vision.complete_tracks`) before the final cross-check.
-    tracklets : vision.TrackletSettings, optional
+        (:func:`vision.multiview.complete_tracks`) before the final cross-check.
+    tracklets : vision.multiview.TrackletSettings, optional
         Settings of that completion (``enabled=False`` turns it off).
     progress : callable (stage, done, total), optional
 
@@ -300,12 +306,6 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, sett
                     for k, rows in more[c].items():
                         new[c].setdefault(k, []).extend(rows)
                         key_frames[c].setdefault(k, set()).update(r[0] for r in rows)
-                if gap_closing is not None:  # 3-D tracklets of unexplained markers, linked across the gap
-                    closed = close_gaps_3d(frames, xy, st, cameras, key_frames, templates=templates,
-                                           settings=gap_closing)
-                    for c in range(C):
-                        for k, rows in closed[c].items():
-                            new[c].setdefault(k, []).extend(rows)
                 timings[f"find anchors {r}"] = time.perf_counter() - t0
                 todo = [c for c in range(C) if new[c]]
                 n_new = sum(len(v) for a in new for v in a.values())
@@ -365,7 +365,7 @@ def _joint_trial(frames_paths, cameras, seeds, *, n_landmarks, out_dir: Path, mv
         xy, score, sigma, st, gap, skipped, sec = run_joint(
             frames_paths, cameras, seeds, n_landmarks=n_landmarks, out_dir=out_dir,
             fingerprints=[_fingerprint(p) for p in frames_paths], rigid=_pairs(rigid) or [], settings=joint,
-            resume=resume,
+            tracker=tracker, resume=resume,
             progress=progress, frames=frames)
         st = st.copy()
         timings = {"track joint": sec}
@@ -373,7 +373,7 @@ def _joint_trial(frames_paths, cameras, seeds, *, n_landmarks, out_dir: Path, mv
         if complete:
             t0 = time.perf_counter()
             done = complete_tracks(frames, cameras, xy, st, sigma, score, fps=fps, rigid=_pairs(rigid),
-                                   settings=tracklets, tracker=(joint.tracker if joint is not None else tracker))
+                                   settings=tracklets, tracker=tracker)
             xy, st, sigma, score = done.xy_px, done.status, done.sigma_px, done.score
             flagged = (flagged & ~done.filled) | _cross_check(xy, st, sigma, cameras, mv, rigid=rigid)
             timings["tracklets"] = time.perf_counter() - t0
@@ -426,7 +426,7 @@ def track_summary(tracks: TrialTracks, camera_names, landmarks, *, n_first: int 
                 continue
             per[cname][lname] = {
                 "frames": n,
-                "tracked": round(float(np.isin(s, (Status.SEEDED, Status.CORRECTED, Status.TRACKED)).sum() / n), 4),
+                "tracked": round(float(vouched(s).sum() / n), 4),
                 "flagged": round(float((s == Status.PREDICTED).sum() / n), 4),
                 "lost": round(float((s == Status.LOST).sum() / n), 4),
             }
@@ -435,3 +435,66 @@ def track_summary(tracks: TrialTracks, camera_names, landmarks, *, n_first: int 
     return {"per_camera": per, "look_first": [{"frame": t, "flagged_or_lost": int(bad[t])} for t in order],
             "anchors": int(sum(len(v) for a in tracks.anchors for v in a.values())), "rounds": tracks.rounds,
             "skipped": list(tracks.skipped)}
+
+
+# --- the joint 3-D tracker as a step of track_trial ----------------------------------------------------------
+
+#: Values of ``track_trial(method=...)``.
+JOINT_METHODS = ("auto", "template", "joint")
+
+
+def _joint_key(fingerprints, seeds, n_landmarks, settings: JointSettings, tracker: TrackerSettings, rigid) -> str:
+    blob = json.dumps({"frames": fingerprints, "seeds": [{str(k): sorted(v) for k, v in s.items()} for s in seeds],
+                       "n_landmarks": n_landmarks, "settings": asdict(settings), "tracker": asdict(tracker),
+                       "rigid": rigid}, sort_keys=True, default=str)
+    return hashlib.sha256(blob.encode()).hexdigest()
+
+
+def run_joint(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, fingerprints, rigid=(),
+              settings: JointSettings | None = None, tracker: TrackerSettings | None = None, resume: bool = True,
+              progress=None, frames=None):
+    """(xy, score, sigma, status, fb_gap, skipped, seconds) of :func:`vision.multiview.track_joint` on a trial's cameras.
+
+    ``rigid``: ``[(a, b), ...]`` landmark pairs on one rigid segment (the
+    body's, ``kinematics.map_body``); empty: no rigid tests.
+    """
+    s = settings or JointSettings()
+    ts = tracker or TrackerSettings()
+    rigid = [(int(a), int(b)) for a, b in rigid]
+    key = _joint_key(fingerprints, seeds, n_landmarks, s, ts, rigid)
+    path = Path(out_dir) / ".tracking" / "joint.npz"
+    t0 = time.perf_counter()
+    if resume:
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                if str(z["key"]) == key:
+                    logger.info("joint tracking: loaded %s", path)
+                    return (z["xy"], z["score"], z["sigma"], z["status"].astype(np.int8), z["fb_gap"],
+                            tuple(str(m) for m in z["skipped"]), time.perf_counter() - t0)
+        except (OSError, ValueError, KeyError):
+            pass
+    # two sweeps read every frame: decode it once (a temporary 16-bit cache per camera, removed on close),
+    # unless the caller hands its own (cached) frames
+    own = frames is None
+    if own:
+        frames = [CachedFrames(open_frames(p, camera=cam.name)) for p, cam in zip(frames_paths, cameras)]
+    try:
+        tick = (lambda done, total: progress("track joint", done, total)) if progress is not None else None
+        res = track_joint(frames, cameras, seeds, n_landmarks=n_landmarks, rigid=rigid, settings=s, tracker=ts,
+                          progress=tick)
+    finally:
+        for f in frames if own else ():
+            f.close()
+    xy = np.stack([r.xy_px for r in res.cameras])
+    score = np.stack([r.score for r in res.cameras])
+    sigma = np.stack([r.sigma_px for r in res.cameras])
+    status = np.stack([r.status for r in res.cameras])
+    gap = np.stack([r.fb_gap_px for r in res.cameras])
+    skipped = tuple(f"camera {cam.name!r}: {m}" for cam, r in zip(cameras, res.cameras) for m in r.skipped)
+    buf = io.BytesIO()
+    np.savez(buf, key=np.array(key), xy=xy, score=score, sigma=sigma, status=status, fb_gap=gap,
+             skipped=np.array(skipped, dtype=str))
+    atomic_write_bytes(path, buf.getvalue())
+    logger.info("joint tracking: %d cameras in %.1f s; doubtful samples by reason %s", len(cameras),
+                time.perf_counter() - t0, res.doubts)
+    return xy, score, sigma, status, gap, skipped, time.perf_counter() - t0

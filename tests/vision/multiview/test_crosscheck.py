@@ -1,11 +1,11 @@
-"""Tests of kinodigit.multiview: cross-camera checks and anchors, on points projected through known cameras."""
+"""Tests of vision.multiview: cross-camera checks and anchors, on points projected through known cameras."""
 
 import numpy as np
 import pytest
 from numpy.testing import assert_array_equal
 
 from calib import Status, look_at_camera, project
-from kinodigit.multiview import MultiviewSettings, crosscheck, find_anchors, verify_runs
+from vision.multiview import MultiviewSettings, crosscheck, find_anchors, verify_runs
 from vision import extract_template
 
 SIZE = (320, 240)

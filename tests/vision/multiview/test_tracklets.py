@@ -1,20 +1,12 @@
-"""Marker detection, tracklet linking and naming (vision.tracklets, vision.tracklet_labels)."""
+"""Marker detection and tracklet linking (vision.tracklets), naming and completion (vision.multiview.naming, .completion)."""
 
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
 from calib import Status, look_at_camera, project
-from vision import (
-    Tracklet,
-    TrackletSettings,
-    complete_tracks,
-    detect_markers,
-    extend_runs,
-    link_tracklets,
-    name_tracklets,
-)
-from vision.frames import ArrayFrames
+from vision import ArrayFrames, Tracklet, detect_markers, extend_runs, link_tracklets
+from vision.multiview import TrackletSettings, complete_tracks, name_tracklets
 
 
 def _disk_image(centres, *, size=(120, 160), radius=4.0, noise=0.0, rng=None):

@@ -1,4 +1,4 @@
-"""Which candidate is the landmark, in every camera at once (steps 3 and 4 of :mod:`vision.joint`).
+"""Which candidate is the landmark, in every camera at once (steps 3 and 4 of :mod:`vision.multiview.joint`).
 
 A *hypothesis* gives a landmark one candidate in some of the cameras. Its
 cost is ``sum(d_c**2 / var_c) - view_bonus * two_ln * (views - 1)``: the
@@ -28,7 +28,7 @@ import numpy as np
 
 from calib import Status, pixel_rays, project
 
-__all__: list[str] = []  # internal to vision.joint
+__all__: list[str] = []  # internal to vision.multiview.joint
 
 _TRACKED = int(Status.TRACKED)
 _MAX_PER_CAMERA = 3
@@ -349,7 +349,7 @@ def exclude_3d(measured: dict, predicted: list, gaps: list, min_distance_m: floa
 def unproven(measured: dict, gaps: list, rigid: dict, after: int, *, require: bool = True) -> list[int]:
     """Re-acquired landmarks (gap > ``after``) that no rigid partner vouches for.
 
-    ``rigid``: ``k -> [(j, length_m, tol_m)]`` (:func:`vision.rigid_pairs`).
+    ``rigid``: ``k -> [(j, length_m, tol_m)]`` (:func:`vision.multiview.rigid_pairs`).
     A partner vouches when it was followed without a break (gap <= 1) in
     two or more views this frame; every such partner must find the
     landmark at the pair's length within its tolerance, and (``require``)

@@ -1,4 +1,4 @@
-"""Joint 3-D tracking (vision.joint): truth by construction.
+"""Joint 3-D tracking (vision.multiview.joint): truth by construction.
 
 Markers move on analytic 3-D paths and are drawn with their exact pixel
 coverage (vision.synth.markers), far to near, then blurred (sigma 0.8 px,
@@ -16,7 +16,7 @@ from numpy.testing import assert_allclose
 from calib import Status, look_at_camera, project
 from vision.synth.markers import draw_marker
 from vision import TrackerSettings
-from vision.joint import JointSettings, track_joint
+from vision.multiview import JointSettings, track_joint
 
 T = 14
 SIZE = (320, 240)
@@ -123,6 +123,7 @@ def test_bad_seeds_are_skipped_and_listed_and_the_rest_tracked():
         ("image_size", ValueError, "its calibration"),
         ("n_landmarks", ValueError, "n_landmarks"),
         ("settings", TypeError, "JointSettings"),
+        ("tracker", TypeError, "tracker: expected a TrackerSettings"),
     ],
 )
 def test_bad_inputs_are_refused_with_a_message(change, error, match):
@@ -140,6 +141,8 @@ def test_bad_inputs_are_refused_with_a_message(change, error, match):
         kw["n_landmarks"] = 0
     elif change == "settings":
         kw["settings"] = {"gate_px": 3}
+    elif change == "tracker":
+        kw["tracker"] = {"min_score": 0.5}
     with pytest.raises(error, match=match):
         track_joint(frames, cams, seeds, **kw)
 
@@ -152,7 +155,6 @@ def test_bad_inputs_are_refused_with_a_message(change, error, match):
         ({"ambiguity_lr": 1.0}, "ambiguity_lr"),
         ({"history_frames": 1}, "history_frames"),
         ({"consistency_px": -1.0}, "consistency_px"),
-        ({"tracker": None}, "TrackerSettings"),
         ({"require_partner": 1}, "require_partner: expected True or False"),
     ],
 )
@@ -253,8 +255,8 @@ def test_a_marker_hidden_in_part_from_its_click_on_is_flagged_in_a_marker_sessio
         x, y = np.round(truth[0, t, 0]).astype(int)
         frames[0][t] = frames[0][t].copy()
         frames[0][t][y - 10 : y + 11, x + 1 : x + 14] = 0.5
-    session = JointSettings(tracker=TrackerSettings(marker_session_share=0.6))  # 2 of the 3 are whole markers
-    res = track_joint(frames, cams, _seeds(truth), n_landmarks=3, settings=session)
+    session = TrackerSettings(marker_session_share=0.6)  # 2 of the 3 are whole markers
+    res = track_joint(frames, cams, _seeds(truth), n_landmarks=3, tracker=session)
     a = res.cameras[0]
     assert not (a.status[1:, 0] == Status.TRACKED).any()  # flagged (or lost): never vouched for
     assert (a.status[1:, 1:] == Status.TRACKED).all()

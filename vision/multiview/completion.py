@@ -1,7 +1,7 @@
 """Completing tracks from named marker tracklets (:func:`complete_tracks`).
 
 Markers are detected and linked (:mod:`vision.tracklets`), the tracklets
-named (:mod:`vision.tracklet_labels`, which also says how their samples are
+named (:mod:`vision.multiview.naming`, which also says how their samples are
 used), and every run is then extended into the frames around it with
 marker fits (:func:`vision.extend_runs`).
 """
@@ -13,16 +13,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from calib import Status
+from calib import VOUCHED, Status
 
-from .frames import FrameError
-from .subpixel import blob_scale, extract_template, symmetric_centre
-from .track import _Arrays
-from .track_refine import _refine
-from .track_settings import TrackerSettings
-from .tracklet_labels import _CONFIDENT, _FLAGGED, TrackletSettings, name_tracklets
-from .run_extend import extend_runs
-from .tracklets import detect_markers, link_tracklets
+from ..frames import FrameError
+from ..run_extend import extend_runs
+from ..subpixel import blob_scale, extract_template, symmetric_centre
+from ..track import TrackArrays
+from ..track_refine import refine_samples
+from ..track_settings import TrackerSettings
+from ..tracklets import detect_markers, link_tracklets
+from .naming import TrackletSettings, name_tracklets
 
 __all__ = ["TrackletReport", "complete_tracks"]
 
@@ -164,7 +164,7 @@ def complete_tracks(frames, cameras, xy_px, status, sigma_px, score, *, fps: flo
     st[doubted] = int(Status.PREDICTED)  # the trackers' samples that named a group found wrong
     n_flag = n_ext = 0
     for c in range(C):
-        new = _Arrays.empty(T, K)
+        new = TrackArrays.empty(T, K)
         clicks = np.isin(st[c], (int(Status.SEEDED), int(Status.CORRECTED)))
         new.status[clicks], new.xy[clicks] = st[c][clicks], xy[c][clicks]  # their profiles
         mine = np.zeros((T, K), dtype=bool)
@@ -172,7 +172,7 @@ def complete_tracks(frames, cameras, xy_px, status, sigma_px, score, *, fps: flo
         for tr, k in zip(tracklets[c], labels[c]):
             if k < 0:
                 continue
-            free = ~np.isin(st[c, tr.frames, k], _CONFIDENT if s.replace_flagged else (*_CONFIDENT, _FLAGGED))
+            free = ~np.isin(st[c, tr.frames, k], VOUCHED if s.replace_flagged else (*VOUCHED, int(Status.PREDICTED)))
             todo = free & _trimmed(tr.score, s.score_drop)
             med = float(np.median(tr.score))
             for t, p, q, g in zip(tr.frames[todo], tr.xy_px[todo], tr.score[todo], tr.sigma_px[todo]):
@@ -182,10 +182,10 @@ def complete_tracks(frames, cameras, xy_px, status, sigma_px, score, *, fps: flo
         if mine.any():
             shape = (frames[c].image_size[1], frames[c].image_size[0])
             todo = np.flatnonzero(mine.any(axis=1) | clicks[:, mine.any(axis=0)].any(axis=1))  # clicks: profiles
-            _refine(frames[c], new, None, ts, shape, new.skipped, frames_to_do=todo.tolist())
+            refine_samples(frames[c], new, None, ts, shape, new.skipped, frames_to_do=todo.tolist())
             # not symmetric but matching the marker as well as it usually does: a neighbour in the
             # symmetry test's patch, not a hidden part (a partly hidden marker scores lower)
-            new.status[mine & usual & (new.status == _FLAGGED)] = int(Status.TRACKED)
+            new.status[mine & usual & (new.status == int(Status.PREDICTED))] = int(Status.TRACKED)
             xy[c][mine], st[c][mine], sg[c][mine], sc[c][mine] = new.xy[mine], new.status[mine], \
                 new.sigma[mine], new.score[mine]
             n_flag += int((new.status[mine] != int(Status.TRACKED)).sum())
