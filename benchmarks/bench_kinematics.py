@@ -40,7 +40,7 @@ sys.path.insert(0, str(ROOT))
 from calib import Status, look_at_camera, project  # noqa: E402
 from kinematics import body_com, butterworth, fill_gaps, load_segment_table, triangulate_robust  # noqa: E402
 from kinodigit.reconstruct import reconstruct  # noqa: E402
-from kinodigit.settings import RunSettings  # noqa: E402
+from kinodigit.settings import RunSettings, settings_from_dict  # noqa: E402
 from vision.synth import (  # noqa: E402
     LANDMARKS,
     VISIBLE_EXPOSURE,
@@ -199,13 +199,13 @@ def section_c(scene, seeds=(1, 2, 3)):
     noise = 0.15
     results = {}
     for fc in (4, 6, 8, 10, 12, 15, 20):
-        results[f"butterworth {fc} Hz"] = np.mean([_errors(_run(scene, RunSettings(smoother="butterworth", cutoff_hz=float(fc)), noise, sd)[0], scene[4]) for sd in seeds], axis=0)
+        results[f"butterworth {fc} Hz"] = np.mean([_errors(_run(scene, settings_from_dict({"smoothing": {"method": "butterworth", "cutoff_hz": float(fc)}}), noise, sd)[0], scene[4]) for sd in seeds], axis=0)
     for name in ("auto", "spline", "quintic"):
-        results[name] = np.mean([_errors(_run(scene, RunSettings(smoother=name), noise, sd)[0], scene[4]) for sd in seeds], axis=0)
-    results["quintic, classic GCV (gamma 1)"] = np.mean([_errors(_run(scene, RunSettings(smoother="quintic", gcv_gamma=1.0), noise, sd)[0], scene[4]) for sd in seeds], axis=0)
-    results["quintic on the 2-D tracks"] = np.mean([_errors(_run(scene, RunSettings(smooth_space="2d"), noise, sd)[0], scene[4]) for sd in seeds], axis=0)
-    results["butterworth 15 Hz on the 2-D tracks"] = np.mean([_errors(_run(scene, RunSettings(smoother="butterworth", cutoff_hz=15.0, smooth_space="2d"), noise, sd)[0], scene[4]) for sd in seeds], axis=0)
-    results["gram 11/3"] = np.mean([_errors(_run(scene, RunSettings(smoother="gram"), noise, sd)[0], scene[4]) for sd in seeds], axis=0)
+        results[name] = np.mean([_errors(_run(scene, settings_from_dict({"smoothing": {"method": name}}), noise, sd)[0], scene[4]) for sd in seeds], axis=0)
+    results["quintic, classic GCV (gamma 1)"] = np.mean([_errors(_run(scene, settings_from_dict({"smoothing": {"method": "quintic", "gcv_gamma": 1.0}}), noise, sd)[0], scene[4]) for sd in seeds], axis=0)
+    results["quintic on the 2-D tracks"] = np.mean([_errors(_run(scene, settings_from_dict({"smoothing": {"space": "2d"}}), noise, sd)[0], scene[4]) for sd in seeds], axis=0)
+    results["butterworth 15 Hz on the 2-D tracks"] = np.mean([_errors(_run(scene, settings_from_dict({"smoothing": {"method": "butterworth", "cutoff_hz": 15.0, "space": "2d"}}), noise, sd)[0], scene[4]) for sd in seeds], axis=0)
+    results["gram 11/3"] = np.mean([_errors(_run(scene, settings_from_dict({"smoothing": {"method": "gram"}}), noise, sd)[0], scene[4]) for sd in seeds], axis=0)
     fixed = {k: v for k, v in results.items() if k.startswith("butterworth") and "2-D" not in k}
     best = [min(fixed.values(), key=lambda v: v[i])[i] for i in range(3)]
     best_name = [min(fixed, key=lambda k: fixed[k][i]) for i in range(3)]
@@ -271,11 +271,11 @@ def section_e(scene, seeds=(21, 22, 23)):
     s, cams, px, vis, truth, X = scene
     rows = []
     cases = (
-        ("linear (DLT)", RunSettings(triangulation="linear"), 0.15),
-        ("robust, views only (keep inconsistent points)", RunSettings(drop_inconsistent=False), 0.15),
+        ("linear (DLT)", settings_from_dict({"reconstruction": {"triangulation": "linear"}}), 0.15),
+        ("robust, views only (keep inconsistent points)", settings_from_dict({"reconstruction": {"drop_inconsistent": False}}), 0.15),
         ("robust (default: reject views, drop inconsistent points)", RunSettings(), 0.15),
         ("robust, true noise 0.45 px but 0.15 claimed", RunSettings(), 0.45),
-        ("robust, 0.45 px, 0.15 claimed, no sigma check", RunSettings(check_sigma=False), 0.45),
+        ("robust, 0.45 px, 0.15 claimed, no sigma check", settings_from_dict({"reconstruction": {"check_sigma": False}}), 0.45),
     )
     for name, settings, noise in cases:
         e3, ecom, eacc, rej = [], [], [], []

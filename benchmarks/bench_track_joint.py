@@ -34,6 +34,7 @@ import bench_tracking as bt  # noqa: E402  (the shared trials, clicks and machin
 
 import kinodigit  # noqa: E402
 import vision.multiview  # noqa: E402
+from vision.multiview import TrackingSettings  # noqa: E402
 from calib import atomic_write_text  # noqa: E402
 from vision import open_frames  # noqa: E402
 from kinodigit.track_eval import accuracy_table  # noqa: E402
@@ -59,9 +60,9 @@ def run_trial(name: str, options: dict) -> dict:
     for method in METHODS:
         bt.log(f"{name}: track_trial(method={method!r})")
         t0 = time.perf_counter()
-        tt = vision.multiview.track_trial(paths, cameras, seeds, n_landmarks=K, out_dir=folder / "out", rounds=3,
-                                   resume=False, method=method, rigid=kinodigit.trial_body(spec).rigid_bounds,
-                                   fps=spec.fps)
+        tt = vision.multiview.track_trial(paths, cameras, seeds, n_landmarks=K, out_dir=folder / "out",
+                                          fps=spec.fps, settings=TrackingSettings(method=method, rounds=3),
+                                          resume=False, rigid=kinodigit.trial_body(spec).rigid_bounds)
         seconds[method] = time.perf_counter() - t0
         cols[f"track_trial {method}"] = bt._accuracy(tt.xy_px, tt.status, tt.sigma_px, truth)
     table = accuracy_table(cols) + "\n" + bt._extra_rows(cols, [

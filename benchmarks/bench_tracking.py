@@ -64,6 +64,8 @@ import kinodigit
 import numpy as np
 import vision
 import vision.multiview
+import vision.synth
+from vision.multiview import TrackingSettings
 from calib import Status, atomic_write_text
 from kinodigit import (
     accuracy_table,
@@ -253,8 +255,8 @@ def run_track_trial(folder: Path, truth, *, rounds: int, workers: int | None) ->
     t0 = time.perf_counter()
     spec = read_trial(folder)
     tt = vision.multiview.track_trial(paths, cameras, seeds_for(truth), n_landmarks=K, out_dir=folder / "out",
-                               rounds=rounds, workers=workers, resume=False, method="template", fps=spec.fps,
-                               rigid=kinodigit.trial_body(spec).rigid_bounds)
+                                      fps=spec.fps, settings=TrackingSettings(method="template", rounds=rounds),
+                                      workers=workers, resume=False, rigid=kinodigit.trial_body(spec).rigid_bounds)
     seconds = time.perf_counter() - t0
     wrong = []
     for c, per in enumerate(tt.anchors):
@@ -428,8 +430,10 @@ def _scaling_runs_track_trial(folder: Path, per_cam: list, K: int):
     def run(workers: int):
         with tempfile.TemporaryDirectory(dir=CACHE, prefix="track_trial-") as tmp:
             t0 = time.perf_counter()
-            tt = vision.multiview.track_trial(paths, cameras, per_cam, n_landmarks=K, out_dir=tmp, rounds=0,
-                                       workers=workers, resume=False, method="template")
+            tt = vision.multiview.track_trial(paths, cameras, per_cam, n_landmarks=K, out_dir=tmp,
+                                              fps=read_trial(folder).fps,
+                                              settings=TrackingSettings(method="template", rounds=0),
+                                              workers=workers, resume=False)
             seconds = time.perf_counter() - t0
         return seconds, list(zip(tt.xy_px, tt.status))
     return run
@@ -546,7 +550,7 @@ def main(argv=None) -> int:
               "machine": machine_info()}
     report["settings"] = {**cfg, "base_synth_options": BASE_SYNTH, "accuracy_trials": ACCURACY_TRIALS,
                           "track_trial_rounds": TRACK_TRIAL_ROUNDS, "click_sigma_px": CLICK_SIGMA_PX,
-                          "click_seed": CLICK_SEED, "synth_defaults": dataclasses.asdict(vision.SynthSettings()),
+                          "click_seed": CLICK_SEED, "synth_defaults": dataclasses.asdict(vision.synth.SynthSettings()),
                           "tracker_settings": dataclasses.asdict(TrackerSettings()),
                           "multiview_settings": dataclasses.asdict(vision.multiview.MultiviewSettings())}
     log(f"machine: {report['machine']}")

@@ -93,7 +93,7 @@ def markdown(report: dict) -> str:
         f"Python {m['python']}, numpy {m['numpy']}, OpenCV {m['opencv']}, scikit-image {m['skimage']}; "
         f"one thread per process (OMP_NUM_THREADS={m['omp_num_threads']}, cv2 threads {m['cv2_threads']}).", "",
         f"Trials: `kinodigit.make_synthetic_trial` with {json.dumps(BASE_SYNTH)} and the default motion "
-        "(limb occlusions included), other fields default (`vision.SynthSettings`); seeds: one simulated click per "
+        "(limb occlusions included), other fields default (`vision.synth.SynthSettings`); seeds: one simulated click per "
         f"landmark per camera at its first visible frame, truth + N(0, {CLICK_SIGMA_PX} px) per axis "
         f"(`kinodigit.demo.simulated_clicks`, seed {CLICK_SEED}). Trackers: `vision.track_camera` and `vision.multiview.track_trial` "
         "with the default `TrackerSettings` and `MultiviewSettings` (recorded in the JSON). "

@@ -15,7 +15,9 @@ Everything kinodigit knows about anatomy is here, once:
 * the body-segment tables (de Leva 1996, Dempster via Winter) and the
   segment and whole-body centres of mass;
 * :data:`RIGID_PAIRS`, the landmark pairs on one rigid segment, with the
-  largest distance a body allows (:data:`RIGID_MAX_LENGTH_M`).
+  largest distance a body allows (:data:`RIGID_MAX_LENGTH_M`), and
+  :func:`rigid_tolerance_m`, the one rule for how far a measured distance
+  between two such landmarks may stray (:data:`RIGID_SLACK_M`).
 
 The default table (``kinematics/data/deleva1996.csv``) is de Leva's (1996)
 adjusted Zatsiorsky-Seluyanov parameters for the 14-segment model whose
@@ -77,6 +79,7 @@ __all__ = [
     "MODEL_LANDMARKS",
     "RIGID_MAX_LENGTH_M",
     "RIGID_PAIRS",
+    "RIGID_SLACK_M",
     "BodyMap",
     "BodyModel",
     "Segment",
@@ -86,6 +89,8 @@ __all__ = [
     "com_weights",
     "load_segment_table",
     "map_body",
+    "rigid_length_spread",
+    "rigid_tolerance_m",
     "segment_com",
 ]
 
@@ -139,6 +144,62 @@ RIGID_MAX_LENGTH_M = {
     "upper_thorax": 0.34,  # chest depth, less than half the shoulder width
     "front_trunk": 0.66, "back_trunk": 0.74,  # 0.25 H and 0.28 H of trunk
 }
+
+#: How far the distance between the two landmarks of a rigid pair may stray from the pair's length beyond
+#: what its measurement's own spread explains, m: skin markers move over the bone (soft-tissue artefact
+#: of 1-2 cm on the limbs; Leardini et al. 2005, Gait Posture 21:212-225), and joint centres judged by
+#: eye wander as much. A physical bound, not a tuned one: :func:`rigid_tolerance_m` adds it to three
+#: robust spreads of the measured distances.
+RIGID_SLACK_M = 0.02
+
+
+def rigid_length_spread(distances_m, *, length_m=None) -> tuple[float, float]:
+    """A rigid pair's length and the robust spread of its measured distances: ``(length_m, spread_m)``.
+
+    ``length_m`` is the median of the finite ``distances_m`` (unless given;
+    NaN when there are none), ``spread_m`` the robust standard deviation
+    (1.4826 MAD about the length) of the distances within half the length
+    of it: a rigid segment that seems to change by half its length is a
+    wrong track, not a spread (0 when there are none).
+
+    Examples
+    --------
+    >>> L, sd = rigid_length_spread([0.29, 0.30, 0.31, 0.30, 0.95])  # one wrong track does not widen it
+    >>> round(L, 3), round(sd, 4)
+    (0.3, 0.0074)
+    """
+    d = np.asarray(distances_m, dtype=float).ravel()
+    d = d[np.isfinite(d)]
+    if length_m is None:
+        if d.size == 0:
+            return math.nan, 0.0
+        length_m = float(np.median(d))
+    near = d[np.abs(d - length_m) < 0.5 * length_m]
+    return float(length_m), (1.4826 * float(np.median(np.abs(near - length_m))) if near.size else 0.0)
+
+
+def rigid_tolerance_m(distances_m, *, length_m=None, sigma_m=0.0):
+    """The one rule for how far a rigid pair's distance may stray from its length: ``(length_m, tol_m)``.
+
+    ``tol_m = 3 sqrt(spread^2 + sigma_m^2) + RIGID_SLACK_M`` with ``length_m``
+    and ``spread`` from :func:`rigid_length_spread` and ``sigma_m`` the
+    distance's own propagated uncertainty where known (a number, or an
+    array: then ``tol_m`` is one per value). Every stage that tests rigid
+    pairs uses it: the trackers, the tracklet naming, the body check and
+    the segment-length check.
+
+    Examples
+    --------
+    >>> rigid_tolerance_m([0.30, 0.30, 0.30])
+    (0.3, 0.02)
+    >>> L, tol = rigid_tolerance_m([0.29, 0.30, 0.31, 0.30, 0.95])
+    >>> round(L, 3), round(tol, 4)
+    (0.3, 0.0422)
+    """
+    length, spread = rigid_length_spread(distances_m, length_m=length_m)
+    tol = 3.0 * np.hypot(spread, np.asarray(sigma_m, dtype=float)) + RIGID_SLACK_M
+    return length, (float(tol) if tol.ndim == 0 else tol)
+
 
 #: Joint angles (180 degrees = straight) computed where a trial has their landmarks:
 #: (column of ``kinematics.csv``, proximal landmark, vertex, distal landmark), in model names.

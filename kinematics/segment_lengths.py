@@ -5,22 +5,23 @@ a digitizing or tracking error at either end shows as a length that departs
 from the trial's own robust mean (the paper's Table 3: a forearm measured
 between 255 and 338 mm across 14 frames). The reference length is the median
 over the trial; the spread is ``1.4826 MAD`` (the standard deviation for
-Gaussian scatter). A frame is flagged where
+Gaussian scatter). A frame is flagged where the length departs from the
+median by more than the body model's one tolerance rule allows
+(:func:`kinematics.rigid_tolerance_m`)::
 
-``|L_t - median| > max(tolerance * median, k_sigma * spread_t)``
+    |L_t - median| > 3 sqrt(spread^2 + sigma_t^2) + RIGID_SLACK_M
 
-with ``spread_t`` the larger of the trial's robust spread and, when the 3-D
-covariances are given, the length's own propagated sigma at that frame.
+with ``sigma_t`` the length's own propagated sigma at that frame, when the
+3-D covariances are given.
 """
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
-from .body import RIGID_PAIRS
+from .body import RIGID_PAIRS, rigid_length_spread, rigid_tolerance_m
 
 __all__ = ["SegmentLengthCheck", "check_segment_lengths"]
 
@@ -55,9 +56,7 @@ class SegmentLengthCheck:
     flagged_frames: np.ndarray
 
 
-def check_segment_lengths(
-    points_m, landmarks, *, segments=RIGID_PAIRS, tolerance: float = 0.05, k_sigma: float = 4.0, cov_m2=None
-) -> SegmentLengthCheck:
+def check_segment_lengths(points_m, landmarks, *, segments=RIGID_PAIRS, cov_m2=None) -> SegmentLengthCheck:
     """Flag frames where a rigid segment's length departs from the trial's median.
 
     Parameters
@@ -68,10 +67,6 @@ def check_segment_lengths(
         Segments to check (default: the body's rigid pairs,
         :data:`kinematics.RIGID_PAIRS`, in the model's names); those whose
         landmarks the trial lacks are skipped.
-    tolerance : float
-        Relative departure always allowed (0.05: 5 %).
-    k_sigma : float
-        Departures within ``k_sigma`` robust spreads are allowed too.
     cov_m2 : (T, K, 3, 3) float, optional
         3-D covariances; the length's own sigma widens the band.
 
@@ -93,8 +88,6 @@ def check_segment_lengths(
     names = [str(n) for n in landmarks]
     if len(names) != pts.shape[1]:
         raise ValueError(f"landmarks: expected {pts.shape[1]} names, got {len(names)}")
-    if not (0 <= tolerance < 1):
-        raise ValueError(f"tolerance: expected a fraction in [0, 1), got {tolerance!r}")
     index = {n: i for i, n in enumerate(names)}
     keep = [(s, a, b) for s, a, b in segments if a in index and b in index]
     T = pts.shape[0]
@@ -109,12 +102,13 @@ def check_segment_lengths(
             u = d / lengths[:, j, None]
             c = cov[:, index[a]] + cov[:, index[b]]
             sig_len[:, j] = np.sqrt(np.maximum(np.einsum("ti,tij,tj->t", u, c, u), 0.0))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN segments
-        ref = np.nanmedian(lengths, axis=0) if T else np.full(S, np.nan)
-        spread = 1.4826 * np.nanmedian(np.abs(lengths - ref), axis=0)
+    ref = np.full(S, np.nan)
+    spread = np.full(S, np.nan)
+    tol = np.full((T, S), np.nan)
+    for j in range(S):
+        ref[j], spread[j] = rigid_length_spread(lengths[:, j])
+        tol[:, j] = rigid_tolerance_m((), length_m=ref[j], sigma_m=np.hypot(spread[j], np.nan_to_num(sig_len[:, j])))[1]
     dev = lengths - ref
-    band = np.maximum(tolerance * ref, k_sigma * np.maximum(spread, np.nan_to_num(sig_len)))
-    flagged = np.abs(dev) > band
+    flagged = np.abs(dev) > tol
     flagged &= np.isfinite(dev)
     return SegmentLengthCheck(tuple(s for s, _, _ in keep), tuple((a, b) for _, a, b in keep), lengths, ref, spread, dev, flagged, flagged.any(axis=1))

@@ -14,7 +14,8 @@ import logging
 import sys
 from pathlib import Path
 
-__all__ = ["build_parser", "count_argument", "main"]
+__all__ = ["RUN_OPTIONS", "TRACKING_OPTIONS", "add_tracking_arguments", "build_parser", "cli_settings",
+           "count_argument", "main"]
 
 
 class _Progress:
@@ -99,31 +100,79 @@ def count_argument(low: int):
     return parse
 
 
+#: Each processing option of ``run`` and ``demo`` and the key of the settings tree it sets (``kinodigit.settings``).
+RUN_OPTIONS = {
+    "cutoff_hz": "smoothing.cutoff_hz",
+    "max_gap_s": "reconstruction.max_gap_s",
+    "sex": "body.sex",
+    "smoother": "smoothing.method",
+    "smooth_space": "smoothing.space",
+    "segment_model": "body.model",
+    "triangulation": "reconstruction.triangulation",
+    "release_landmark": "body.release_landmark",
+}
+#: The tracking options of ``run``, ``track`` and ``demo`` and their keys.
+TRACKING_OPTIONS = {"rounds": "tracking.rounds", "tracker": "tracking.method"}
+
+
 def _run_arguments(p: argparse.ArgumentParser) -> None:
-    g = p.add_argument_group("processing")
-    g.add_argument("--cutoff-hz", type=float, default=10.0, help="Butterworth low-pass cut-off (default 10 Hz)")
-    g.add_argument("--max-gap", type=int, default=10, help="longest gap filled by cubic interpolation, frames (default 10)")
+    g = p.add_argument_group("processing (each sets a key of the settings tree: see kinodigit settings)")
+    g.add_argument("--cutoff-hz", type=float, default=None, help="Butterworth low-pass cut-off (default 10 Hz)")
+    g.add_argument("--max-gap-s", type=float, default=None,
+                   help="longest gap filled by cubic interpolation, s (default 0.1)")
     g.add_argument("--sex", choices=("male", "female"), default=None,
                    help="segment parameters for the centre of mass (default: trial.toml's [body] sex, else male)")
-    g.add_argument("--smoother", choices=("quintic", "butterworth", "auto", "gram", "spline"), default="quintic",
+    g.add_argument("--smoother", choices=("quintic", "butterworth", "auto", "gram", "spline"), default=None,
                    help="quintic: GCV quintic spline (default); butterworth at --cutoff-hz; auto: Butterworth cut-off "
                         "by residual analysis; gram: Savitzky-Golay; spline: GCV cubic spline")
-    g.add_argument("--smooth-space", choices=("3d", "2d"), default="3d", help="smooth 3-D trajectories or 2-D tracks")
+    g.add_argument("--smooth-space", choices=("3d", "2d"), default=None, help="smooth 3-D trajectories (default) or 2-D tracks")
     g.add_argument("--segment-model", choices=("deleva", "dempster", "none"), default=None,
                    help="body-segment table; none: no anatomy (default: trial.toml's [body] model, else deleva)")
-    g.add_argument("--triangulation", choices=("robust", "linear"), default="robust",
+    g.add_argument("--triangulation", choices=("robust", "linear"), default=None,
                    help="robust: ML refinement and sigma-scaled outlier-view rejection (default); linear: DLT only")
     g.add_argument("--release-landmark", default=None, help="landmark whose release parameters go into summary.json")
+    add_tracking_arguments(p)
+
+
+def add_tracking_arguments(p: argparse.ArgumentParser) -> None:
+    """The tracking options shared by ``run``, ``track`` and ``demo``, and ``--set``."""
     g = p.add_argument_group("tracking")
-    g.add_argument("--rounds", type=count_argument(0), default=3,
+    g.add_argument("--rounds", type=count_argument(0), default=None,
                    help="cross-camera re-acquisition rounds after tracking (0: cameras independent; default 3)")
-    g.add_argument("--tracker", choices=("auto", "template", "joint"), default="auto",
+    g.add_argument("--tracker", choices=("auto", "template", "joint"), default=None,
                    help="template: each camera alone, then cross-camera rounds; joint: every landmark in 3-D in all "
                         "cameras at once; auto (default): joint with three or more cameras, else template")
     g.add_argument("--workers", type=count_argument(1), default=None,
                    help="processes tracking cameras at once (default: one per camera, up to the CPUs)")
     g.add_argument("--no-resume", action="store_true",
                    help="track again even where results saved in out/.tracking/ are still valid")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", dest="assignments",
+                   help="set one key of the settings tree (e.g. tracking.template.min_score=0.8; repeat as needed; "
+                        "kinodigit settings lists them); after trial.toml's [settings] and the options above")
+
+
+def cli_settings(args, base=None):
+    """The settings tree of a command: ``base`` (the trial's, or the defaults), then its options, then ``--set``.
+
+    Raises
+    ------
+    ValueError
+        A bad option value or ``--set`` assignment (the message names it).
+    """
+    from .settings import RunSettings, apply_overrides
+
+    base = RunSettings() if base is None else base
+    options = {**RUN_OPTIONS, **TRACKING_OPTIONS}
+    given = [f"{key}={_toml_value(getattr(args, name))}" for name, key in options.items()
+             if getattr(args, name, None) is not None]
+    settings = apply_overrides(base, given, where="option")
+    return apply_overrides(settings, getattr(args, "assignments", []) or [])
+
+
+def _toml_value(v) -> str:
+    import tomli_w
+
+    return tomli_w.dumps({"v": v}).split("=", 1)[1].strip()
 
 
 #: Subcommands kept in modules of their own (``kinodigit.<name>``), one line each. Each module has
@@ -131,6 +180,7 @@ def _run_arguments(p: argparse.ArgumentParser) -> None:
 #: ``run(args, progress) -> int`` (the exit code; raises one of ``INPUT_ERRORS`` on bad input).
 _COMMAND_MODULES: tuple[str, ...] = (
     "cmd_track",
+    "cmd_settings",
     "calibrate",
     "export",
     "cmd_review",
@@ -183,15 +233,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _run_settings(args):
-    from .settings import RunSettings
-
-    return RunSettings(cutoff_hz=args.cutoff_hz, max_gap=args.max_gap, sex=args.sex, smoother=args.smoother,
-                       smooth_space=args.smooth_space, segment_model=args.segment_model,
-                       triangulation=args.triangulation, release_landmark=args.release_landmark,
-                       multiview_rounds=args.rounds, tracking_method=args.tracker)
-
-
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -201,7 +242,7 @@ def main(argv=None) -> int:
 
     try:
         synth = _synth_settings(args) if args.command in ("synth", "demo") else None
-        settings = _run_settings(args) if args.command in ("run", "demo") else None
+        settings = cli_settings(args) if args.command == "demo" else None
     except (ValueError, TypeError) as exc:
         parser.error(str(exc))  # exits 2 with the usage line
     progress = _Progress(enabled=not args.quiet and sys.stderr.isatty())
@@ -220,7 +261,13 @@ def main(argv=None) -> int:
             print(f"synthetic trial written to {folder}")
         elif args.command == "run":
             from .pipeline import run_trial, write_outputs
+            from .trial import TrialError, read_trial
 
+            spec = read_trial(args.trial) if Path(args.trial).is_dir() else None
+            try:
+                settings = cli_settings(args, spec.settings if spec is not None else None)
+            except ValueError as exc:
+                raise TrialError(str(exc)) from None
             result = run_trial(args.trial, settings=settings, progress=progress, workers=args.workers,
                                resume=not args.no_resume)
             paths = write_outputs(args.trial, result)

@@ -21,22 +21,17 @@ COMMAND = "track"
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
-    from .cli import count_argument
+    from .cli import add_tracking_arguments
 
     p = subparsers.add_parser(
         COMMAND, help="track the seeded landmarks of every camera; write out/tracks2d.csv and a summary",
         description="Track the landmarks seeded in seeds.csv through every camera's frames (one process per "
                     "camera), re-acquire lost landmarks from the other cameras, flag what they contradict, and "
-                    "write out/tracks2d.csv and out/track_summary.json. An interrupted run resumes.",
+                    "write out/tracks2d.csv and out/track_summary.json (with the settings tree used). An "
+                    "interrupted run resumes.",
     )
     p.add_argument("trial", type=Path, help="trial folder (see docs/trial-format.md)")
-    p.add_argument("--workers", type=count_argument(1), default=None, help="processes tracking cameras at once (default: one "
-                                                             "per camera, up to the CPUs)")
-    p.add_argument("--rounds", type=count_argument(0), default=3, help="cross-camera re-acquisition rounds (0: none; default 3)")
-    p.add_argument("--tracker", choices=("auto", "template", "joint"), default="auto",
-                   help="template: each camera alone, then cross-camera rounds; joint: every landmark in 3-D in all "
-                        "cameras at once; auto (default): joint with three or more cameras, else template")
-    p.add_argument("--no-resume", action="store_true", help="track again even where saved results are valid")
+    add_tracking_arguments(p)
     return p
 
 
@@ -83,14 +78,20 @@ def report_skipped(skipped) -> int:
 
 
 def run(args, progress) -> int:
-    from .pipeline import load_trial_inputs, track_inputs, trial_body
-    from .settings import RunSettings
     from vision.multiview import track_summary
+
+    from .cli import cli_settings
+    from .pipeline import load_trial_inputs, track_inputs, trial_body
+    from .settings import settings_to_dict
     from .tracks_io import write_tracks2d
+    from .trial import TrialError
 
     inputs = load_trial_inputs(args.trial)
     spec = inputs.spec
-    settings = RunSettings(multiview_rounds=args.rounds, tracking_method=args.tracker)
+    try:
+        settings = cli_settings(args, spec.settings)
+    except ValueError as exc:
+        raise TrialError(str(exc)) from None
     tracks = track_inputs(inputs, settings=settings, workers=args.workers, resume=not args.no_resume,
                           progress=progress)
     body = trial_body(spec, settings)
@@ -103,7 +104,8 @@ def run(args, progress) -> int:
                "status_counts": {st.label: int((tracks.status == st).sum()) for st in Status},
                "median_sigma_px": float(np.nanmedian(np.where(tracks.status == Status.TRACKED, tracks.sigma_px, np.nan)))
                if (tracks.status == Status.TRACKED).any() else None,
-               **summary, "body": body.summary(), "timings_s": tracks.timings_s}
+               **summary, "body": body.summary(), "settings": settings_to_dict(settings),
+               "timings_s": tracks.timings_s}
     paths.append(atomic_write_text(out / "track_summary.json", json.dumps(summary, indent=2) + "\n"))
     progress.close()
     print(format_track_summary(summary))

@@ -146,7 +146,7 @@ def run_demo(out, *, synth_settings=None, run_settings: RunSettings | None = Non
     out : str or os.PathLike
         The trial folder to create: absent, empty, or an earlier synthetic
         trial (which is replaced).
-    synth_settings : vision.SynthSettings, optional
+    synth_settings : vision.synth.SynthSettings, optional
     run_settings : RunSettings, optional
     click_sigma_px : float, px
         Click error of the simulated operator (per axis).

@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 import logging
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -34,7 +34,7 @@ from .reconstruct import (
     reconstruction_summary,
     write_reconstruction,
 )
-from .settings import RunSettings, run_body
+from .settings import RunSettings, run_body, settings_to_dict
 from .tracks_io import write_tracks2d
 from .trial import (
     TrialError,
@@ -145,14 +145,13 @@ def track_inputs(inputs: TrialInputs, *, settings: RunSettings | None = None, wo
     The body's rigid pairs in the trial's names (:func:`trial_body`) drive
     the rigid tests; with ``[body] model = "none"`` there are none.
     """
-    settings = settings or RunSettings()
     spec = inputs.spec
+    settings = spec.settings if settings is None else settings
     per_cam = seeds_by_camera(inputs.seeds, len(inputs.cameras))
     return track_trial([frames_path(inputs.folder, src) for src in spec.cameras], inputs.cameras, per_cam,
-                       n_landmarks=len(spec.landmarks), out_dir=inputs.folder / "out", settings=settings.tracker,
-                       rounds=settings.multiview_rounds, workers=workers, resume=resume, progress=progress,
-                       method=settings.tracking_method, rigid=trial_body(spec, settings).rigid_bounds, fps=spec.fps,
-                       tracklets=settings.tracklets)
+                       n_landmarks=len(spec.landmarks), out_dir=inputs.folder / "out", fps=spec.fps,
+                       settings=settings.tracking, rigid=trial_body(spec, settings).rigid_bounds, workers=workers,
+                       resume=resume, progress=progress)
 
 
 def run_trial(folder, *, settings: RunSettings | None = None, progress=None, workers: int | None = None,
@@ -164,6 +163,8 @@ def run_trial(folder, *, settings: RunSettings | None = None, progress=None, wor
     folder : str or os.PathLike
         The trial folder (``docs/trial-format.md``).
     settings : RunSettings, optional
+        The settings tree (default: the trial's own, ``trial.toml``'s
+        ``[settings]`` on top of the defaults).
     progress : callable, optional
         ``progress(stage: str, done: int, total: int)``, called as work is done.
     workers : int, optional
@@ -178,13 +179,14 @@ def run_trial(folder, *, settings: RunSettings | None = None, progress=None, wor
         Nothing is written in ``out/`` but the tracking checkpoints and the
         frame cache; see :func:`write_outputs`.
     """
-    settings = settings or RunSettings()
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     inputs = load_trial_inputs(folder)
     spec, cameras = inputs.spec, inputs.cameras
-    if settings.release_landmark is not None and settings.release_landmark not in spec.landmarks:
-        raise TrialError(f"{inputs.folder / 'trial.toml'}: release landmark {settings.release_landmark!r} is not "
+    settings = spec.settings if settings is None else settings
+    release = settings.body.release_landmark
+    if release and release not in spec.landmarks:
+        raise TrialError(f"{inputs.folder / 'trial.toml'}: release landmark {release!r} is not "
                          f"among the trial's landmarks (expected one of {', '.join(spec.landmarks)})")
     timings["read inputs"] = time.perf_counter() - t0
     tracks = track_inputs(inputs, settings=settings, workers=workers, resume=resume, progress=progress)
@@ -227,7 +229,7 @@ def write_outputs(folder, result: RunResult) -> list[Path]:
         "trial": result.spec.name,
         "n_frames": int(result.tracks_px.shape[1]),
         "cameras": list(result.spec.camera_names),
-        "settings": asdict(s),
+        "settings": settings_to_dict(s),
         "status_counts_2d": {
             st.label: int((result.status2d == st).sum()) for st in Status
         },

@@ -37,7 +37,7 @@ from kinematics import (
 )
 
 from .outputs import write_kinematics, write_points3d
-from .settings import RunSettings, run_body
+from .settings import RunSettings, SmoothingSettings, run_body
 from .trial import TrialSpec
 
 __all__ = ["Reconstruction", "reconstruct", "reconstruction_summary", "write_reconstruction"]
@@ -100,31 +100,31 @@ def _sigma_scale(chi2, n_used) -> float:
     return float(np.sqrt(max(np.median(ratio), 0.0)))
 
 
-def _smoother_options(settings: RunSettings) -> dict:
-    if settings.smoother == "butterworth":
-        return {"cutoff_hz": settings.cutoff_hz, "order": settings.filter_order}
-    if settings.smoother == "auto":
-        return {"order": settings.filter_order}
-    if settings.smoother == "gram":
-        return {"window": settings.gram_window, "polyorder": settings.gram_polyorder}
-    return {"gamma": settings.gcv_gamma}
+def _smoother_options(sm: SmoothingSettings) -> dict:
+    if sm.method == "butterworth":
+        return {"cutoff_hz": sm.cutoff_hz, "order": sm.filter_order}
+    if sm.method == "auto":
+        return {"order": sm.filter_order}
+    if sm.method == "gram":
+        return {"window": sm.gram_window, "polyorder": sm.gram_polyorder}
+    return {"gamma": sm.gcv_gamma}
 
 
-def _smooth_2d(tracks, sigma, fps, settings, notes):
+def _smooth_2d(tracks, sigma, fps, sm: SmoothingSettings, notes):
     """Smooth each camera's tracks; shrink each sample's sigma by its smoothing gain."""
     out = np.full_like(tracks, np.nan)
     sig = sigma.copy()
-    opts = _smoother_options(settings)
+    opts = _smoother_options(sm)
     for c in range(tracks.shape[0]):
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", RuntimeWarning)
-            s = smooth(tracks[c], fps=fps, method=settings.smoother, **opts)
+            s = smooth(tracks[c], fps=fps, method=sm.method, **opts)
         notes.extend(f"camera {c}: {w.message}" for w in caught)
         out[c] = s.position
-        if settings.smoother in ("butterworth", "gram"):
-            param = settings.cutoff_hz if settings.smoother == "butterworth" else None
-            M = smoothing_operators(tracks.shape[1], fps=fps, method=settings.smoother, param=param,
-                                    window=settings.gram_window, polyorder=settings.gram_polyorder)[0]
+        if sm.method in ("butterworth", "gram"):
+            param = sm.cutoff_hz if sm.method == "butterworth" else None
+            M = smoothing_operators(tracks.shape[1], fps=fps, method=sm.method, param=param,
+                                    window=sm.gram_window, polyorder=sm.gram_polyorder)[0]
             gain = np.sqrt(np.nansum(M**2, axis=1))
             sig[c] = sig[c] * np.where(np.isfinite(gain) & (gain > 0), gain, 1.0)[:, None]
     return out, sig
@@ -167,10 +167,10 @@ def reconstruct(
     settings : RunSettings, optional
     sigma_px : (C, T, K) float, px, optional
         The tracker's per-sample sigma; NaN or missing values (and
-        ``None``) take ``settings.default_sigma_px``.
+        ``None``) take ``settings.reconstruction.default_sigma_px``.
     body : kinematics.BodyModel, optional
         The subject (``trial.toml``'s ``[body]``; default: de Leva with the
-        model's names), with ``settings.segment_model`` and ``settings.sex``
+        model's names), with ``settings.body.model`` and ``settings.body.sex``
         applied where set. The centre of mass is computed only where its
         segment table finds all its landmarks (else it is NaN and a note
         says which are missing and how to map them); joint angles and the
@@ -192,28 +192,29 @@ def reconstruct(
         raise ValueError(f"landmarks: expected {K} names (axis 2 of tracks_px), got {len(landmarks)}")
     bmap = map_body(run_body(body or BodyModel(), settings), landmarks)
     names = tuple(landmarks)
-    if settings.release_landmark is not None and settings.release_landmark not in names:
-        raise ValueError(f"release_landmark: {settings.release_landmark!r} is not one of the trial's landmarks "
+    rs, sm_s, release_lm = settings.reconstruction, settings.smoothing, settings.body.release_landmark
+    if release_lm and release_lm not in names:
+        raise ValueError(f"release_landmark: {release_lm!r} is not one of the trial's landmarks "
                          f"(expected one of {', '.join(names)})")
-    sigma = _sigma_px(sigma_px, (C, T, K), settings.default_sigma_px)
+    sigma = _sigma_px(sigma_px, (C, T, K), rs.default_sigma_px)
     timings: dict[str, float] = {}
     notes: list[str] = []
-    opts = _smoother_options(settings)
+    opts = _smoother_options(sm_s)
 
-    if settings.smooth_space == "2d":
+    if sm_s.space == "2d":
         t0 = time.perf_counter()
-        tracks, sigma = _smooth_2d(tracks, sigma, fps, settings, notes)
+        tracks, sigma = _smooth_2d(tracks, sigma, fps, sm_s, notes)
         timings["smooth 2-D"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    robust = settings.triangulation == "robust"
+    robust = rs.triangulation == "robust"
 
     def tri_with(sig, reject=robust):
         return _triangulate_in_chunks(tracks.reshape(C, T * K, 2), cameras, sigma_px=sig.reshape(C, T * K),
-                                      alpha=settings.outlier_alpha, reject_outliers=reject, refine=robust)
+                                      alpha=rs.outlier_alpha, reject_outliers=reject, refine=robust)
 
     tri = tri_with(sigma, reject=False)  # every view kept: an unbiased look at the residuals
-    scale = _sigma_scale(tri.chi2, tri.n_used) if settings.check_sigma else 1.0
+    scale = _sigma_scale(tri.chi2, tri.n_used) if rs.check_sigma else 1.0
     if robust and scale <= 1.5:
         tri = tri_with(sigma)
     if scale > 1.5:
@@ -227,27 +228,28 @@ def reconstruct(
     rejected = tri.rejected.reshape(C, T, K)
     status3d = combine_status(np.where(used, status2d, np.int8(Status.MISSING)).astype(np.int8), axis=0)
     inconsistent = np.isfinite(tri.chi2.reshape(T, K)) & ~tri.consistent.reshape(T, K)
-    if settings.drop_inconsistent and robust and inconsistent.any():
+    if rs.drop_inconsistent and robust and inconsistent.any():
         raw[inconsistent] = np.nan
         cov[inconsistent] = np.nan
         notes.append(f"triangulation: {int(inconsistent.sum())} point(s) failed the chi-square test with no view left to "
                      "reject (two views that disagree) and were dropped (gap filling may bridge them)")
     status3d = np.where(np.isfinite(raw).all(axis=-1), status3d, np.int8(Status.MISSING)).astype(np.int8)
     if rejected.any():
-        notes.append(f"triangulation: {int(rejected.sum())} view(s) rejected as outliers (chi-square, alpha={settings.outlier_alpha:g})")
+        notes.append(f"triangulation: {int(rejected.sum())} view(s) rejected as outliers (chi-square, alpha={rs.outlier_alpha:g})")
     timings["triangulate"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    filled, was_filled = fill_gaps(raw, max_gap=settings.max_gap)
-    cov = fill_gaps_covariance(raw, cov, max_gap=settings.max_gap)
+    max_gap = rs.max_gap_frames(fps)
+    filled, was_filled = fill_gaps(raw, max_gap=max_gap)
+    cov = fill_gaps_covariance(raw, cov, max_gap=max_gap)
     status3d = np.where(was_filled, np.int8(Status.INTERPOLATED), status3d).astype(np.int8)
     timings["fill gaps"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RuntimeWarning)
-        if settings.smooth_space == "3d":
-            sm = smooth(filled, fps=fps, method=settings.smoother, **opts)
+        if sm_s.space == "3d":
+            sm = smooth(filled, fps=fps, method=sm_s.method, **opts)
         else:  # already smoothed in 2-D: differentiate only (a Gram fit of degree 3 over 5 frames)
             sm = smooth(filled, fps=fps, method="gram", window=5, polyorder=3)
     for w in caught:
@@ -256,9 +258,9 @@ def reconstruct(
     timings["smooth and differentiate"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    if settings.smooth_space == "3d":
-        scov = state_covariance(cov, fps=fps, method=settings.smoother, column_params=sm.params.get("column_params"),
-                                window=settings.gram_window, polyorder=settings.gram_polyorder, dtype=np.float32)
+    if sm_s.space == "3d":
+        scov = state_covariance(cov, fps=fps, method=sm_s.method, column_params=sm.params.get("column_params"),
+                                window=sm_s.gram_window, polyorder=sm_s.gram_polyorder, dtype=np.float32)
     else:
         scov = state_covariance(cov, fps=fps, method="gram", window=5, polyorder=3, dtype=np.float32)
     timings["uncertainty"] = time.perf_counter() - t0
@@ -279,8 +281,8 @@ def reconstruct(
     check = check_segment_lengths(filled, names, segments=[(n, names[a], names[b]) for n, a, b, _ in bmap.rigid_pairs],
                                   cov_m2=cov)
     release = None
-    if settings.release_landmark is not None:
-        k = names.index(settings.release_landmark)
+    if release_lm:
+        k = names.index(release_lm)
         if np.isfinite(sm.velocity[:, k]).any():
             release = release_parameters(sm.position[:, k], sm.velocity[:, k], state_cov=scov[:, k, :6, :6])
     timings["centre of mass"] = time.perf_counter() - t0

@@ -1,6 +1,6 @@
 """``kinodigit synth``: a synthetic trial folder that the pipeline reads like a real one.
 
-``vision.render_synthetic_trial`` renders the frames, the calibration images
+``vision.synth.render_synthetic_trial`` renders the frames, the calibration images
 and the ground truth; this module adds what makes the folder a trial:
 ``trial.toml`` and ``calibration.toml`` (the true cameras, also kept as
 ``truth/cameras.toml``).
@@ -22,7 +22,7 @@ __all__ = ["make_synthetic_trial", "read_landmark_names", "synth_settings_from_o
 
 
 def synth_settings_from_options(options: dict) -> SynthSettings:
-    """A :class:`vision.SynthSettings` with the given fields changed from the defaults.
+    """A :class:`vision.synth.SynthSettings` with the given fields changed from the defaults.
 
     Raises
     ------
@@ -91,7 +91,7 @@ def make_synthetic_trial(out, *, settings: SynthSettings | None = None, replace:
     out : str or os.PathLike
         A folder that does not exist or is empty (a user's files are never
         overwritten).
-    settings : vision.SynthSettings, optional
+    settings : vision.synth.SynthSettings, optional
     replace : bool
         Allow ``out`` to be a synthetic trial made earlier by this function
         (it carries a ``.kinodigit-synthetic`` marker file); it is replaced

@@ -21,6 +21,8 @@ import tomli_w
 from calib import Status, atomic_write_text
 from kinematics import BodyModel, map_body
 
+from .settings import RunSettings, settings_diff, settings_from_dict
+
 __all__ = [
     "TRIAL_FORMAT_VERSION",
     "CameraSource",
@@ -80,6 +82,9 @@ class TrialSpec:
         The ``[body]`` table: segment table, sex and the trial's names for
         the body model's landmarks (default: de Leva, male, the model's
         names).
+    settings : kinodigit.settings.RunSettings
+        The settings tree with the ``[settings]`` tables of ``trial.toml``
+        on top of the defaults (the command line may change it further).
     """
 
     name: str
@@ -87,6 +92,7 @@ class TrialSpec:
     landmarks: tuple[str, ...]
     cameras: tuple[CameraSource, ...]
     body: BodyModel = BodyModel()
+    settings: RunSettings = RunSettings()
 
     @property
     def camera_names(self) -> tuple[str, ...]:
@@ -186,7 +192,23 @@ def read_trial(folder) -> TrialSpec:
         cameras.append(CameraSource(cname.strip(), frames))
     _names([c.name for c in cameras], "cameras", path)
     body = _read_body(data.get("body"), landmarks, path, text=text)
-    return TrialSpec(name, float(fps), landmarks, tuple(cameras), body)
+    settings = _read_settings(data.get("settings"), path, text=text)
+    return TrialSpec(name, float(fps), landmarks, tuple(cameras), body, settings)
+
+
+def _read_settings(value, path: Path, *, text: str) -> RunSettings:
+    """The ``[settings]`` tables of ``trial.toml`` on top of the defaults; an error names the key's line."""
+    if value is None:
+        return RunSettings()
+    try:
+        return settings_from_dict(value)
+    except ValueError as exc:
+        msg = str(exc)
+        dotted = msg.split(":", 1)[0]
+        table, _, key = f"settings.{dotted}".rpartition(".")
+        line = _key_line(text, table, key) if " " not in dotted else None
+        where = f"{path}: line {line}: [{table}] {key}" if line else f"{path}: [settings] {dotted}"
+        raise TrialError(f"{where}: {msg.split(': ', 1)[1] if ': ' in msg else msg}") from None
 
 
 def _key_line(text: str, table: str, key: str) -> int | None:
@@ -256,6 +278,9 @@ def trial_to_toml(spec: TrialSpec) -> str:
         "landmarks": list(spec.landmarks),
         "cameras": [{"name": c.name, "frames": c.frames} for c in spec.cameras],
     }
+    diff = settings_diff(spec.settings, RunSettings())
+    if diff:
+        data["settings"] = diff
     if spec.body != BodyModel():
         body = {"model": spec.body.model}
         if spec.body.model != "none":

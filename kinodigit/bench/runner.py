@@ -325,7 +325,7 @@ def run_scenario(scenario: Scenario, folder, *, settings: RunSettings | None = N
     track_s = sum(v for k, v in result.timings_s.items() if k.startswith("track") or k == "tracklets")
     metrics["ours"]["track_frames_per_s"] = n_views / track_s if track_s > 0 else math.nan
 
-    table3 = _table3(result.recon.raw_m, truth, lm, spec.fps, settings.cutoff_hz)
+    table3 = _table3(result.recon.raw_m, truth, lm, spec.fps, settings.smoothing.cutoff_hz)
     mid = [T // 4, T // 2, (3 * T) // 4]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)

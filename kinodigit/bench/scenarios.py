@@ -1,6 +1,6 @@
 """The synthetic scenarios of ``kinodigit bench``: one factor at a time away from a base trial.
 
-Each :class:`Scenario` is a synthetic trial (``vision.SynthSettings`` fields
+Each :class:`Scenario` is a synthetic trial (``vision.synth.SynthSettings`` fields
 changed from the base) and a calibration (the true cameras, or cameras
 estimated by DLT from the trial's clicked control points). Seeds are fixed,
 so a scenario renders the same frames and clicks on every run.

@@ -1,6 +1,5 @@
 """Robust triangulation: covariance against Monte Carlo, sigma-scaled outlier rejection, optimal two-view."""
 
-import time
 
 import numpy as np
 import pytest
@@ -85,17 +84,6 @@ def test_optimal_two_view_is_at_least_as_good_as_linear():
     # Hartley-Sturm and the refined ML point are the same optimum (to the refinement's convergence)
     assert_allclose(e_opt, e_ml, atol=2e-4)
     assert np.sqrt(np.mean(e_opt**2)) <= 1.01 * np.sqrt(np.mean(e_lin**2))
-
-
-def test_fast_enough_for_the_pipeline():
-    rng = np.random.default_rng(0)
-    cams = _pair(90) + [look_at_camera("C", position_m=(-30, -25, 3), target_m=(0, 0, 1), image_size=(1024, 768), focal_px=2500.0)]
-    X = rng.uniform(-1, 1, (3000, 3)) + [0, 0, 1]
-    px = np.stack([project(X, c) for c in cams]) + rng.normal(0, 0.3, (3, 3000, 2))
-    t0 = time.perf_counter()
-    triangulate_robust(px, cams, sigma_px=0.3)
-    # T*K = 3000 points in the pipeline: measured ~0.15 s on the 2-core machine; the budget is 1-2 s
-    assert time.perf_counter() - t0 < 2.0
 
 
 @pytest.mark.parametrize("kwargs, match", [

@@ -61,7 +61,9 @@ def test_report_files_and_numbers_come_from_the_run(bench):
                  "timings"):
         assert (out / f"{name}.csv").stat().st_size > 0
     cal = _csv(out / "calibration.csv")
-    assert [c["camera"] for c in cal] == ["A", "B"] and all(float(c["centre_error_pct"]) < 10 for c in cal)
+    # the DLT from 16 control-point clicks sits at its Cramer-Rao bound, 1.0-1.1 % RMS of the camera distance
+    # (benchmarks/results/calibration.md): one draw is above 3.5 % with a chance of about 1e-3
+    assert [c["camera"] for c in cal] == ["A", "B"] and all(float(c["centre_error_pct"]) < 3.5 for c in cal)
 
 
 def test_the_manual_baseline_has_the_operator_error_it_was_given(bench):
@@ -92,7 +94,11 @@ def test_tracker_baselines_run_on_the_same_clicks(bench):
         for m in ("skimage", "csrt"):
             b = res.metrics[m]
             assert b["clicks"] == ours["clicks"]
-            assert b["lost_fraction"] >= 0 and b["unflagged_gross"] >= 0 and math.isfinite(b["2d_px_rms"])
+            # neither simple tracker ever doubts: it follows every seeded landmark to the end of the trial (nothing
+            # lost in view but the landmarks never clicked), and with identical markers it ends on wrong ones: more
+            # vouched-for samples far off, and a larger error, than ours
+            assert b["lost_fraction"] <= ours["lost_fraction"] + 0.05
+            assert b["unflagged_gross"] > ours["unflagged_gross"] and b["2d_px_rms"] > 2 * ours["2d_px_rms"]
             assert np.isfinite(res.per_landmark_mm[m]).any()
     # both rendered with the same noise stream: the baselines' rows differ from ours and from each other
     assert len({res.metrics[m]["2d_px_rms"] for m in ("ours", "skimage", "csrt") for res in results[:1]}) == 3

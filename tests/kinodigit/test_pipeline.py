@@ -8,7 +8,6 @@ from numpy.testing import assert_allclose
 from calib import Status, read_calibration
 from kinematics import body_com, load_segment_table
 from kinodigit import (
-    RunSettings,
     evaluate_run,
     load_truth,
     read_trial,
@@ -16,6 +15,7 @@ from kinodigit import (
     run_trial,
     write_outputs,
 )
+from kinodigit.settings import settings_from_dict
 
 
 def test_reconstruct_from_true_projections(small_trial_template):
@@ -27,7 +27,7 @@ def test_reconstruct_from_true_projections(small_trial_template):
     tracks = np.where(truth.visible[..., None], truth.points2d_px, np.nan)
     status = np.where(truth.visible, Status.TRACKED, Status.MISSING).astype(np.int8)
     rec = reconstruct(tracks, status, cameras, fps=spec.fps, landmarks=spec.landmarks,
-                      settings=RunSettings(max_gap=0))
+                      settings=settings_from_dict({"reconstruction": {"max_gap_s": 0.0}}))
     seen2 = truth.visible.sum(axis=0) >= 2
     # exact projections through exact cameras: triangulation is exact to rounding (acceptance: 1e-6 m)
     assert_allclose(rec.raw_m[seen2], truth.positions_m[seen2], atol=1e-6)
@@ -47,7 +47,7 @@ def test_reconstruct_gap_filling_and_com(small_trial_template):
     tracks[0, 10:13, 4] = np.nan  # navel unseen by camera A for 3 frames
     status[0, 10:13, 4] = Status.LOST
     rec = reconstruct(tracks, status, cameras, fps=spec.fps, landmarks=spec.landmarks,
-                      settings=RunSettings(max_gap=5, cutoff_hz=15.0))
+                      settings=settings_from_dict({"reconstruction": {"max_gap_s": 0.05}, "smoothing": {"cutoff_hz": 15.0}}))
     assert (rec.status3d[10:13, 4] == Status.INTERPOLATED).all()
     # cubic through 2+2 neighbours of a smooth 0.03 s gap: sub-millimetre
     assert_allclose(rec.raw_m[10:13, 4], truth.positions_m[10:13, 4], atol=1e-3)
@@ -67,8 +67,10 @@ def test_run_small_trial_end_to_end(small_trial):
     err = np.linalg.norm(result.tracks_px - truth.points2d_px, axis=-1)[good]
     # measured 0.28 on this 0.3 s trial (2026-12-13); a tracker that loses more than a third regressed
     assert ev["lost_fraction"] < 0.35
-    # samples the tracker calls good are close to the truth: the median within a pixel
-    assert np.median(err) < 1.0
+    # samples the tracker calls good are close to the truth: the median within a pixel, and at most one more
+    # than 2 px off (the gross-error bound of issue 3; measured 1 on this trial at 5ba816c: issue 20 is to
+    # bring it to 0)
+    assert np.median(err) < 1.0 and ev["unflagged_gross"] <= 1
     paths = write_outputs(small_trial, result)
     assert [p.name for p in paths] == ["tracks2d.csv", "points3d.csv", "kinematics.csv", "summary.json"]
     summary = json.loads((small_trial / "out" / "summary.json").read_text())

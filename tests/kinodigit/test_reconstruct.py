@@ -10,7 +10,7 @@ from numpy.testing import assert_allclose
 from calib import Status, project
 from kinematics import body_com, load_segment_table
 from kinodigit.reconstruct import reconstruct, reconstruction_summary, write_reconstruction
-from kinodigit.settings import RunSettings
+from kinodigit.settings import RunSettings, settings_from_dict
 from kinodigit import CameraSource, TrialSpec
 from vision.synth import LANDMARKS, SynthSettings, body_motion, build_cameras, frame_times_s
 
@@ -39,7 +39,7 @@ def test_sigma_scaled_outlier_view_is_rejected(scene):
     tracks[1, 20, 4] += (4.0, 3.0)  # the same, where the tracker says it is unsure
     sigma = np.full(px.shape[:-1], 0.2)
     sigma[1, 20, 4] = 5.0
-    rec = _run(scene, tracks, sigma_px=sigma, settings=RunSettings(max_gap=0))
+    rec = _run(scene, tracks, sigma_px=sigma, settings=settings_from_dict({"reconstruction": {"max_gap_s": 0.0}}))
     assert rec.rejected[1, 10, 4] and not rec.rejected[:, 20, 4].any()
     assert rec.rejected.sum() == 1 and rec.n_used[10, 4] == 2
     assert_allclose(rec.raw_m[10, 4], X[10, 4], atol=1e-9)  # the two good views are exact
@@ -52,7 +52,7 @@ def test_covariance_is_carried_to_the_com(scene):
     rng = np.random.default_rng(0)
     sig = 0.3
     tracks = px + rng.normal(0, sig, px.shape)
-    rec = _run(scene, tracks, sigma_px=np.full(px.shape[:-1], sig), settings=RunSettings(smoother="butterworth", cutoff_hz=12.0))
+    rec = _run(scene, tracks, sigma_px=np.full(px.shape[:-1], sig), settings=settings_from_dict({"smoothing": {"method": "butterworth", "cutoff_hz": 12.0}}))
     s3 = np.sqrt(np.trace(rec.raw_cov_m2, axis1=-2, axis2=-1))
     err = np.linalg.norm(rec.raw_m - X, axis=-1)
     # raw 3-D error vs the propagated sigma over 1900 points: within 20 %
@@ -64,17 +64,17 @@ def test_covariance_is_carried_to_the_com(scene):
 
 @pytest.mark.parametrize("settings", [
     RunSettings(),
-    RunSettings(smoother="butterworth", cutoff_hz=15.0),
-    RunSettings(smoother="auto"),
-    RunSettings(smoother="gram", gram_window=7, gram_polyorder=3),
-    RunSettings(smoother="spline"),
-    RunSettings(smoother="butterworth", cutoff_hz=15.0, smooth_space="2d"),
-    RunSettings(segment_model="dempster", triangulation="linear"),
+    settings_from_dict({"smoothing": {"method": "butterworth", "cutoff_hz": 15.0}}),
+    settings_from_dict({"smoothing": {"method": "auto"}}),
+    settings_from_dict({"smoothing": {"method": "gram", "gram_window": 7, "gram_polyorder": 3}}),
+    settings_from_dict({"smoothing": {"method": "spline"}}),
+    settings_from_dict({"smoothing": {"method": "butterworth", "cutoff_hz": 15.0, "space": "2d"}}),
+    settings_from_dict({"body": {"model": "dempster"}, "reconstruction": {"triangulation": "linear"}}),
 ], ids=["quintic", "butterworth", "auto", "gram", "spline", "2d", "dempster-linear"])
 def test_every_smoother_gives_the_com_of_exact_data(scene, settings):
     cams, X, V, A, px = scene
     rec = _run(scene, px, settings=settings)
-    table = load_segment_table(sex="male", model=settings.segment_model or "deleva")  # None: the default model
+    table = load_segment_table(sex="male", model=settings.body.model or "deleva")  # empty: the default model
     com = body_com(X, LANDMARKS, table)
     # smoothing exact data of a smooth turn moves the CoM by well under a millimetre (measured < 0.3 mm)
     assert np.nanmax(np.linalg.norm(rec.com_m - com, axis=-1)) < 2e-3
@@ -87,7 +87,7 @@ def test_files_and_summary(scene, tmp_path):
     tracks = px + rng.normal(0, 0.2, px.shape)
     tracks[0, 5:8, 3] = np.nan  # seen by two cameras only there
     tracks[:, 12:14, 2] = np.nan  # lost in every view: filled
-    rec = _run(scene, tracks, settings=RunSettings(release_landmark="r_hand"))
+    rec = _run(scene, tracks, settings=settings_from_dict({"body": {"release_landmark": "r_hand"}}))
     assert (rec.status3d[12:14, 2] == Status.INTERPOLATED).all() and rec.interpolated[12:14, 2].all()
     spec = TrialSpec(name="t", fps=SCENE.fps, landmarks=tuple(LANDMARKS),
                      cameras=tuple(CameraSource(c.name, "frames/" + c.name) for c in cams))
@@ -122,7 +122,7 @@ def test_bad_sigma_shape(scene):
     with pytest.raises(ValueError, match="sigma_px"):
         _run(scene, scene[4], sigma_px=np.ones((2, 3)))
     with pytest.raises(ValueError, match="release_landmark"):
-        _run(scene, scene[4], settings=RunSettings(release_landmark="javelin"))
+        _run(scene, scene[4], settings=settings_from_dict({"body": {"release_landmark": "javelin"}}))
 
 
 def test_two_disagreeing_views_are_dropped_and_bridged(scene):
@@ -131,10 +131,10 @@ def test_two_disagreeing_views_are_dropped_and_bridged(scene):
     tracks[2, 8:13, 6] = np.nan  # landmark 6 seen by two cameras in frames 8-12
     tracks[1, 10, 6] += (0.0, 6.0)  # and wrong in one of them at frame 10 (across the epipolar line:
     # the cameras are level, so a horizontal error would be undetectable with two views)
-    rec = _run(scene, tracks, sigma_px=np.full(px.shape[:-1], 0.2), settings=RunSettings(max_gap=3))
+    rec = _run(scene, tracks, sigma_px=np.full(px.shape[:-1], 0.2), settings=settings_from_dict({"reconstruction": {"max_gap_s": 0.03}}))
     assert rec.status3d[10, 6] == Status.INTERPOLATED and rec.interpolated[10, 6]
     assert_allclose(rec.raw_m[10, 6], X[10, 6], atol=1e-3)  # the cubic bridge of a smooth 10 ms gap
-    kept = _run(scene, tracks, sigma_px=np.full(px.shape[:-1], 0.2), settings=RunSettings(drop_inconsistent=False))
+    kept = _run(scene, tracks, sigma_px=np.full(px.shape[:-1], 0.2), settings=settings_from_dict({"reconstruction": {"drop_inconsistent": False}}))
     assert not kept.consistent[10, 6] and np.linalg.norm(kept.raw_m[10, 6] - X[10, 6]) > 0.01
 
 
@@ -143,7 +143,7 @@ def test_underestimated_sigma_is_found_and_rescaled(scene):
     rng = np.random.default_rng(4)
     tracks = px + rng.normal(0, 0.6, px.shape)
     claimed = np.full(px.shape[:-1], 0.2)  # 3x too small
-    rec = _run(scene, tracks, sigma_px=claimed, settings=RunSettings(max_gap=0))
+    rec = _run(scene, tracks, sigma_px=claimed, settings=settings_from_dict({"reconstruction": {"max_gap_s": 0.0}}))
     assert any("scaled by" in n for n in rec.notes)
     assert rec.rejected.sum() < 0.01 * rec.rejected[0].size  # not a flood of false rejections
     s3 = np.sqrt(np.trace(rec.raw_cov_m2, axis1=-2, axis2=-1))

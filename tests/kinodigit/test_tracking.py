@@ -7,7 +7,7 @@ import numpy as np
 from calib import Status
 from kinodigit.cli import main
 from kinodigit.pipeline import load_trial_inputs, track_inputs
-from kinodigit.settings import RunSettings
+from kinodigit.settings import RunSettings, settings_from_dict
 
 
 def test_track_command_writes_tracks_and_summary_and_resumes(small_trial, capsys):
@@ -30,14 +30,14 @@ def test_track_command_writes_tracks_and_summary_and_resumes(small_trial, capsys
 
 def test_changed_seeds_invalidate_the_saved_result(small_trial):
     inputs = load_trial_inputs(small_trial)
-    a = track_inputs(inputs, settings=RunSettings(multiview_rounds=0), workers=1)
+    a = track_inputs(inputs, settings=settings_from_dict({"tracking": {"rounds": 0}}), workers=1)
     with open(small_trial / "seeds.csv") as fh:
         lines = fh.read().splitlines()
     # drop one camera-A seed: camera A must be tracked again, and that landmark goes missing there
     head, rows = lines[0], lines[1:]
     dropped = next(r for r in rows if r.startswith("A,"))
     (small_trial / "seeds.csv").write_text("\n".join([head] + [r for r in rows if r != dropped]) + "\n")
-    b = track_inputs(load_trial_inputs(small_trial), settings=RunSettings(multiview_rounds=0), workers=1)
+    b = track_inputs(load_trial_inputs(small_trial), settings=settings_from_dict({"tracking": {"rounds": 0}}), workers=1)
     k = inputs.spec.landmarks.index(dropped.split(",")[2])
     assert (a.status[0, :, k] != Status.MISSING).any() and (b.status[0, :, k] == Status.MISSING).all()
 
@@ -56,7 +56,7 @@ def test_joint_method_tracks_a_three_camera_trial_saves_and_resumes(tmp_path):
     truth = load_truth(folder)
     write_seeds(folder, simulated_clicks(truth.points2d_px, truth.visible, click_sigma_px=0.5, seed=1),
                 read_trial(folder))
-    a = track_inputs(load_trial_inputs(folder), settings=RunSettings(tracking_method="joint"), workers=1)
+    a = track_inputs(load_trial_inputs(folder), settings=settings_from_dict({"tracking": {"method": "joint"}}), workers=1)
     saved = folder / "out" / ".tracking" / "joint.npz"
     assert saved.is_file() and a.timings_s.keys() == {"track joint", "tracklets"}
     conf = np.isin(a.status, (Status.SEEDED, Status.TRACKED)) & truth.visible
@@ -67,7 +67,7 @@ def test_joint_method_tracks_a_three_camera_trial_saves_and_resumes(tmp_path):
     # (benchmarks/results/track_joint.md), 0.5 px leaves room for the small trial's 6 px markers
     assert err[tracked].max() < 2.0 and np.sqrt(np.mean(err[tracked] ** 2)) < 0.5
     stamp = saved.stat().st_mtime_ns
-    b = track_inputs(load_trial_inputs(folder), settings=RunSettings(tracking_method="joint"), workers=1)
+    b = track_inputs(load_trial_inputs(folder), settings=settings_from_dict({"tracking": {"method": "joint"}}), workers=1)
     assert saved.stat().st_mtime_ns == stamp  # loaded, not made again
     assert np.array_equal(a.status, b.status)
 
@@ -75,19 +75,18 @@ def test_joint_method_tracks_a_three_camera_trial_saves_and_resumes(tmp_path):
 def test_unknown_tracking_method_is_refused():
     import pytest
 
-    with pytest.raises(ValueError, match="tracking_method"):
-        RunSettings(tracking_method="magic")
+    with pytest.raises(ValueError, match=r"tracking\.method: expected one of auto, template, joint, got 'magic'"):
+        settings_from_dict({"tracking": {"method": "magic"}})
 
 
 def test_tracklet_completion_adds_samples_on_the_right_markers(small_trial):
     """Two cameras, template tracker: the named tracklets fill lost samples, none on a wrong marker."""
     from kinodigit import load_truth
-    from vision.multiview import TrackletSettings
 
     truth = load_truth(small_trial)
     inputs = load_trial_inputs(small_trial)
     on = track_inputs(inputs, workers=1, resume=False)
-    off = track_inputs(inputs, settings=RunSettings(tracklets=TrackletSettings(enabled=False)), workers=1,
+    off = track_inputs(inputs, settings=settings_from_dict({"tracking": {"tracklets": {"enabled": False}}}), workers=1,
                        resume=False)
     assert "tracklets" in on.timings_s and "tracklets" not in off.timings_s
 

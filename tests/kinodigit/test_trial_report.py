@@ -4,6 +4,8 @@ import csv
 import shutil
 
 import numpy as np
+
+from kinematics import load_segment_table
 import pytest
 from numpy.testing import assert_allclose
 
@@ -31,9 +33,16 @@ def test_report_is_written_from_the_outputs(run_trial_folder, capsys):
     assert "report.html" in capsys.readouterr().out
     html = (folder / "out" / "report.html").read_text()
     r = read_run_outputs(folder)
-    have_com = bool(np.isfinite(r["com_m"]).all(axis=1).any())
+    # whether the run has a centre of mass, from points3d.csv alone: a frame where every landmark of the
+    # de Leva table has a smoothed position
+    needed = set(load_segment_table(sex="male").landmarks)
+    frames = {}
+    for x in _csv(folder / "out" / "points3d.csv"):
+        if x["landmark"] in needed and x["xs_m"]:
+            frames.setdefault(x["frame"], set()).add(x["landmark"])
+    have_com = any(v == needed for v in frames.values())
     assert html.count("<img ") == (6 if have_com else 3) and "Rigid segment lengths" in html
-    assert have_com or "No centre of mass" in html
+    assert ("No centre of mass" in html) == (not have_com)
     # the per-landmark table against the points3d.csv columns read independently
     rows = {x["landmark"]: x for x in _csv(folder / "out" / "report_points.csv")}
     p3 = _csv(folder / "out" / "points3d.csv")

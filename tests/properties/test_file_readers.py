@@ -79,10 +79,27 @@ def _mutated(valid: bytes):
     return st.one_of(cut, insert, change, text, st.binary(max_size=200))
 
 
+#: What each valid file holds, read back: one fact per file that a wrong reader would get wrong.
+HOLDS = {
+    "trial.toml": lambda r: (r.name, r.fps, r.landmarks, r.camera_names) == ("t", 100.0, ("a", "b"), ("A", "B")),
+    "seeds.csv": lambda r: [(s.camera, s.frame, s.landmark, s.x_px, s.y_px, s.status) for s in r]
+                           == [(0, 0, 0, 10.5, 20.25, 1), (1, 3, 1, 1.0, 2.0, 2)],
+    "calibration.toml": lambda r: len(r) == 1 and (r[0].name, r[0].fx_px, r[0].image_size) == ("A", 800.0, (640, 480)),
+    "tracks2d.csv": lambda r: r[0][0, 0, 0].tolist() == [1.5, 2.5] and r[3][1, 1, 1] == 6 and r[3][0, 4, 0] == 0,
+    "control_points.csv": lambda r: list(r[0]) == ["P0", "P1"] and r[1][1].tolist() == [1.0, 0.0, 0.5],
+    "control_clicks.csv": lambda r: sorted(r) == ["A"] and r["A"][0] == ("P0", "P1") and r["A"][1][1].tolist() == [30.0, 40.0],
+    "circle_clicks.csv": lambda r: sorted(r) == ["A"] and r["A"].tolist() == [[10.0, 20.0], [30.0, 40.0]],
+    "edits.json": lambda r: [(e.n, e.kind, e.before, (e.after.x_px, e.after.y_px)) for e in r.edits()]
+                            == [(1, "click", None, (1.0, 2.0))],
+}
+
+
 @pytest.mark.parametrize("name", list(VALID))
 def test_valid_files_read(name, tmp_path):
     (tmp_path / name).write_text(VALID[name])
-    _read(name, tmp_path)
+    if name == "edits.json":  # the log's last click stands only where seeds.csv holds it (saved after the log)
+        (tmp_path / "seeds.csv").write_text("camera,frame,landmark,x_px,y_px\nA,0,a,1.0,2.0\n")
+    assert HOLDS[name](_read(name, tmp_path))
 
 
 @pytest.mark.parametrize("name", list(VALID))

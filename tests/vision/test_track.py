@@ -89,8 +89,10 @@ def test_tracks_a_moving_disk_to_sub_pixel_accuracy():
     # measured 0.084 px per axis, max 0.23 px (noise 0.02, texture std 0.05); target < 0.2 px
     assert _rms_px(res.xy_px[:, 0], truth) < 0.2
     assert np.all(res.score[1:, 0] > 0.8)
-    # sigma_px: the calibrated peak-shape model, same order as the real error
-    assert 0.005 < np.median(res.sigma_px[1:, 0]) < 0.3
+    # sigma_px: the calibrated peak-shape model, within a factor of 2 of the real per-axis error (measured
+    # 0.051 px against 0.084 px RMS per axis: on this textured disk the model is 1.7x too confident)
+    ratio = np.median(res.sigma_px[1:, 0]) / _rms_px(res.xy_px[1:, 0], truth[1:])  # _rms_px is per axis
+    assert 0.5 < ratio < 2.0
     assert res.score[0, 0] == 1.0
     # the click on the marker is moved to its centre of symmetry, with that centre's uncertainty
     assert np.hypot(*(res.xy_px[0, 0] - truth[0])) < 0.1 and res.sigma_px[0, 0] < TrackerSettings().seed_sigma_px

@@ -25,17 +25,19 @@ than one camera (``docs/architecture.md``):
 """
 
 from .anchors import find_anchors, find_anchors_3d, seed_templates, track_positions_3d
-from .body_check import rigid_check, segment_lengths
+from .body_check import BodyCheckSettings, rigid_check, segment_lengths
 from .completion import TrackletReport, complete_tracks
 from .crosscheck import MultiviewSettings, crosscheck, verify_runs
 from .joint import JointSettings, JointTrackResult, track_joint
 from .naming import TrackletSettings, name_tracklets
 from .rigid import pair_lengths, rigid_pairs
-from .tracking import JOINT_METHODS, TrialTracks, track_summary, track_trial
+from .tracking import JOINT_METHODS, TrackingSettings, TrialTracks, track_summary, track_trial
 from .workers import process_pool
 
 __all__ = [
     "JOINT_METHODS",
+    "BodyCheckSettings",
+    "TrackingSettings",
     "JointSettings",
     "JointTrackResult",
     "MultiviewSettings",

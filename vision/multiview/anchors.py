@@ -12,11 +12,11 @@
   extrapolated (or interpolated across the gap) from the frames where it
   was triangulated, it gives a sphere of radius
 
-      R = reach_m + accel_reach_m_per_frame2 * gap**2
+      R = reach_m + accel_reach_m_s2 * (gap / fps)**2 / 2
 
-  (``gap`` in frames from the nearest triangulated sample; 0.0025 m per
-  frame squared is half of 50 m/s^2 at 100 frames/s) where the landmark must
-  be. It looks for the landmark's template near the sphere's image in every
+  (``gap`` in frames from the nearest triangulated sample: how far an
+  acceleration of 50 m/s^2 takes it from where it was) where the landmark
+  must be. It looks for the landmark's template near the sphere's image in every
   camera, triangulates every pair of candidates from two cameras (and a
   camera's confident sample, if one has it), keeps the 3-D points that
   reproject within ``min_px`` in both views, lie in the sphere and are
@@ -80,13 +80,22 @@ def _predict_3d(Xk, t: int, max_gap: int):
     return None
 
 
-def _reach(Xj, t: int, s: MultiviewSettings):
+def _reach_m(s: MultiviewSettings, gap: float, fps: float) -> float:
+    """The search sphere's radius ``gap`` frames from the nearest triangulated sample (module docstring), m."""
+    return s.reach_m + 0.5 * s.accel_reach_m_s2 * (gap / fps) ** 2
+
+
+def _max_interp_frames(s: MultiviewSettings, fps: float) -> int:
+    return round(s.max_interp_s * fps)
+
+
+def _reach(Xj, t: int, s: MultiviewSettings, fps: float):
     """(centre, radius) of the sphere where a landmark not triangulated at ``t`` may be, or None if unknown."""
-    pred = _predict_3d(Xj, t, s.max_interp_frames)
+    pred = _predict_3d(Xj, t, _max_interp_frames(s, fps))
     if pred is None:
         return None
     centre, gap = pred
-    return centre, s.reach_m + s.accel_reach_m_per_frame2 * gap * gap
+    return centre, _reach_m(s, gap, fps)
 
 
 def _candidates(frame, template, centre_px, radius_px: float, s: MultiviewSettings, taken_px):
@@ -108,7 +117,8 @@ def _candidates(frame, template, centre_px, radius_px: float, s: MultiviewSettin
     return out
 
 
-def find_anchors_3d(frames, xy_px, status, cameras, keys, *, templates, settings: MultiviewSettings | None = None):
+def find_anchors_3d(frames, xy_px, status, cameras, keys, *, templates, fps: float,
+                    settings: MultiviewSettings | None = None):
     """Key frames for landmarks no two cameras see, from their 3-D motion (see the module docstring).
 
     Parameters and returns as :func:`vision.multiview.find_anchors`.
@@ -137,11 +147,11 @@ def find_anchors_3d(frames, xy_px, status, cameras, keys, *, templates, settings
             t = int(t)
             if t <= done_until:
                 continue
-            pred = _predict_3d(X[:, k], t, s.max_interp_frames)
+            pred = _predict_3d(X[:, k], t, _max_interp_frames(s, fps))
             if pred is None:
                 continue
             centre, gap = pred
-            reach = s.reach_m + s.accel_reach_m_per_frame2 * gap * gap
+            reach = _reach_m(s, gap, fps)
             if reach > s.max_reach_m:
                 continue
             cand = {}  # camera -> list of (xy, is the camera's own confident sample)
@@ -183,7 +193,7 @@ def find_anchors_3d(frames, xy_px, status, cameras, keys, *, templates, settings
             points = [(P, v) for P, v in points
                       if not (others.size and np.min(np.linalg.norm(others - P, axis=-1)) < 2 * _CLUSTER_M)]
             # another landmark that no two cameras see may have gone there too: then it is not this one's
-            rivals = [_reach(X[:, j], t, s) for j in range(K) if j != k and n_conf[t, j] < 2]
+            rivals = [_reach(X[:, j], t, s, fps) for j in range(K) if j != k and n_conf[t, j] < 2]
             points = [(P, v) for P, v in points
                       if not any(r is not None and np.linalg.norm(P - r[0]) <= r[1] for r in rivals)]
             if not points:
@@ -236,7 +246,7 @@ def _interp_track(X):
     return before, after
 
 
-def _predict(c, xy, conf, cameras, X_tri, s: MultiviewSettings):
+def _predict(c, xy, conf, cameras, X_tri, s: MultiviewSettings, fps: float):
     """Where the other cameras put each landmark in camera c.
 
     Returns ``(point (T, K, 2), segment dict (t, k) -> (M, 2) polyline)``:
@@ -265,13 +275,13 @@ def _predict(c, xy, conf, cameras, X_tri, s: MultiviewSettings):
         before, after = _interp_track(X_tri[:, k])
         for t in np.flatnonzero(single[:, k]):
             b_i = int(np.flatnonzero(conf[others, t, k])[0])
-            near = [u for u in (before[t], after[t]) if 0 <= u < T and abs(u - t) <= s.max_interp_frames]
+            near = [u for u in (before[t], after[t]) if 0 <= u < T and abs(u - t) <= _max_interp_frames(s, fps)]
             if not near:
                 continue
             gap = min(abs(u - t) for u in near)
             o, d = centres[b_i], rays[b_i, t, k]
             depths = [float(np.dot(X_tri[u, k] - o, d)) for u in near]
-            reach = s.reach_m + s.reach_m_per_frame * gap
+            reach = s.reach_m + s.reach_m_s * gap / fps
             lo, hi = min(depths) - reach, max(depths) + reach
             pts = o + d * (0.5 * (lo + hi) + 0.5 * (hi - lo) * steps)[:, None]
             segments[(int(t), k)] = project(pts, cameras[c])
@@ -312,7 +322,8 @@ def _on_segment(frame, template, seg, s: MultiviewSettings):
     return np.array(m.xy_px) if m.found else None
 
 
-def find_anchors(frames, xy_px, status, cameras, keys, *, templates, settings: MultiviewSettings | None = None):
+def find_anchors(frames, xy_px, status, cameras, keys, *, templates, fps: float,
+                 settings: MultiviewSettings | None = None):
     """Key frames for samples a camera lacks, placed by the other cameras (see the module docstring).
 
     Parameters
@@ -327,6 +338,8 @@ def find_anchors(frames, xy_px, status, cameras, keys, *, templates, settings: M
         placed within ``anchor_spacing`` frames of one).
     templates : mapping (camera, landmark) -> (h, w) float32 ndarray
         The landmark's appearance in that camera (e.g. the patch at its seed).
+    fps : float, frames/s
+        The frame rate (the settings' speeds and times are per second).
     settings : MultiviewSettings, optional
 
     Returns
@@ -349,7 +362,7 @@ def find_anchors(frames, xy_px, status, cameras, keys, *, templates, settings: M
         X_tri[n_conf >= 2] = Xa[n_conf >= 2]
     out = []
     for c in range(C):
-        pred, segments = _predict(c, xy, conf, cameras, X_tri, s)
+        pred, segments = _predict(c, xy, conf, cameras, X_tri, s, fps)
         need = ~conf[c] & np.isfinite(pred).all(axis=-1)
         for t, k in segments:
             need[t, k] = not conf[c, t, k]

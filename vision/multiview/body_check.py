@@ -8,9 +8,10 @@ the trial's rigid segments (the body's rigid pairs, :data:`kinematics.RIGID_PAIR
 in the trial's names, :func:`kinematics.map_body`) in two ways:
 
 * **in 3-D**: where two or more cameras vouch for both ends of a segment, the
-  triangulated distance must be the segment's length within ``tol_m +
-  tol_fraction * length`` (plus three robust spreads of the trial's own
-  distances). A landmark is *to blame* at a frame when it breaks two of its
+  triangulated distance must be the segment's length within the body
+  model's tolerance (:func:`kinematics.rigid_tolerance_m`: three robust
+  spreads of the trial's own distances plus
+  :data:`kinematics.RIGID_SLACK_M`). A landmark is *to blame* at a frame when it breaks two of its
   segments there, or breaks its only one while the partner keeps its other
   segments (both ends, when neither or both have others).
 * **per camera**: the ray of camera *c* through its sample of landmark *k*
@@ -29,7 +30,8 @@ or there are fewer than five such frames, only the bound is tested.
 A landmark blamed in 3-D at a frame where the per-camera test names no
 camera gets all its tracked samples there flagged. In each tracked run of a
 camera, the span from its first to its last wrong sample is flagged whole
-when more than ``span_fraction`` of the span's tested frames are wrong, and a
+when more than ``span_fraction`` of the span's tested frames are wrong
+(:class:`BodyCheckSettings`), and a
 wrong stretch extends over the untested frames next to it (a track that went
 to the wrong marker stays there until something tests it). Clicks are never
 flagged.
@@ -46,22 +48,59 @@ are below what it can see.
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+
 import numpy as np
 
 from calib import CLICKED, Status, pixel_rays, vouched
+from kinematics import rigid_tolerance_m
 
 from .anchors import track_positions_3d
 
-__all__ = ["rigid_check", "segment_lengths"]
-
-def _check_positive(name: str, v) -> float:
-    if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v) or v < 0:
-        raise ValueError(f"{name}: expected a finite number >= 0, got {v!r}")
-    return float(v)
+__all__ = ["BodyCheckSettings", "rigid_check", "segment_lengths"]
 
 
-def segment_lengths(xy_px, status, cameras, *, segments, tol_m: float = 0.02, tol_fraction: float = 0.1,
-                    min_frames: int = 5) -> dict:
+@dataclass(frozen=True)
+class BodyCheckSettings:
+    """Settings of :func:`rigid_check` (the module docstring says how each acts).
+
+    Attributes
+    ----------
+    enabled : bool
+        Run the body check before each re-anchoring round (so that what it
+        flags is looked for again) and in the final cross-check. On by
+        default: on the benchmark's two-camera trial at 120 degrees it took
+        the unflagged gross errors from 204 to 1 and coverage from 87.0 to
+        93.9 %, and on the base trial it changed nothing.
+    span_fraction : float
+        A run's span from its first to its last wrong sample is flagged
+        whole when more than this fraction of its tested frames are wrong.
+    same_px : float, px
+        Two landmarks' confident samples this close in one camera and frame
+        are one marker with two names (two markers' centres cannot be that
+        close unless one hides the other): both are wrong.
+    min_frames : int
+        Fewest frames with both ends triangulated for a length measured from
+        the tracks (without a click).
+    """
+
+    enabled: bool = True
+    span_fraction: float = 0.5
+    same_px: float = 1.0
+    min_frames: int = 5
+
+    def __post_init__(self):
+        if not isinstance(self.enabled, bool):
+            raise ValueError(f"enabled: expected true or false, got {self.enabled!r}")
+        for name in ("span_fraction", "same_px"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v < 0:
+                raise ValueError(f"{name}: expected a finite number >= 0, got {v!r}")
+        if isinstance(self.min_frames, bool) or not isinstance(self.min_frames, int) or self.min_frames < 1:
+            raise ValueError(f"min_frames: expected a whole number >= 1, got {self.min_frames!r}")
+
+def segment_lengths(xy_px, status, cameras, *, segments, min_frames: int = 5) -> dict:
     """Each rigid segment's length and tolerance in a trial: ``{(a, b): (length_m, tol_m, max_m)}``.
 
     See the module docstring for how the length is measured. ``length_m`` is
@@ -78,9 +117,6 @@ def segment_lengths(xy_px, status, cameras, *, segments, tol_m: float = 0.02, to
         ``(a, b, max_m)``: landmark index pairs on one rigid segment and the
         largest distance a body allows between them
         (``kinematics.map_body(...).rigid_bounds``).
-    tol_m, tol_fraction : float
-        The tolerance is ``tol_m + tol_fraction * length`` plus three robust
-        spreads (1.4826 MAD) of the distances within that of the length.
     min_frames : int
         Fewest frames with both ends triangulated for a length measured from the tracks.
 
@@ -94,7 +130,7 @@ def segment_lengths(xy_px, status, cameras, *, segments, tol_m: float = 0.02, to
     finite = np.isfinite(xy).all(axis=-1)
     X = track_positions_3d(xy, vouched(st) & finite, cameras)
     Xc = track_positions_3d(xy, np.isin(st, CLICKED) & finite, cameras)
-    return _lengths(X, Xc, _segments(segments, xy.shape[2]), tol_m, tol_fraction, min_frames)
+    return _lengths(X, Xc, _segments(segments, xy.shape[2]), min_frames)
 
 
 def _segments(segments, K: int) -> list[tuple[int, int, float]]:
@@ -110,7 +146,7 @@ def _segments(segments, K: int) -> list[tuple[int, int, float]]:
     return out
 
 
-def _lengths(X, Xc, segments, tol_m, tol_fraction, min_frames) -> dict:
+def _lengths(X, Xc, segments, min_frames) -> dict:
     ok = np.isfinite(X).all(axis=-1)
     okc = np.isfinite(Xc).all(axis=-1)
     out = {}
@@ -127,10 +163,7 @@ def _lengths(X, Xc, segments, tol_m, tol_fraction, min_frames) -> dict:
         if not length <= max_m:  # unknown, or more than a body allows: the tracks are wrong there
             out[(a, b)] = (np.nan, 0.0, max_m)
             continue
-        tol = tol_m + tol_fraction * length
-        near = d[np.abs(d - length) < tol]
-        if near.size >= min_frames:
-            tol += 3.0 * 1.4826 * float(np.median(np.abs(near - np.median(near))))
+        _, tol = rigid_tolerance_m(d if d.size >= min_frames else (), length_m=length)
         out[(a, b)] = (length, tol, max_m)
     return out
 
@@ -211,8 +244,7 @@ def _spread_over_run(wrong, tested, span_fraction):
     return out
 
 
-def rigid_check(xy_px, status, cameras, *, segments, tol_m: float = 0.02, tol_fraction: float = 0.1,
-                span_fraction: float = 0.5, same_px: float = 1.0) -> np.ndarray:
+def rigid_check(xy_px, status, cameras, *, segments, settings: BodyCheckSettings | None = None) -> np.ndarray:
     """Tracked samples that break the body's rigid segments (see the module docstring).
 
     Parameters
@@ -227,15 +259,8 @@ def rigid_check(xy_px, status, cameras, *, segments, tol_m: float = 0.02, tol_fr
         ``(a, b, max_m)`` of the body's rigid pairs in this trial
         (``kinematics.map_body(...).rigid_bounds``); with none only the
         one-marker-two-names test runs.
-    tol_m, tol_fraction : float
-        A segment's tolerance (:func:`segment_lengths`), m and a fraction of its length.
-    span_fraction : float
-        A run's span from its first to its last wrong sample is flagged
-        whole when more than this fraction of its tested frames are wrong.
-    same_px : float, px
-        Two landmarks' confident samples this close in one camera and frame
-        are one marker with two names (two markers' centres cannot be that
-        close unless one hides the other): both are wrong.
+    settings : BodyCheckSettings, optional
+        ``enabled`` is not read here: the caller decides whether to run it.
 
     Returns
     -------
@@ -265,20 +290,20 @@ def rigid_check(xy_px, status, cameras, *, segments, tol_m: float = 0.02, tol_fr
         raise ValueError(f"status: expected shape {(C, T, K)} to match xy_px, got {st.shape}")
     if len(cameras) != C:
         raise ValueError(f"cameras: expected {C} to match xy_px, got {len(cameras)}")
-    tol_m, tol_fraction = _check_positive("tol_m", tol_m), _check_positive("tol_fraction", tol_fraction)
-    span_fraction = _check_positive("span_fraction", span_fraction)
-    same_px = _check_positive("same_px", same_px)
+    bs = settings or BodyCheckSettings()
+    if not isinstance(bs, BodyCheckSettings):
+        raise TypeError(f"settings: expected a BodyCheckSettings, got {type(bs).__name__}")
     conf = vouched(st) & np.isfinite(xy).all(axis=-1)
     X = track_positions_3d(xy, conf, cameras)
     Xc = track_positions_3d(xy, np.isin(st, CLICKED) & conf, cameras)
-    lengths = _lengths(X, Xc, _segments(segments, K), tol_m, tol_fraction, 5)
+    lengths = _lengths(X, Xc, _segments(segments, K), bs.min_frames)
     blame = _blame_3d(X, lengths, K)
     trusted = np.isfinite(X).all(axis=-1) & ~blame
     wrong, tested = _ray_test(xy, conf, cameras, X, trusted, lengths)
     unnamed = blame & ~wrong.any(axis=0)  # blamed in 3-D, no camera named: all of them
     wrong |= unnamed[None] & conf
     tested |= blame[None] & conf
-    shared = _one_marker_two_names(xy, conf, same_px)
+    shared = _one_marker_two_names(xy, conf, bs.same_px)
     wrong |= shared
     tested |= shared
     tracked = st == int(Status.TRACKED)
@@ -287,5 +312,5 @@ def rigid_check(xy_px, status, cameras, *, segments, tol_m: float = 0.02, tol_fr
         for k in range(K):
             d = np.diff(np.r_[0, tracked[c, :, k].astype(np.int8), 0])
             for a, b in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)):
-                flagged[c, a:b, k] = _spread_over_run(wrong[c, a:b, k], tested[c, a:b, k], span_fraction)
+                flagged[c, a:b, k] = _spread_over_run(wrong[c, a:b, k], tested[c, a:b, k], bs.span_fraction)
     return flagged & tracked

@@ -52,42 +52,34 @@ class MultiviewSettings:
         the best makes the prediction ambiguous: no anchor.
     min_separation_px : float
         An anchor must be at least this far from other landmarks' confident samples, px.
-    max_interp_frames : int
-        Largest time gap from the landmark's 3-D track (frames where two
-        cameras see it) at which one camera's ray is still searched, frames.
+    max_interp_s : float, s
+        Largest time from the landmark's 3-D track (frames where two cameras
+        see it) at which one camera's ray is still searched.
     anchor_spacing : int
         Anchors of one landmark in one camera at least this many frames apart.
     single_ray : bool
         Also place anchors from a single other camera's ray (a 1-D
         constraint: on a synthetic two-camera trial it re-acquired more but
         let through wrong identities, so it is off by default).
-    rigid_check : bool
-        Flag tracked samples that break the body's rigid segments
-        (:func:`vision.multiview.body_check.rigid_check`; needs the landmark
-        names), before each re-anchoring round (so that the flagged samples
-        are looked for again) and in the final cross-check. On by default:
-        on the benchmark's two-camera trial at 120 degrees it took the
-        unflagged gross errors from 204 to 1 and coverage from 87.0 to
-        93.9 %, and on the base trial it changed nothing.
     unconfirmed_runs, min_confirmations : bool, int
         Flag a tracked run that neither starts nor ends at a click and that
         other cameras see (and agree with) in fewer than
         ``min_confirmations`` of its frames: a re-acquisition that nothing
         confirms (:func:`verify_runs`).
-    accel_reach_m_per_frame2, max_reach_m : float
+    accel_reach_m_s2, max_reach_m : float
         Re-acquisition from the landmark's own 3-D motion
         (:mod:`vision.multiview.anchors`): the search sphere's radius grows by
-        this times the squared frames since the last triangulated sample
-        (m per frame^2; 0.0025 is half of 50 m/s^2 at 100 frames/s), and no
-        search is made once it exceeds ``max_reach_m``.
+        ``accel_reach_m_s2 * t**2 / 2`` with the time ``t`` since the last
+        triangulated sample (m/s^2: the largest acceleration assumed), and no
+        search is made once it exceeds ``max_reach_m`` (m).
     max_contradictions, contradicted_fraction : int, float
         A tracked run with more blamed frames than both is flagged whole
         (:func:`verify_runs`).
-    reach_m, reach_m_per_frame : float
+    reach_m, reach_m_s : float
         Where only one other camera sees the landmark, its ray is searched
         over the depths of the 3-D track's nearest samples plus ``reach_m +
-        reach_m_per_frame * frames`` either way (m; 0.1 m per frame is
-        10 m/s at 100 frames/s).
+        reach_m_s * t`` either way, ``t`` the time to them (m, and m/s: the
+        largest speed assumed).
     """
 
     min_px: float = 2.0
@@ -96,17 +88,16 @@ class MultiviewSettings:
     min_score: float = 0.8
     margin: float = 0.1
     min_separation_px: float = 6.0
-    max_interp_frames: int = 30
+    max_interp_s: float = 0.3
     anchor_spacing: int = 5
     reach_m: float = 0.1
-    reach_m_per_frame: float = 0.1
+    reach_m_s: float = 10.0
     single_ray: bool = False
     max_contradictions: int = 2
     contradicted_fraction: float = 0.2
     unconfirmed_runs: bool = True
-    rigid_check: bool = True
     min_confirmations: int = 3
-    accel_reach_m_per_frame2: float = 0.0025
+    accel_reach_m_s2: float = 50.0
     max_reach_m: float = 0.5
 
     def __post_init__(self):
@@ -114,7 +105,11 @@ class MultiviewSettings:
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise ValueError(f"{name}: expected a positive number, got {v!r}")
-        for name in ("max_interp_frames", "anchor_spacing"):
+        for name in ("reach_m", "reach_m_s", "accel_reach_m_s2", "max_reach_m", "max_interp_s"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name}: expected a finite number >= 0, got {v!r}")
+        for name in ("anchor_spacing",):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ValueError(f"{name}: expected an integer >= 1, got {v!r}")

@@ -21,17 +21,17 @@ tracked, ``anchor_run_frames``):
    views agreed on last frame moves with them instead: each partner ``j``
    predicts ``pred_j + X_k(t0) - X_j(t0)``, ``t0`` the last frame the
    landmark was seen (the mean is used, with a gate growing by
-   ``partner_px_per_frame``);
+   ``partner_px_s``);
 2. **match** in every camera that has a template for the landmark (cut at
    its first key frame in that camera, at the centre of the marker under
    the click; reference and adaptive parts as in :func:`vision.track_camera`):
    ``TM_CCOEFF_NORMED`` in a window around the projected prediction; the
    candidates are the correlation peaks scoring at least
-   ``candidate_score`` within the *gate* ``gate_px + coast_px_per_frame2 *
-   (gap - 1)**2`` (at most ``max_gate_px``). A landmark followed in one view
+   ``candidate_score`` within the *gate* ``gate_px + coast_px_s2 *
+   ((gap - 1) / fps)**2`` (at most ``max_gate_px``). A landmark followed in one view
    alone, or with no 3-D position yet, is predicted in 2-D from its own
    samples there (:func:`vision.motion.predict_position`). Within
-   ``max_single_view_frames`` of a click, a camera's unbroken run from
+   ``max_single_view_s`` of a click, a camera's unbroken run from
    that click keeps its own continuation (the one candidate near its 2-D
    prediction, if there is only one) and holds it like a click: the other
    views must agree with it, not overrule it;
@@ -55,7 +55,7 @@ tracked, ``anchor_run_frames``):
    is dropped (the worst first, while three or more remain); two views
    that disagree are both doubtful. A landmark matched in one camera only
    is placed on that ray, nearest its prediction, for at most
-   ``max_single_view_frames`` frames after two cameras last agreed on it,
+   ``max_single_view_s`` after two cameras last agreed on it,
    or for as long as its unbroken run in that camera started at a click.
    A landmark seen again after more than ``reacquire_after_frames`` is
    kept only if no unaccounted-for landmark is predicted at its candidates
@@ -158,28 +158,28 @@ class JointSettings:
     initial_gate_px : float
         The gate while the landmark's 3-D velocity is not known yet (one
         3-D sample), px.
-    coast_px_per_frame2 : float
-        Gate growth per frame squared since the last 3-D measurement, px
-        (an unknown acceleration ``a`` moves a point ``a gap^2 dt^2 / 2``:
-        at 100 frames/s and 250 px/m, 1 px per frame squared is
-        80 m/s^2).
+    coast_px_s2 : float, px/s^2
+        Gate growth with the squared time since the last 3-D measurement
+        (an unknown acceleration ``a`` moves a point ``a gap^2 / 2``: at
+        250 px/m, 10,000 px/s^2 is 80 m/s^2; 1 px per frame squared at 100
+        frames/s).
     max_gate_px : float
         Largest gate, px.
-    partner_px_per_frame, max_partner_gate_px : float
+    partner_px_s, max_partner_gate_px : float
         The gate of a landmark unseen for ``gap`` frames and predicted by its
         rigid partners (it keeps the offset it had from each when last
-        seen) is ``gate_px + partner_px_per_frame * (gap - 1)``, at most
-        ``max_partner_gate_px``, px.
+        seen) is ``gate_px + partner_px_s * (gap - 1) / fps``, at most
+        ``max_partner_gate_px``, px (px/s for the growth).
     reacquire_after_frames : int
         A landmark matched again after more than this many frames unseen
         is re-acquired only if no other unaccounted-for landmark (not
         matched this frame) is predicted within its gate of the same
         candidates in every view: identical markers cannot be told apart.
-    max_coast_frames : int
-        Most frames a landmark no camera matches keeps a 3-D prediction.
-    max_single_view_frames : int
-        Most frames a landmark matched by one camera only is placed on its
-        ray after two cameras last agreed on it.
+    max_coast_s : float, s
+        Longest a landmark no camera matches keeps a 3-D prediction.
+    max_single_view_s : float, s
+        Longest a landmark matched by one camera only is placed on its ray
+        after two cameras last agreed on it.
     consistency_px : float
         Smallest reprojection error that drops a view from a landmark's 3-D
         position, px (the threshold is ``max(consistency_px, 3 sigma)``).
@@ -198,9 +198,6 @@ class JointSettings:
         ``reacquire_after_frames`` unseen needs a rigid partner that two
         views agreed on to vouch for it (False: only partners that
         disagree refuse it).
-    rigid_slack_m : float
-        Extra tolerance, m, of the rigid-length test of hypotheses against
-        the partners' predictions (module docstring).
     anchor_run_frames : int
         The backward sweep starts every landmark also at the last frame of
         each run of at least this many samples the forward sweep tracked
@@ -216,26 +213,25 @@ class JointSettings:
     min_score: float = 0.75
     gate_px: float = 8.0
     initial_gate_px: float = 10.0
-    coast_px_per_frame2: float = 1.0
+    coast_px_s2: float = 10_000.0
     max_gate_px: float = 20.0
-    partner_px_per_frame: float = 2.0
+    partner_px_s: float = 200.0
     max_partner_gate_px: float = 40.0
     reacquire_after_frames: int = 2
-    max_coast_frames: int = 15
-    max_single_view_frames: int = 10
+    max_coast_s: float = 0.15
+    max_single_view_s: float = 0.10
     consistency_px: float = 2.0
     ambiguity_lr: float = 100.0
     view_bonus: float = 3.0
     history_frames: int = 3
     anchor_run_frames: int = 3
     min_distance_m: float = 0.04
-    rigid_slack_m: float = 0.015
     require_partner: bool = False
 
     def __post_init__(self):
-        for name in ("min_score", "candidate_score", "template_scale", "partner_px_per_frame", "max_partner_gate_px",
-                     "gate_px", "initial_gate_px", "coast_px_per_frame2", "max_gate_px", "consistency_px",
-                     "ambiguity_lr", "view_bonus", "min_distance_m", "rigid_slack_m"):
+        for name in ("min_score", "candidate_score", "template_scale", "partner_px_s", "max_partner_gate_px",
+                     "gate_px", "initial_gate_px", "coast_px_s2", "max_gate_px", "consistency_px",
+                     "ambiguity_lr", "view_bonus", "min_distance_m", "max_coast_s", "max_single_view_s"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float | np.floating) or not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name}: expected a finite number >= 0, got {v!r}")
@@ -250,10 +246,20 @@ class JointSettings:
         for name in ("require_partner",):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name}: expected True or False, got {getattr(self, name)!r}")
-        for name, low in (("max_coast_frames", 0), ("anchor_run_frames", 0), ("reacquire_after_frames", 0), ("max_single_view_frames", 0), ("history_frames", 2)):
+        for name, low in (("anchor_run_frames", 0), ("reacquire_after_frames", 0), ("history_frames", 2)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < low:
                 raise ValueError(f"{name}: expected an integer >= {low}, got {v!r}")
+
+
+@dataclass(frozen=True)
+class _PerFrame:
+    """The per-second settings of :class:`JointSettings` in frames of one trial (``fps``)."""
+
+    coast_px: float  # gate growth per frame squared, px
+    partner_px: float  # gate growth per frame, px
+    max_coast: int  # frames
+    max_single_view: int  # frames
 
 
 @dataclass(frozen=True)
@@ -359,8 +365,8 @@ def _check_rigid(rigid, K: int) -> list[tuple[int, int]]:
     return out
 
 
-def track_joint(frames, cameras, seeds, *, n_landmarks: int, rigid=None, settings: JointSettings | None = None,
-                tracker: TrackerSettings | None = None,
+def track_joint(frames, cameras, seeds, *, n_landmarks: int, fps: float, rigid=None,
+                settings: JointSettings | None = None, tracker: TrackerSettings | None = None,
                 progress: Callable[[int, int], object] | None = None) -> JointTrackResult:
     """Track the seeded landmarks of two or more calibrated cameras together, in 3-D.
 
@@ -375,6 +381,8 @@ def track_joint(frames, cameras, seeds, *, n_landmarks: int, rigid=None, setting
         frames, as for :func:`vision.track_camera`.
     n_landmarks : int
         ``K`` (>= 1).
+    fps : float, frames/s
+        The frame rate: the settings' times and rates are per second.
     rigid : sequence of (int, int), optional
         Landmark pairs on one rigid segment (two markers of the forearm,
         the foot, the head). Their lengths are learnt from the tracks as
@@ -404,6 +412,10 @@ def track_joint(frames, cameras, seeds, *, n_landmarks: int, rigid=None, setting
     if tracker is not None and not isinstance(tracker, TrackerSettings):
         raise TypeError(f"tracker: expected a TrackerSettings, got {type(tracker).__name__}")
     ts = tracker or TrackerSettings()
+    if isinstance(fps, bool) or not isinstance(fps, int | float) or not (math.isfinite(fps) and fps > 0):
+        raise ValueError(f"fps: expected a positive number of frames per second, got {fps!r}")
+    fr = _PerFrame(coast_px=s.coast_px_s2 / fps ** 2, partner_px=s.partner_px_s / fps,
+                   max_coast=round(s.max_coast_s * fps), max_single_view=round(s.max_single_view_s * fps))
     C, K = len(cameras), int(n_landmarks)
     rigid = _check_rigid(rigid, K)
     skipped: list[list[str]] = [[] for _ in range(C)]
@@ -422,9 +434,10 @@ def track_joint(frames, cameras, seeds, *, n_landmarks: int, rigid=None, setting
             if progress is not None:
                 progress(done[0], total)
 
-        fwd = _run_sweep(reader, range(T), cameras, keys, templates, s, ts, skipped, tick, T, K, rigid)
+        fwd = _run_sweep(reader, range(T), cameras, keys, templates, s, ts, fr, skipped, tick, T, K, rigid)
         back_keys, key_sigma = _anchors_from(fwd, keys, s.anchor_run_frames)
-        bwd = _run_sweep(reader, range(T - 1, -1, -1), cameras, back_keys, templates, s, ts, skipped, tick, T, K, rigid,
+        bwd = _run_sweep(reader, range(T - 1, -1, -1), cameras, back_keys, templates, s, ts, fr, skipped, tick, T, K,
+                         rigid,
                          key_sigma)
     finally:
         reader.close()
@@ -592,9 +605,10 @@ def _partner_prediction(k: int, sw: _Sweep, pred3, since):
     return np.mean(preds, axis=0) if preds else None
 
 
-def _rigid_test(k: int, rigid: dict, pred3, since, slack_m: float):
-    """``fits(X)``: X is at every rigid partner's length from its prediction (partners two views agreed on last frame)."""
-    partners = [(pred3[j], length, tol + slack_m) for j, length, tol in rigid.get(k, ())
+def _rigid_test(k: int, rigid: dict, pred3, since):
+    """``fits(X)``: X is at every rigid partner's length from its prediction (partners two views agreed on last frame),
+    within the pair's tolerance (:func:`kinematics.rigid_tolerance_m`)."""
+    partners = [(pred3[j], length, tol) for j, length, tol in rigid.get(k, ())
                 if pred3[j] is not None and since[j] <= 1]
     if not partners:
         return None
@@ -636,9 +650,12 @@ def _candidates(img, tp: _Template, centre, gate: float, s: TrackerSettings, min
     return out
 
 
-def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettings, s: TrackerSettings, skipped,
-               tick, T: int, K: int, rigid, key_sigma=None) -> _Sweep:
-    """One sweep over the frames in ``order`` (module docstring, steps 1-4); ``s``: the shared tracker settings."""
+def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettings, s: TrackerSettings,
+               fr: _PerFrame, skipped, tick, T: int, K: int, rigid, key_sigma=None) -> _Sweep:
+    """One sweep over the frames in ``order`` (module docstring, steps 1-4).
+
+    ``s``: the shared tracker settings; ``fr``: the per-second settings in frames of this trial.
+    """
     C = len(cameras)
     sw = _Sweep(C, T, K)
     geo = Geometry(cameras, js)
@@ -658,7 +675,7 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
                 Xp = _partner_prediction(k, sw, pred3, since)  # it moves with its rigid partners
                 if Xp is not None:
                     pred3[k], by_partner[k] = Xp, True
-                elif gap3[k] > js.max_coast_frames:  # lost too long to extrapolate: look where it was last
+                elif gap3[k] > fr.max_coast:  # lost too long to extrapolate: look where it was last
                     pred3[k] = sw.hist3[k][-1][1]
             if pred3[k] is not None:
                 P[k] = pred3[k]
@@ -695,7 +712,7 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
                 h2 = sw.hist2[c][k]
                 click_run = (sw.from_click[c][k] == prev and h2 and abs(t - h2[-1][0]) == 1
                              and sw.click_at[c][k] is not None
-                             and abs(t - sw.click_at[c][k]) <= js.max_single_view_frames)
+                             and abs(t - sw.click_at[c][k]) <= fr.max_single_view)
                 if click_run:  # a fresh run from a click in this view: its own continuation, held against the others
                     centre, gate = _gate2d(h2, t, s, js.initial_gate_px)
                     found = _candidates(img, tp, centre, min(gate, js.gate_px), s, js.candidate_score)
@@ -716,10 +733,10 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
                     if not (h2 and abs(t - h2[-1][0]) == 1) and sw.agreed[k] is not None:
                         gap = max(gap, abs(t - sw.agreed[k]))  # placed on another camera's ray since: depth unsure
                     if by_partner[k]:  # the segment turns while unseen
-                        gate = min(js.gate_px + js.partner_px_per_frame * (abs(t - sw.agreed[k]) - 1),
+                        gate = min(js.gate_px + fr.partner_px * (abs(t - sw.agreed[k]) - 1),
                                    js.max_partner_gate_px)
                     else:
-                        gate = min(g0 + js.coast_px_per_frame2 * (gap - 1) ** 2, js.max_gate_px)
+                        gate = min(g0 + fr.coast_px * (gap - 1) ** 2, js.max_gate_px)
                 elif sw.active[c][k] and sw.hist2[c][k]:
                     centre, gate = _gate2d(sw.hist2[c][k], t, s, js.initial_gate_px)
                     gate = min(gate, js.max_gate_px)
@@ -746,8 +763,8 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
             again = []
             for k in todo:
                 chosen, X, doubt, ambiguous = choose(without_taken(cands[k], taken, s.min_separation_px), geo,
-                                                     pred3[k], min_views=2 if sw.hist3[k] and gap3[k] > js.max_coast_frames else 1,
-                                                     fits=_rigid_test(k, sw.rigid, pred3, since, js.rigid_slack_m))
+                                                     pred3[k], min_views=2 if sw.hist3[k] and gap3[k] > fr.max_coast else 1,
+                                                     fits=_rigid_test(k, sw.rigid, pred3, since))
                 if not ambiguous and X is not None and js.reacquire_after_frames < gap3[k] < math.inf:
                     # re-acquired after frames unseen: another unaccounted-for landmark could be there too
                     others = [j for j in range(K) if j != k and all(j not in acc for acc in accepted)]
@@ -777,7 +794,7 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
                 break
             todo = again
         near = {k: chosen_X[k] if chosen_X.get(k) is not None else pred3[k] for k in range(K)}
-        near = {k: X for k, X in near.items() if X is not None and gap3[k] <= js.max_coast_frames}
+        near = {k: X for k, X in near.items() if X is not None and gap3[k] <= fr.max_coast}
         for c in range(C):
             exclude_shared(c, accepted[c], doubtful[c], s.min_separation_px, geo.two_ln, near, geo)
             sw.doubts['crowded'] += crowded(c, accepted[c], doubtful[c], near, geo, s.min_separation_px)
@@ -825,7 +842,7 @@ def _run_sweep(reader: _Frames, order, cameras, keys, templates, js: JointSettin
                 sw.doubts['dropped_in_fit'] += 1
             if X is None and len(used) == 1 and pred3[k] is not None:
                 c = used[0]
-                fresh = sw.agreed[k] is not None and abs(t - sw.agreed[k]) <= js.max_single_view_frames
+                fresh = sw.agreed[k] is not None and abs(t - sw.agreed[k]) <= fr.max_single_view
                 if fresh or accepted[c][k].key or sw.from_click[c][k] == prev:
                     X = geo.on_ray(c, accepted[c][k].xy, pred3[k])
                 else:  # one view, its 3-D too stale to vouch for the identity

@@ -28,7 +28,9 @@ in this order, and keeps none when any of them is in doubt:
    ``elimination_frames``, it is that one. Otherwise it is landmark ``k``
    when ``k``'s rigid partners (the ``rigid`` pairs, or pairs whose 3-D
    distance is constant) stay at their lengths (RMS deviation at most
-   ``rigid_rms_m`` over ``rigid_min_tests`` frames times partners) and
+   :data:`kinematics.RIGID_SLACK_M`, the body model's allowance for skin
+   and joint-centre movement, over ``rigid_min_tests`` frames times
+   partners) and
    every other candidate is ruled out: it breaks a length by
    ``rigid_rival_m``, or breaks the range of distances it has had to the
    other landmarks ``range_margin`` more often than ``k``, or (with no
@@ -60,6 +62,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from calib import VOUCHED, Camera, Status, project, triangulate_linear, undistort_points
+from kinematics import RIGID_SLACK_M
 
 from .rigid import pair_lengths, rigid_pairs
 from ..tracklets import Tracklet
@@ -99,9 +102,10 @@ class TrackletSettings:
     max_speed_m_s : float
         Fastest a landmark moves between its known 3-D positions and a
         group's, m/s.
-    rigid_rms_m, rigid_rival_m : float
-        A rigid partner's length kept within this RMS names the group; a
-        rival candidate must break one by ``rigid_rival_m``, m.
+    rigid_rival_m : float
+        A rival candidate must break a rigid partner's length by this RMS to
+        be ruled out, m (a group is named when it keeps them within
+        :data:`kinematics.RIGID_SLACK_M`).
     rigid_min_tests : int
         Frames times partners the rigid test needs.
     refute_px, min_distance_m : float
@@ -153,7 +157,6 @@ class TrackletSettings:
     rival_floor_px: float = 0.5
     min_common_frames: int = 3
     max_speed_m_s: float = 15.0
-    rigid_rms_m: float = 0.02
     rigid_rival_m: float = 0.06
     range_accept: float = 0.1
     range_reject: float = 0.85
@@ -167,7 +170,7 @@ class TrackletSettings:
 
     def __post_init__(self):
         for name in ("gate_px", "gate_speed_factor", "first_gate_px", "margin_px", "vote_px", "apart_px", "score_drop", "whole_drop", "pair_rms_px",
-                     "rival_rms_px", "rival_ratio", "rival_floor_px", "max_speed_m_s", "refute_px", "min_distance_m", "rigid_rms_m", "rigid_rival_m", "range_slack_m"):
+                     "rival_rms_px", "rival_ratio", "rival_floor_px", "max_speed_m_s", "refute_px", "min_distance_m", "rigid_rival_m", "range_slack_m"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not v >= 0:
                 raise ValueError(f"{name}: expected a number >= 0, got {v!r}")
@@ -358,14 +361,14 @@ def _name_by_body(members, nodes, tracklets, cameras, Q, X3, partners, pairs_of,
     rigid = [k for k, v in scores.items() if v[0] is not None]
     if rigid:
         k = min(rigid, key=lambda q: scores[q][0])
-        if scores[k][0] <= s.rigid_rms_m and scores[k][1] >= s.rigid_min_tests and all(
+        if scores[k][0] <= RIGID_SLACK_M and scores[k][1] >= s.rigid_min_tests and all(
                 beaten(o, k) for o in scores if o != k):
             return k
     ranged = [k for k, v in scores.items() if v[2] is not None]
     if ranged:
         k = min(ranged, key=lambda q: scores[q][2])
         rk = scores[k][0]
-        if scores[k][2] <= s.range_accept and scores[k][3] >= 30 and (rk is None or rk <= s.rigid_rms_m) and all(
+        if scores[k][2] <= s.range_accept and scores[k][3] >= 30 and (rk is None or rk <= RIGID_SLACK_M) and all(
                 scores[o][2] is not None and scores[o][2] >= scores[k][2] + s.range_margin
                 for o in scores if o != k):
             return k

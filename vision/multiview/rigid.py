@@ -1,8 +1,15 @@
-"""Rigid landmark pairs: two markers on one segment keep their 3-D distance."""
+"""Rigid landmark pairs measured in 3-D: two markers on one segment keep their distance.
+
+The length and tolerance of every pair come from the one rule of the body
+model, :func:`kinematics.rigid_tolerance_m` (three robust spreads of the
+measured distances plus :data:`kinematics.RIGID_SLACK_M`).
+"""
 
 from __future__ import annotations
 
 import numpy as np
+
+from kinematics import rigid_tolerance_m
 
 __all__ = ["rigid_pairs", "pair_lengths"]
 
@@ -13,7 +20,7 @@ def rigid_pairs(X, *, min_frames: int = 10, max_cv: float = 0.03) -> dict:
     A pair is rigid when it is triangulated together in at least
     ``min_frames`` frames and its distance's robust spread (1.4826 MAD) is
     at most ``max_cv`` of its median (two markers on one segment, or on the
-    rigid foot). ``tol_m`` is three robust spreads plus 1 cm.
+    rigid foot). ``tol_m``: :func:`kinematics.rigid_tolerance_m`.
 
     Examples
     --------
@@ -35,7 +42,7 @@ def rigid_pairs(X, *, min_frames: int = 10, max_cv: float = 0.03) -> dict:
             med = float(np.median(d))
             spread = 1.4826 * float(np.median(np.abs(d - med)))
             if med > 0 and spread <= max_cv * med:
-                tol = 3.0 * spread + 0.01
+                _, tol = rigid_tolerance_m(d, length_m=med)
                 out.setdefault(a, []).append((b, med, tol))
                 out.setdefault(b, []).append((a, med, tol))
     return out
@@ -46,8 +53,8 @@ def pair_lengths(X, pairs, *, min_frames: int = 5) -> dict:
 
     Like :func:`rigid_pairs` for pairs known to be rigid (two markers on one
     segment): each pair measured together in at least ``min_frames`` frames
-    gets its median distance and a tolerance of three robust spreads
-    (1.4826 MAD) plus 1 cm.
+    gets its median distance and the tolerance of
+    :func:`kinematics.rigid_tolerance_m`.
 
     Parameters
     ----------
@@ -61,7 +68,7 @@ def pair_lengths(X, pairs, *, min_frames: int = 5) -> dict:
     >>> t = np.arange(6)[:, None]
     >>> X = np.stack([np.c_[t * 0.01, 0 * t, 0 * t], np.c_[t * 0.01 + 0.3, 0 * t, 0 * t]], axis=1)
     >>> {k: [(j, round(L, 3), round(tol, 3)) for j, L, tol in v] for k, v in pair_lengths(X, [(0, 1)]).items()}
-    {0: [(1, 0.3, 0.01)], 1: [(0, 0.3, 0.01)]}
+    {0: [(1, 0.3, 0.02)], 1: [(0, 0.3, 0.02)]}
     """
     X = np.asarray(X, dtype=float)
     ok = np.isfinite(X).all(axis=-1)
@@ -71,8 +78,7 @@ def pair_lengths(X, pairs, *, min_frames: int = 5) -> dict:
         if both.sum() < min_frames:
             continue
         d = np.linalg.norm(X[both, a] - X[both, b], axis=-1)
-        med = float(np.median(d))
-        tol = 3.0 * 1.4826 * float(np.median(np.abs(d - med))) + 0.01
+        med, tol = rigid_tolerance_m(d)
         out.setdefault(a, []).append((b, med, tol))
         out.setdefault(b, []).append((a, med, tol))
     return out

@@ -45,9 +45,10 @@ import hashlib
 import io
 import json
 import logging
+import math
 import os
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -59,14 +60,14 @@ from ..frames import open_frames
 from ..track import TrackResult, track_camera
 from ..track_settings import TrackerSettings
 from .anchors import find_anchors, find_anchors_3d, seed_templates
-from .body_check import rigid_check
+from .body_check import BodyCheckSettings, rigid_check
 from .completion import complete_tracks
 from .crosscheck import MultiviewSettings, verify_runs
 from .joint import JointSettings, track_joint
 from .naming import TrackletSettings
 from .workers import process_pool
 
-__all__ = ["JOINT_METHODS", "TrialTracks", "run_joint", "track_trial", "track_summary"]
+__all__ = ["JOINT_METHODS", "TrackingSettings", "TrialTracks", "run_joint", "track_trial", "track_summary"]
 
 logger = logging.getLogger(__name__)
 
@@ -150,13 +151,55 @@ def _camera_job(frames_path, camera: str, cache_path, seeds_c, n_landmarks: int,
     return res, time.perf_counter() - t0, decoded
 
 
-def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, settings: TrackerSettings | None = None,
-                multiview: MultiviewSettings | None = None, rounds: int = 3, workers: int | None = None,
-                resume: bool = True, keep_cache: bool = False,
-                method: str = "auto", rigid=None, joint: JointSettings | None = None,
-                fps: float | None = None, tracklets: TrackletSettings | None = None,
-                progress=None) -> TrialTracks:
-    """Track every camera of a trial, re-anchor lost landmarks across cameras, cross-check.
+@dataclass(frozen=True)
+class TrackingSettings:
+    """How a trial's landmarks are tracked: the ``tracking`` section of the settings tree.
+
+    Attributes
+    ----------
+    method : {"auto", "template", "joint"}
+        ``template``: each camera alone (:func:`vision.track_camera`), then
+        the cross-camera rounds; ``joint``: every landmark in 3-D in all
+        cameras at once (:func:`vision.multiview.track_joint`); ``auto``:
+        joint with three or more cameras, else template (the module
+        docstring says why).
+    rounds : int
+        Most cross-camera re-anchoring rounds after the template tracker (0:
+        cameras tracked independently and not cross-checked).
+    template : vision.TrackerSettings
+        The template tracker of one camera (the joint tracker shares its
+        template, snapping, refinement and sigma settings).
+    joint : JointSettings
+    multiview : MultiviewSettings
+        The cross-check and the re-anchoring.
+    body_check : BodyCheckSettings
+    tracklets : TrackletSettings
+        The completion from marker tracklets (``enabled = false`` turns it off).
+    """
+
+    method: str = "auto"
+    rounds: int = 3
+    template: TrackerSettings = field(default_factory=TrackerSettings)
+    joint: JointSettings = field(default_factory=JointSettings)
+    multiview: MultiviewSettings = field(default_factory=MultiviewSettings)
+    body_check: BodyCheckSettings = field(default_factory=BodyCheckSettings)
+    tracklets: TrackletSettings = field(default_factory=TrackletSettings)
+
+    def __post_init__(self):
+        if self.method not in JOINT_METHODS:
+            raise ValueError(f"method: expected one of {', '.join(JOINT_METHODS)}, got {self.method!r}")
+        if isinstance(self.rounds, bool) or not isinstance(self.rounds, int) or self.rounds < 0:
+            raise ValueError(f"rounds: expected an integer >= 0, got {self.rounds!r}")
+        for name, cls in (("template", TrackerSettings), ("joint", JointSettings), ("multiview", MultiviewSettings),
+                          ("body_check", BodyCheckSettings), ("tracklets", TrackletSettings)):
+            if not isinstance(getattr(self, name), cls):
+                raise TypeError(f"{name}: expected a {cls.__name__}, got {type(getattr(self, name)).__name__}")
+
+
+def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, fps: float,
+                settings: TrackingSettings | None = None, rigid=None, workers: int | None = None,
+                resume: bool = True, keep_cache: bool = False, progress=None) -> TrialTracks:
+    """Track every camera of a trial, re-anchor lost landmarks across cameras, cross-check, complete.
 
     Parameters
     ----------
@@ -169,24 +212,12 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, sett
     n_landmarks : int
     out_dir : path
         The trial's ``out/`` folder (``.cache/`` and ``.tracking/`` go there).
-    settings : vision.TrackerSettings, optional
-    multiview : MultiviewSettings, optional
-    rounds : int
-        Most re-anchoring rounds (0: cameras tracked independently, no cross-check).
-    workers : int, optional
-        Processes tracking cameras at once (default: ``min(C, CPUs)``; 1 runs in this process).
-    resume : bool
-        Load the results saved by an earlier, interrupted run with the same inputs.
-    keep_cache : bool
-        Keep the decoded frames (``out/.cache/``, 2 bytes per pixel per
-        frame) for later re-tracking; by default they are deleted at the end.
-    method : {"auto", "template", "joint"}
-        ``"template"``: each camera tracked alone (:func:`vision.track_camera`)
-        then the re-anchoring rounds; ``"joint"``: every landmark followed in
-        3-D in all cameras at once (:func:`vision.multiview.track_joint`,
-        :mod:`vision.multiview.tracking`), then the same final cross-check;
-        ``"auto"`` (default): joint with three or more cameras, else template
-        (:mod:`vision.multiview.tracking` says why).
+    fps : float, frames/s
+        The frame rate (the settings' speeds, accelerations and times are
+        per second).
+    settings : TrackingSettings, optional
+        The ``tracking`` section of the settings tree: the method, the
+        rounds and every stage's settings.
     rigid : sequence of (int, int, float), optional
         ``(a, b, max_m)``: the landmark pairs on one rigid segment, as
         indices, with the largest distance a body allows between them
@@ -195,35 +226,38 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, sett
         and the tracklet naming. An empty sequence: no anatomy is assumed
         (``[body] model = "none"``); None: no body check, and the tracklet
         naming finds rigid pairs from the trial's own 3-D distances.
-    joint : vision.multiview.JointSettings, optional
-    fps : float, optional
-        The frame rate. Given (and with two or more cameras and ``rounds``
-        > 0, or the joint method), the lost and flagged samples are then
-        completed from marker tracklets named by the cameras and the body
-        (:func:`vision.multiview.complete_tracks`) before the final cross-check.
-    tracklets : vision.multiview.TrackletSettings, optional
-        Settings of that completion (``enabled=False`` turns it off).
+    workers : int, optional
+        Processes tracking cameras at once (default: ``min(C, CPUs)``; 1 runs in this process).
+    resume : bool
+        Load the results saved by an earlier, interrupted run with the same inputs.
+    keep_cache : bool
+        Keep the decoded frames (``out/.cache/``, 2 bytes per pixel per
+        frame) for later re-tracking; by default they are deleted at the end.
     progress : callable (stage, done, total), optional
 
     Returns
     -------
     TrialTracks
+        With two or more cameras (and ``rounds`` > 0, or the joint method)
+        the lost and flagged samples are completed from marker tracklets
+        named by the cameras and the body (:func:`vision.multiview.complete_tracks`)
+        before the final cross-check, unless ``settings.tracklets.enabled``
+        is false.
     """
-    s = settings or TrackerSettings()
-    mv = multiview or MultiviewSettings()
+    ts = settings or TrackingSettings()
+    if not isinstance(ts, TrackingSettings):
+        raise TypeError(f"settings: expected a TrackingSettings, got {type(ts).__name__}")
+    if isinstance(fps, bool) or not isinstance(fps, int | float) or not (math.isfinite(fps) and fps > 0):
+        raise ValueError(f"fps: expected a positive number of frames per second, got {fps!r}")
+    s, mv, rounds, method, tracklets = ts.template, ts.multiview, ts.rounds, ts.method, ts.tracklets
     C = len(cameras)
     if len(frames_paths) != C or len(seeds) != C:
         raise ValueError(f"frames_paths, seeds: expected one per camera ({C}), got {len(frames_paths)} and {len(seeds)}")
-    if isinstance(rounds, bool) or not isinstance(rounds, int) or rounds < 0:
-        raise ValueError(f"rounds: expected an integer >= 0, got {rounds!r}")
-    if method not in JOINT_METHODS:
-        raise ValueError(f"method: expected one of {', '.join(JOINT_METHODS)}, got {method!r}")
     if method == "joint" and C < 2:
         raise ValueError(f"method: 'joint' needs two or more calibrated cameras, got {C}")
     if method == "joint" or (method == "auto" and C >= 3):
-        return _joint_trial(frames_paths, cameras, seeds, n_landmarks=n_landmarks, out_dir=Path(out_dir), mv=mv,
-                            rigid=rigid, joint=joint, resume=resume, progress=progress, fps=fps,
-                            tracklets=tracklets, tracker=s)
+        return _joint_trial(frames_paths, cameras, seeds, n_landmarks=n_landmarks, out_dir=Path(out_dir), ts=ts,
+                            rigid=rigid, resume=resume, progress=progress, fps=fps)
     workers = min(C, os.cpu_count() or 1) if workers is None else int(workers)
     if workers < 1:
         raise ValueError(f"workers: expected an integer >= 1, got {workers}")
@@ -294,14 +328,15 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, sett
                 t0 = time.perf_counter()
                 xy, st = _stack(results, "xy_px"), _stack(results, "status").copy()
                 st[verify_runs(xy, st, _stack(results, "sigma_px"), cameras, settings=mv)] = int(Status.PREDICTED)
-                if mv.rigid_check and rigid is not None:
-                    st[rigid_check(xy, st, cameras, segments=rigid)] = int(Status.PREDICTED)
+                if ts.body_check.enabled and rigid is not None:
+                    st[rigid_check(xy, st, cameras, segments=rigid, settings=ts.body_check)] = int(Status.PREDICTED)
                 key_frames = [{k: {int(row[0]) for row in v} for k, v in keys[c].items()} for c in range(C)]
-                new = find_anchors(frames, xy, st, cameras, key_frames, templates=templates, settings=mv)
+                new = find_anchors(frames, xy, st, cameras, key_frames, templates=templates, fps=fps, settings=mv)
                 for c in range(C):  # the landmark's own 3-D motion, where no two cameras see it
                     for k, rows in new[c].items():
                         key_frames[c].setdefault(k, set()).update(r[0] for r in rows)
-                more = find_anchors_3d(frames, xy, st, cameras, key_frames, templates=templates, settings=mv)
+                more = find_anchors_3d(frames, xy, st, cameras, key_frames, templates=templates, fps=fps,
+                                       settings=mv)
                 for c in range(C):
                     for k, rows in more[c].items():
                         new[c].setdefault(k, []).extend(rows)
@@ -330,8 +365,8 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, sett
     sigma, score = _stack(results, "sigma_px"), _stack(results, "score")
     flagged = np.zeros(st.shape, dtype=bool)
     if C >= 2 and rounds > 0:
-        flagged = _cross_check(xy, st, sigma, cameras, mv, rigid=rigid)
-        if fps is not None and (tracklets is None or tracklets.enabled):
+        flagged = _cross_check(xy, st, sigma, cameras, ts, rigid=rigid)
+        if tracklets.enabled:
             t0 = time.perf_counter()
             frames = [CachedFrames(open_frames(p, camera=n), cache_path=cp)
                       for p, n, cp in zip(frames_paths, names, caches)]
@@ -342,7 +377,7 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, sett
                 for f in frames:
                     f.close()
             xy, st, sigma, score = done.xy_px, done.status, done.sigma_px, done.score
-            flagged = (flagged & ~done.filled) | _cross_check(xy, st, sigma, cameras, mv, rigid=rigid)
+            flagged = (flagged & ~done.filled) | _cross_check(xy, st, sigma, cameras, ts, rigid=rigid)
             timings["tracklets"] = time.perf_counter() - t0
     if not keep_cache:
         for cp in caches:
@@ -353,29 +388,28 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, sett
                        tuple(anchors), skipped, done_rounds, timings)
 
 
-def _joint_trial(frames_paths, cameras, seeds, *, n_landmarks, out_dir: Path, mv, rigid, joint, resume,
-                 progress, fps, tracklets, tracker) -> TrialTracks:
-    """``track_trial`` with the joint 3-D tracker, then the run-level cross-check (``verify_runs``)."""
+def _joint_trial(frames_paths, cameras, seeds, *, n_landmarks, out_dir: Path, ts: TrackingSettings, rigid, resume,
+                 progress, fps) -> TrialTracks:
+    """``track_trial`` with the joint 3-D tracker, then the run-level cross-check and the completion."""
     (out_dir / ".tracking").mkdir(parents=True, exist_ok=True)
-    complete = fps is not None and (tracklets is None or tracklets.enabled)
+    complete = ts.tracklets.enabled
     # the tracker's sweeps and the completion read every frame: decode each once
     frames = [CachedFrames(open_frames(p, camera=cam.name)) for p, cam in zip(frames_paths, cameras)] if complete \
         else None
     try:
         xy, score, sigma, st, gap, skipped, sec = run_joint(
-            frames_paths, cameras, seeds, n_landmarks=n_landmarks, out_dir=out_dir,
-            fingerprints=[_fingerprint(p) for p in frames_paths], rigid=_pairs(rigid) or [], settings=joint,
-            tracker=tracker, resume=resume,
-            progress=progress, frames=frames)
+            frames_paths, cameras, seeds, n_landmarks=n_landmarks, out_dir=out_dir, fps=fps,
+            fingerprints=[_fingerprint(p) for p in frames_paths], rigid=_pairs(rigid) or [], settings=ts.joint,
+            tracker=ts.template, resume=resume, progress=progress, frames=frames)
         st = st.copy()
         timings = {"track joint": sec}
-        flagged = _cross_check(xy, st, sigma, cameras, mv, rigid=rigid)
+        flagged = _cross_check(xy, st, sigma, cameras, ts, rigid=rigid)
         if complete:
             t0 = time.perf_counter()
             done = complete_tracks(frames, cameras, xy, st, sigma, score, fps=fps, rigid=_pairs(rigid),
-                                   settings=tracklets, tracker=tracker)
+                                   settings=ts.tracklets, tracker=ts.template)
             xy, st, sigma, score = done.xy_px, done.status, done.sigma_px, done.score
-            flagged = (flagged & ~done.filled) | _cross_check(xy, st, sigma, cameras, mv, rigid=rigid)
+            flagged = (flagged & ~done.filled) | _cross_check(xy, st, sigma, cameras, ts, rigid=rigid)
             timings["tracklets"] = time.perf_counter() - t0
     finally:
         for f in frames or ():
@@ -388,12 +422,12 @@ def _pairs(rigid):
     return None if rigid is None else [(int(a), int(b)) for a, b, _ in rigid]
 
 
-def _cross_check(xy, st, sigma, cameras, mv: MultiviewSettings, *, rigid) -> np.ndarray:
+def _cross_check(xy, st, sigma, cameras, ts: TrackingSettings, *, rigid) -> np.ndarray:
     """The run-level cross-check (``verify_runs``, then ``rigid_check``): the samples it flags, set ``PREDICTED`` in ``st``."""
-    flagged = verify_runs(xy, st, sigma, cameras, settings=mv)  # clicks are never overruled
+    flagged = verify_runs(xy, st, sigma, cameras, settings=ts.multiview)  # clicks are never overruled
     st[flagged] = int(Status.PREDICTED)
-    if mv.rigid_check and rigid is not None:  # two cameras on one wrong marker agree; the body does not
-        flagged |= rigid_check(xy, st, cameras, segments=rigid)
+    if ts.body_check.enabled and rigid is not None:  # two cameras on one wrong marker agree; the body does not
+        flagged |= rigid_check(xy, st, cameras, segments=rigid, settings=ts.body_check)
         st[flagged] = int(Status.PREDICTED)
     return flagged
 
@@ -443,14 +477,15 @@ def track_summary(tracks: TrialTracks, camera_names, landmarks, *, n_first: int 
 JOINT_METHODS = ("auto", "template", "joint")
 
 
-def _joint_key(fingerprints, seeds, n_landmarks, settings: JointSettings, tracker: TrackerSettings, rigid) -> str:
+def _joint_key(fingerprints, seeds, n_landmarks, settings: JointSettings, tracker: TrackerSettings, rigid,
+               fps: float) -> str:
     blob = json.dumps({"frames": fingerprints, "seeds": [{str(k): sorted(v) for k, v in s.items()} for s in seeds],
                        "n_landmarks": n_landmarks, "settings": asdict(settings), "tracker": asdict(tracker),
-                       "rigid": rigid}, sort_keys=True, default=str)
+                       "rigid": rigid, "fps": fps}, sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()
 
 
-def run_joint(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, fingerprints, rigid=(),
+def run_joint(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, fps: float, fingerprints, rigid=(),
               settings: JointSettings | None = None, tracker: TrackerSettings | None = None, resume: bool = True,
               progress=None, frames=None):
     """(xy, score, sigma, status, fb_gap, skipped, seconds) of :func:`vision.multiview.track_joint` on a trial's cameras.
@@ -461,7 +496,7 @@ def run_joint(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, finger
     s = settings or JointSettings()
     ts = tracker or TrackerSettings()
     rigid = [(int(a), int(b)) for a, b in rigid]
-    key = _joint_key(fingerprints, seeds, n_landmarks, s, ts, rigid)
+    key = _joint_key(fingerprints, seeds, n_landmarks, s, ts, rigid, fps)
     path = Path(out_dir) / ".tracking" / "joint.npz"
     t0 = time.perf_counter()
     if resume:
@@ -480,8 +515,8 @@ def run_joint(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, finger
         frames = [CachedFrames(open_frames(p, camera=cam.name)) for p, cam in zip(frames_paths, cameras)]
     try:
         tick = (lambda done, total: progress("track joint", done, total)) if progress is not None else None
-        res = track_joint(frames, cameras, seeds, n_landmarks=n_landmarks, rigid=rigid, settings=s, tracker=ts,
-                          progress=tick)
+        res = track_joint(frames, cameras, seeds, n_landmarks=n_landmarks, fps=fps, rigid=rigid, settings=s,
+                          tracker=ts, progress=tick)
     finally:
         for f in frames if own else ():
             f.close()

@@ -11,7 +11,7 @@ import pytest
 
 from calib import Status, look_at_camera, project
 from kinematics import BodyModel, map_body
-from vision.multiview import rigid_check, segment_lengths
+from vision.multiview import BodyCheckSettings, rigid_check, segment_lengths
 
 NAMES = ["r_shoulder", "r_elbow", "r_wrist", "r_hand", "l_shoulder"]
 SEGMENTS = map_body(BodyModel(), NAMES).rigid_bounds  # upper arm, forearm, hand, shoulders
@@ -107,7 +107,8 @@ def test_segment_lengths_come_from_the_clicks():
     seg = segment_lengths(xy, st, CAMS, segments=SEGMENTS)
     length, tol, max_m = seg[(W, H)]
     np.testing.assert_allclose(length, 0.09, atol=1e-6)  # the click frame's distance, exact projections
-    assert max_m == 0.28 and tol >= 0.02
+    assert max_m == 0.28
+    np.testing.assert_allclose(tol, 0.02, atol=1e-6)  # exact tracks: no spread, the body's slack alone
     st[:, 0] = int(Status.TRACKED)  # no clicks: the median of the tracks, 1.0 m for a hand, is no hand
     assert np.isnan(segment_lengths(xy, st, CAMS, segments=SEGMENTS)[(W, H)][0])
 
@@ -137,9 +138,6 @@ def test_a_mapping_gives_other_names_the_same_check():
     (lambda a: {**a, "cameras": a["cameras"][:1]}, "cameras: expected 2"),
     (lambda a: {**a, "segments": [(0, 5, 0.3)]}, "segments: expected two different landmark indices below 5"),
     (lambda a: {**a, "segments": [(0, 1, -0.3)]}, "max_m > 0"),
-    (lambda a: {**a, "tol_m": -0.1}, "tol_m: expected a finite number >= 0"),
-    (lambda a: {**a, "span_fraction": float("nan")}, "span_fraction: expected a finite number"),
-    (lambda a: {**a, "same_px": True}, "same_px: expected a finite number"),
 ])
 def test_bad_input(change, match):
     _, xy, st = _tracks()
@@ -147,6 +145,20 @@ def test_bad_input(change, match):
     a = change(args)
     with pytest.raises(ValueError, match=match):
         rigid_check(a.pop("xy_px"), a.pop("status"), a.pop("cameras"), **a)
+
+
+@pytest.mark.parametrize("kw, match", [
+    ({"span_fraction": float("nan")}, "span_fraction: expected a finite number"),
+    ({"same_px": True}, "same_px: expected a finite number"),
+    ({"min_frames": 0}, "min_frames: expected a whole number >= 1"),
+    ({"enabled": 1}, "enabled: expected true or false"),
+])
+def test_bad_settings(kw, match):
+    with pytest.raises(ValueError, match=match):
+        BodyCheckSettings(**kw)
+    _, xy, st = _tracks()
+    with pytest.raises(TypeError, match="settings: expected a BodyCheckSettings"):
+        rigid_check(xy, st, CAMS, segments=SEGMENTS, settings={"same_px": 1.0})
 
 
 def test_inputs_are_not_changed():

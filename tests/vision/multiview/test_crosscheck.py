@@ -72,7 +72,8 @@ def test_find_anchors_places_a_lost_landmark_where_two_other_cameras_see_it():
     st[0, 6:, 1] = int(Status.LOST)
     templates = {(c, k): extract_template(frames[c][0], xy[c, 0, k], half_px=7) for c in range(3) for k in range(3)}
     keys = [{k: {0} for k in range(3)} for _ in range(3)]
-    anchors = find_anchors(frames, lost, st, cams, keys, templates=templates, settings=MultiviewSettings(anchor_spacing=5))
+    anchors = find_anchors(frames, lost, st, cams, keys, templates=templates, fps=100.0,
+                           settings=MultiviewSettings(anchor_spacing=5))
     assert set(anchors[0]) == {1} and not anchors[1] and not anchors[2]
     rows = anchors[0][1]
     assert [r[0] for r in rows] == [6, 11]  # at least anchor_spacing apart

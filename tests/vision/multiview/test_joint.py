@@ -65,7 +65,7 @@ def _seeds(truth, frame=0):
 def test_follows_every_marker_in_both_views():
     cams, paths = _cameras(), _paths()
     frames, truth = _render(cams, paths)
-    res = track_joint(frames, cams, _seeds(truth), n_landmarks=3)
+    res = track_joint(frames, cams, _seeds(truth), n_landmarks=3, fps=100.0)
     for c, r in enumerate(res.cameras):
         assert r.status[0].tolist() == [int(Status.SEEDED)] * 3
         assert (r.status[1:] == Status.TRACKED).all()
@@ -82,7 +82,7 @@ def test_marker_hidden_in_one_view_is_lost_there_and_found_again_where_the_other
     cams, paths = _cameras(), _paths()
     hidden = {(0, t, 0) for t in range(5, 9)}  # marker 0 hidden from camera A in frames 5-8
     frames, truth = _render(cams, paths, hidden)
-    res = track_joint(frames, cams, _seeds(truth), n_landmarks=3)
+    res = track_joint(frames, cams, _seeds(truth), n_landmarks=3, fps=100.0)
     a = res.cameras[0]
     assert (a.status[5:9, 0] == Status.LOST).all()
     assert np.isnan(a.xy_px[5:9, 0]).all()  # never held at the last position
@@ -95,7 +95,7 @@ def test_marker_hidden_in_one_view_is_lost_there_and_found_again_where_the_other
 def test_seeds_later_than_the_first_frame_are_tracked_both_ways():
     cams, paths = _cameras(), _paths()
     frames, truth = _render(cams, paths)
-    res = track_joint(frames, cams, _seeds(truth, frame=7), n_landmarks=3)
+    res = track_joint(frames, cams, _seeds(truth, frame=7), n_landmarks=3, fps=100.0)
     for c, r in enumerate(res.cameras):
         assert r.status[7].tolist() == [int(Status.SEEDED)] * 3
         assert (np.delete(r.status, 7, axis=0) == Status.TRACKED).all()
@@ -107,7 +107,7 @@ def test_bad_seeds_are_skipped_and_listed_and_the_rest_tracked():
     frames, truth = _render(cams, paths)
     seeds = _seeds(truth)
     seeds[1][2] = [(0, 500.0, 20.0)]  # outside the 320x240 image
-    res = track_joint(frames, cams, seeds, n_landmarks=3)
+    res = track_joint(frames, cams, seeds, n_landmarks=3, fps=100.0)
     assert any("landmark 2" in m and "outside" in m for m in res.cameras[1].skipped)
     assert (res.cameras[1].status[:, 2] == Status.MISSING).all()
     # marker 2 is still followed in camera A alone, in 2-D
@@ -130,7 +130,7 @@ def test_bad_inputs_are_refused_with_a_message(change, error, match):
     cams, paths = _cameras(), _paths()
     frames, truth = _render(cams, paths)
     seeds = _seeds(truth)
-    kw = {"n_landmarks": 3}
+    kw = {"n_landmarks": 3, "fps": 100.0}
     if change == "one_camera":
         cams, frames, seeds = cams[:1], frames[:1], seeds[:1]
     elif change == "frame_counts":
@@ -172,7 +172,7 @@ def test_markers_crossing_in_one_view_keep_their_identities():
     p1 = np.stack([0.21 - 3.0 * t, np.full(T, 0.25), np.full(T, 1.0)], axis=-1)
     paths = np.stack([p0, p1], axis=1)
     frames, truth = _render(cams, paths)
-    res = track_joint(frames, cams, _seeds(truth), n_landmarks=2)
+    res = track_joint(frames, cams, _seeds(truth), n_landmarks=2, fps=100.0)
     for c, r in enumerate(res.cameras):
         ok = np.isin(r.status, (Status.SEEDED, Status.TRACKED))
         err = np.linalg.norm(r.xy_px - truth[c], axis=-1)
@@ -196,7 +196,7 @@ def test_a_later_click_off_the_marker_is_kept_as_clicked():
     # a second click for marker 0 in camera A at frame 9, deliberately 3 px off: a click is never overruled
     x, y = truth[0, 9, 0]
     seeds[0][0].append((9, x + 3.0, y))
-    res = track_joint(frames, cams, seeds, n_landmarks=3)
+    res = track_joint(frames, cams, seeds, n_landmarks=3, fps=100.0)
     a = res.cameras[0]
     assert a.status[9, 0] == Status.SEEDED
     assert_allclose(a.xy_px[9, 0], (x + 3.0, y))  # the click itself is the seeded sample
@@ -216,9 +216,9 @@ def test_a_fresh_click_run_is_held_against_a_view_that_contradicts_it():
     seeds = _seeds(truth)
     seeds[1][0] = [(0, *truth[1, 0, 2])]  # B: landmark 0 clicked on marker 2
     del seeds[1][2]
-    res = track_joint(frames, cams, seeds, n_landmarks=3)
+    res = track_joint(frames, cams, seeds, n_landmarks=3, fps=100.0)
     a = res.cameras[0]
-    fresh = slice(1, 1 + JointSettings().max_single_view_frames)
+    fresh = slice(1, 1 + round(JointSettings().max_single_view_s * 100.0))  # frames at the test's 100 frames/s
     # the two views never agree in 3-D; A's run from its click is not dropped for B's (nor B's click)
     assert (a.status[fresh, 0] == Status.TRACKED).all()
     assert_allclose(a.xy_px[fresh, 0], truth[0, fresh, 0], atol=0.05)  # as in the unoccluded test
@@ -237,7 +237,7 @@ def test_a_click_on_a_partly_hidden_marker_stays_where_it_was_made():
     click = (x + 0.3, y - 0.2)
     seeds[0][1] = [(4, *click)]
     seeds[1][1] = [(0, *(truth[1, 0, 1] + (0.4, -0.3)))]
-    res = track_joint(frames, cams, seeds, n_landmarks=3)
+    res = track_joint(frames, cams, seeds, n_landmarks=3, fps=100.0)
     a = res.cameras[0]
     assert a.status[4, 1] == Status.SEEDED
     assert_allclose(a.xy_px[4, 1], click, rtol=0, atol=1e-9)  # the click itself
@@ -256,7 +256,7 @@ def test_a_marker_hidden_in_part_from_its_click_on_is_flagged_in_a_marker_sessio
         frames[0][t] = frames[0][t].copy()
         frames[0][t][y - 10 : y + 11, x + 1 : x + 14] = 0.5
     session = TrackerSettings(marker_session_share=0.6)  # 2 of the 3 are whole markers
-    res = track_joint(frames, cams, _seeds(truth), n_landmarks=3, tracker=session)
+    res = track_joint(frames, cams, _seeds(truth), n_landmarks=3, fps=100.0, tracker=session)
     a = res.cameras[0]
     assert not (a.status[1:, 0] == Status.TRACKED).any()  # flagged (or lost): never vouched for
     assert (a.status[1:, 1:] == Status.TRACKED).all()
