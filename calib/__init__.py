@@ -56,7 +56,7 @@ from .dlt import (
     dlt_project,
     dlt_to_convention,
 )
-from .epipolar import distance_to_curve, epipolar_curve
+from .epipolar import distance_to_curve, epipolar_curve, epipolar_distances, fundamental_matrix
 from .ellipse import Ellipse, ellipse_conic, ellipse_points, fit_ellipse
 from .geometry import intersect_rays, ray_bundle, ray_gap, triangulate_linear
 from .fileio import atomic_write_bytes, atomic_write_lines, atomic_write_text
@@ -104,6 +104,8 @@ __all__ = [
     "undistort_points",
     "pixel_rays",
     "epipolar_curve",
+    "epipolar_distances",
+    "fundamental_matrix",
     "distance_to_curve",
     "look_at_camera",
     "camera_to_dlt",

@@ -1,6 +1,11 @@
-"""Epipolar curves: where a point seen by one camera can be in another camera's image.
+"""Epipolar geometry: where a point seen by one camera can be in another camera's image.
 
-A point at ``(x, y)`` px in camera A lies on A's viewing ray; every world
+:func:`fundamental_matrix` of two calibrated cameras (ideal pixels);
+:func:`epipolar_distances`, how far matched points lie from each other's
+epipolar lines (signed, px: the cameras' agreement with the footage);
+:func:`epipolar_curve`, the curve itself with lens distortion.
+
+Epipolar curves: a point at ``(x, y)`` px in camera A lies on A's viewing ray; every world
 point of that ray projects into camera B onto A's epipolar line in B. With
 lens distortion the "line" is a curve, so it is returned as a polyline. The
 part of the ray from ``near_m`` to ``far_m`` that is in front of B has a
@@ -18,7 +23,7 @@ import numpy as np
 
 from .camera import Camera, check_camera, distort_points, pixel_rays, undistort_points
 
-__all__ = ["epipolar_curve", "distance_to_curve"]
+__all__ = ["distance_to_curve", "epipolar_curve", "epipolar_distances", "fundamental_matrix"]
 
 
 def epipolar_curve(point_px, camera_from: Camera, camera_to: Camera, *, near_m: float = 0.5,
@@ -141,3 +146,71 @@ def distance_to_curve(point_px, curve_px) -> float:
     n2 = np.einsum("ij,ij->i", seg, seg)
     u = np.clip(np.einsum("ij,ij->i", q - a, seg) / np.where(n2 > 0, n2, 1.0), 0.0, 1.0)
     return float(np.min(np.hypot(*(a + u[:, None] * seg - q).T)))
+
+
+def fundamental_matrix(camera1: Camera, camera2: Camera) -> np.ndarray:
+    """The fundamental matrix ``F`` with ``x2^T F x1 = 0`` for ideal pixels ``x1, x2``.
+
+    Examples
+    --------
+    >>> from calib import look_at_camera, project
+    >>> a = look_at_camera("A", position_m=(30, 0, 2), target_m=(0, 0, 1), image_size=(1000, 800), focal_px=3000.0)
+    >>> b = look_at_camera("B", position_m=(0, 30, 2), target_m=(0, 0, 1), image_size=(1000, 800), focal_px=3000.0)
+    >>> X = np.array([0.3, -0.2, 1.4])
+    >>> x1, x2 = np.r_[project(X, a), 1.0], np.r_[project(X, b), 1.0]
+    >>> bool(abs(x2 @ fundamental_matrix(a, b) @ x1) < 1e-9)
+    True
+    """
+    for name, cam in (("camera1", camera1), ("camera2", camera2)):
+        if not isinstance(cam, Camera):
+            raise TypeError(f"{name}: expected a calib.Camera, got {type(cam).__name__}")
+    R = camera2.R @ camera1.R.T
+    t = camera2.t - R @ camera1.t
+    tx = np.array([[0.0, -t[2], t[1]], [t[2], 0.0, -t[0]], [-t[1], t[0], 0.0]])
+    F = np.linalg.inv(camera2.K).T @ tx @ R @ np.linalg.inv(camera1.K)
+    return F / np.linalg.norm(F)
+
+
+def epipolar_distances(points_a_px, points_b_px, camera_a: Camera, camera_b: Camera) -> np.ndarray:
+    """Signed distance of each point of camera B from the epipolar line of its match in camera A, px.
+
+    Both points are undistorted first; the distance is measured in B's
+    ideal pixels (within a fraction of a percent of its distorted pixels
+    near the point), positive on the side of the line its normal ``(l1,
+    l2)`` points to. With exact cameras and points it is 0; a constant
+    offset over many matches is a disagreement of the calibration with the
+    footage (a rotation or a translation off), its spread the points' own
+    error.
+
+    Parameters
+    ----------
+    points_a_px, points_b_px : (..., 2) float, px
+        Distorted image points of the same world points in cameras A and B;
+        NaN where missing.
+    camera_a, camera_b : Camera
+
+    Returns
+    -------
+    (...) float, px
+        NaN where either point is missing.
+
+    Examples
+    --------
+    >>> from calib import look_at_camera, project
+    >>> a = look_at_camera("A", position_m=(30, 0, 2), target_m=(0, 0, 1), image_size=(1000, 800), focal_px=3000.0)
+    >>> b = look_at_camera("B", position_m=(0, 30, 2), target_m=(0, 0, 1), image_size=(1000, 800), focal_px=3000.0)
+    >>> X = np.array([[0.3, -0.2, 1.4], [0.0, 0.1, 0.9]])
+    >>> d = epipolar_distances(project(X, a), project(X, b) + [0.0, 2.0], a, b)  # B's points 2 px lower
+    >>> np.round(np.abs(d), 2).tolist()  # the epipolar lines are nearly horizontal here
+    [2.0, 2.0]
+    """
+    pa = undistort_points(points_a_px, check_camera(camera_a, "camera_a"))
+    pb = undistort_points(points_b_px, check_camera(camera_b, "camera_b"))
+    if pa.shape != pb.shape:
+        raise ValueError(f"points_b_px: expected the shape of points_a_px {pa.shape}, got {pb.shape}")
+    F = fundamental_matrix(camera_a, camera_b)
+    ha = np.concatenate([pa, np.ones(pa.shape[:-1] + (1,))], axis=-1)
+    hb = np.concatenate([pb, np.ones(pb.shape[:-1] + (1,))], axis=-1)
+    lines = ha @ F.T  # (..., 3): F x_a
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.sum(lines * hb, axis=-1) / np.hypot(lines[..., 0], lines[..., 1])

@@ -49,7 +49,6 @@ from .trc_io import TRC_AXES, read_trc, write_trc
 from .triangulate import (
     RobustTriangulation,
     Triangulation,
-    fundamental_matrix,
     ray_midpoint,
     triangulate,
     triangulate_optimal,
@@ -87,7 +86,6 @@ __all__ = [
     "Triangulation",
     "triangulate",
     "ray_midpoint",
-    "fundamental_matrix",
     "triangulate_optimal",
     "RobustTriangulation",
     "triangulate_robust",

@@ -273,11 +273,11 @@ class Segment:
             raise TypeError(f"name: expected a non-empty str, got {self.name!r}")
         object.__setattr__(self, "origin", _endpoint(self.origin, "origin"))
         object.__setattr__(self, "other", _endpoint(self.other, "other"))
-        for field in ("mass_fraction", "com_fraction"):
-            value = getattr(self, field)
+        for attr in ("mass_fraction", "com_fraction"):
+            value = getattr(self, attr)
             if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
-                raise ValueError(f"{field}: expected a finite number for segment {self.name!r}, got {value!r}")
-            object.__setattr__(self, field, float(value))
+                raise ValueError(f"{attr}: expected a finite number for segment {self.name!r}, got {value!r}")
+            object.__setattr__(self, attr, float(value))
         if not 0.0 < self.mass_fraction <= 1.0:
             raise ValueError(
                 f"mass_fraction: expected a fraction in (0, 1] for segment {self.name!r}, got {self.mass_fraction}"

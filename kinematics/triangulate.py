@@ -73,10 +73,20 @@ import cv2
 import numpy as np
 from scipy import stats
 
-from calib import Camera, distort_points, intersect_rays, pixel_rays, project, ray_gap, triangulate_linear, undistort_points
+from calib import (
+    Camera,
+    distort_points,
+    fundamental_matrix,
+    intersect_rays,
+    pixel_rays,
+    project,
+    ray_gap,
+    triangulate_linear,
+    undistort_points,
+)
 
-__all__ = ["Triangulation", "triangulate", "ray_midpoint", "fundamental_matrix", "triangulate_optimal",
-           "RobustTriangulation", "triangulate_robust"]
+__all__ = ["Triangulation", "triangulate", "ray_midpoint", "triangulate_optimal", "RobustTriangulation",
+           "triangulate_robust"]
 
 
 @dataclass(frozen=True)
@@ -276,29 +286,6 @@ def ray_midpoint(points_px, cameras: Sequence[Camera]) -> tuple[np.ndarray, np.n
     gap = ray_gap(origins[0], u1, origins[1], u2)
     mid = intersect_rays(origins, np.stack([u1, u2], axis=-2), np.repeat(seen[..., None], 2, axis=-1).astype(float))
     return mid, np.where(seen, gap, np.nan)
-
-
-def fundamental_matrix(camera1: Camera, camera2: Camera) -> np.ndarray:
-    """The fundamental matrix ``F`` with ``x2^T F x1 = 0`` for ideal pixels ``x1, x2``.
-
-    Examples
-    --------
-    >>> from calib import look_at_camera, project
-    >>> a = look_at_camera("A", position_m=(30, 0, 2), target_m=(0, 0, 1), image_size=(1000, 800), focal_px=3000.0)
-    >>> b = look_at_camera("B", position_m=(0, 30, 2), target_m=(0, 0, 1), image_size=(1000, 800), focal_px=3000.0)
-    >>> X = np.array([0.3, -0.2, 1.4])
-    >>> x1, x2 = np.r_[project(X, a), 1.0], np.r_[project(X, b), 1.0]
-    >>> bool(abs(x2 @ fundamental_matrix(a, b) @ x1) < 1e-9)
-    True
-    """
-    for name, cam in (("camera1", camera1), ("camera2", camera2)):
-        if not isinstance(cam, Camera):
-            raise TypeError(f"{name}: expected a calib.Camera, got {type(cam).__name__}")
-    R = camera2.R @ camera1.R.T
-    t = camera2.t - R @ camera1.t
-    tx = np.array([[0.0, -t[2], t[1]], [t[2], 0.0, -t[0]], [-t[1], t[0], 0.0]])
-    F = np.linalg.inv(camera2.K).T @ tx @ R @ np.linalg.inv(camera1.K)
-    return F / np.linalg.norm(F)
 
 
 def triangulate_optimal(points_px, cameras: Sequence[Camera]) -> Triangulation:

@@ -274,9 +274,10 @@ def main(argv=None) -> int:
             progress.close()
             for path in paths:
                 print(f"wrote {path}")
-            from .cmd_track import report_body, report_skipped
+            from .cmd_track import report_agreement, report_body, report_skipped
 
             report_body(result.recon.body, args.trial)
+            report_agreement(result.tracks, result.spec.camera_names, args.trial)
             return report_skipped(result.skipped)
         elif args.command == "demo":
             from .demo import run_demo

@@ -15,7 +15,7 @@ import numpy as np
 
 from calib import Status, atomic_write_text
 
-__all__ = ["COMMAND", "add_parser", "run", "format_track_summary", "report_body", "report_skipped"]
+__all__ = ["COMMAND", "add_parser", "run", "format_track_summary", "report_agreement", "report_body", "report_skipped"]
 
 COMMAND = "track"
 
@@ -66,6 +66,17 @@ def report_body(body, trial) -> None:
         print(f"kinodigit: note: {Path(trial) / 'trial.toml'}: {note}", file=sys.stderr)
 
 
+def report_agreement(tracks, camera_names, trial) -> None:
+    """One line on stderr for each camera pair whose calibration disagrees with the tracks (``camera_agreement``)."""
+    for p in getattr(tracks, "agreement", ()):
+        if p.disagrees:
+            print(f"kinodigit: note: {Path(trial) / 'calibration.toml'}: cameras {camera_names[p.a]!r} and "
+                  f"{camera_names[p.b]!r} disagree with the footage: the tracks of the same landmarks are "
+                  f"{p.offset_px:+.2f} px off each other's epipolar lines (median of {p.n}; spread {p.spread_px:.2f} "
+                  f"px, the tracks' sigma allows {p.expected_px:.2f} px); the cross-check allows for it, but the "
+                  "3-D points carry it: refine the calibration", file=sys.stderr)
+
+
 def report_skipped(skipped) -> int:
     """Tell stderr what was skipped, one line each; the exit code: 3 if anything was, else 0."""
     for msg in skipped:
@@ -113,4 +124,5 @@ def run(args, progress) -> int:
         print(f"wrote {p}")
     if not body.rigid_pairs:
         report_body(body, args.trial)
+    report_agreement(tracks, spec.camera_names, args.trial)
     return report_skipped(summary["skipped"])

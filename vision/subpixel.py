@@ -57,6 +57,7 @@ import cv2
 import numpy as np
 
 __all__ = [
+    "match_near",
     "Match",
     "ScoreMap",
     "extract_template",
@@ -517,3 +518,120 @@ def blob_scale(image, xy_px) -> float:
         lap = cv2.Laplacian(cv2.GaussianBlur(patch, (0, 0), s, borderType=cv2.BORDER_REPLICATE), cv2.CV_32F)
         best = max(best, (s * s * abs(float(lap[iy - y0, ix - x0])), s))
     return best[1]
+
+
+def match_near(image, template, centres_xy_px, *, radius_px: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The best sub-pixel match of one template near each of many points, all at once.
+
+    For every centre, what ``correlation_map(image, template,
+    centre_xy_px=c, search_radius_px=radius_px).match()`` gives for the
+    map's maximum (``TM_CCOEFF_NORMED``, windows flatter than 5 % of the
+    template's contrast scoring 0, the quadratic peak fit and its sigma),
+    computed for all centres in one pass of numpy instead of one OpenCV
+    call each (the detection of markers over a whole frame matches about
+    a thousand candidates a frame).
+
+    Parameters
+    ----------
+    image : (H, W) float array
+    template : (h, w) float array, odd sizes
+    centres_xy_px : (N, 2) float, px
+    radius_px : int
+        Half size of the square of integer positions searched around each
+        (rounded) centre.
+
+    Returns
+    -------
+    xy_px : (N, 2) float, px
+        NaN where there is no match (a flat template, the best position on
+        the edge of the square, a window off the image).
+    score : (N,) float
+    sigma_px : (N,) float, px
+
+    Examples
+    --------
+    >>> yy, xx = np.mgrid[0:40, 0:60]
+    >>> img = np.exp(-((xx - 20.3) ** 2 + (yy - 15.6) ** 2) / 6.0).astype(np.float32)
+    >>> tpl = np.ascontiguousarray(img[11:21, 16:26][:-1, :-1])  # 9 x 9 around (20, 15)
+    >>> xy, score, _ = match_near(img, tpl, [[21.0, 15.0], [45.0, 30.0]], radius_px=3)
+    >>> np.round(xy[0], 1).tolist(), round(float(score[0]), 3), bool(np.isnan(xy[1, 0]))
+    ([20.0, 15.0], 1.0, True)
+    """
+    img = _as_image(image)
+    tpl = _as_image(template, "template")
+    th, tw = tpl.shape
+    if th % 2 == 0 or tw % 2 == 0:
+        raise ValueError(f"template: expected odd height and width, got shape {tpl.shape}")
+    if isinstance(radius_px, bool) or not isinstance(radius_px, int | np.integer) or radius_px < 1:
+        raise ValueError(f"radius_px: expected an integer >= 1, got {radius_px!r}")
+    c = np.asarray(centres_xy_px, dtype=float).reshape(-1, 2)
+    n = c.shape[0]
+    xy, score, sigma = np.full((n, 2), np.nan), np.full(n, np.nan), np.full(n, np.nan)
+    tpl_std = float(tpl.std())
+    if n == 0 or not tpl_std > 1e-12:
+        return xy, np.zeros(n) if n else score, sigma
+    r, hh, hw = int(radius_px), th // 2, tw // 2
+    h, w = img.shape
+    icx, icy = np.round(c[:, 0]).astype(int), np.round(c[:, 1]).astype(int)
+    inside = (icx - r - hw >= 0) & (icx + r + hw + 1 <= w) & (icy - r - hh >= 0) & (icy + r + hh + 1 <= h)
+    for i in np.flatnonzero(~inside):  # near the border: the window is cut as correlation_map cuts it
+        m = correlation_map(img, tpl, centre_xy_px=tuple(c[i]), search_radius_px=r).match()
+        xy[i], score[i], sigma[i] = m.xy_px, m.score, m.sigma_px
+    idx = np.flatnonzero(inside)
+    if idx.size == 0:
+        return xy, score, sigma
+    size_y, size_x = 2 * r + th, 2 * r + tw
+    oy = np.arange(size_y)[None, :, None] + (icy[idx] - r - hh)[:, None, None]
+    ox = np.arange(size_x)[None, None, :] + (icx[idx] - r - hw)[:, None, None]
+    patches = img[oy, ox].astype(np.float64)  # (M, 2r + th, 2r + tw)
+    win = np.lib.stride_tricks.sliding_window_view(patches, (th, tw), axis=(1, 2))  # (M, 2r+1, 2r+1, th, tw)
+    tn = (tpl - tpl.mean()) / tpl_std
+    npx = th * tw
+    dot = np.einsum("mijkl,kl->mij", win, tn)  # sum of window * zero-mean template
+    csum = np.cumsum(np.cumsum(np.pad(patches, ((0, 0), (1, 0), (1, 0))), axis=1), axis=2)
+    csq = np.cumsum(np.cumsum(np.pad(patches * patches, ((0, 0), (1, 0), (1, 0))), axis=1), axis=2)
+
+    def box(cs):  # sums over every (th, tw) window, (M, 2r+1, 2r+1)
+        return cs[:, th:, tw:] - cs[:, :-th, tw:] - cs[:, th:, :-tw] + cs[:, :-th, :-tw]
+
+    mean = box(csum) / npx
+    std = np.sqrt(np.maximum(box(csq) / npx - mean * mean, 0.0))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        sc = np.where(std > 0, dot / (npx * std), 0.0)
+    sc[std < _MIN_CONTRAST_RATIO * tpl_std] = 0.0
+    k = sc.shape[1]
+    flat = sc.reshape(len(idx), -1)
+    best = np.argmax(flat, axis=1)
+    bi, bj = np.divmod(best, k)
+    score[idx] = flat[np.arange(len(idx)), best]
+    ok = (bi > 0) & (bi < k - 1) & (bj > 0) & (bj < k - 1)
+    m = np.flatnonzero(ok)
+    if m.size:
+        rows = bi[m][:, None, None] + np.arange(-1, 2)[None, :, None]
+        cols = bj[m][:, None, None] + np.arange(-1, 2)[None, None, :]
+        q = sc[m[:, None, None], rows, cols]  # (n, 3, 3)
+        p00, p01, p02, p10, p11, p12, p20, p21, p22 = (q[:, i, j] for i in range(3) for j in range(3))
+        c0, c1, c2 = p00 + p10 + p20, p01 + p11 + p21, p02 + p12 + p22
+        r0, r1, r2 = p00 + p01 + p02, p10 + p11 + p12, p20 + p21 + p22
+        b, cc = (c2 - c0) / 6.0, (r2 - r0) / 6.0
+        hxx, hyy = 2.0 * (c0 - 2.0 * c1 + c2) / 6.0, 2.0 * (r0 - 2.0 * r1 + r2) / 6.0
+        e = (p00 - p02 - p20 + p22) / 4.0
+        det = hxx * hyy - e * e
+        with np.errstate(invalid="ignore", divide="ignore"):
+            du, dv = -(hyy * b - e * cc) / det, -(hxx * cc - e * b) / det
+        full = (hxx < 0) & (det > 0) & (np.abs(du) <= 1.0) & (np.abs(dv) <= 1.0)
+        with np.errstate(invalid="ignore", divide="ignore"):  # else separable three-point parabolas
+            cu, cv = p10 - 2.0 * p11 + p12, p01 - 2.0 * p11 + p21
+            su = np.where(cu < 0, np.clip(0.5 * (p10 - p12) / cu, -0.5, 0.5), 0.0)
+            sv = np.where(cv < 0, np.clip(0.5 * (p01 - p21) / cv, -0.5, 0.5), 0.0)
+        du, dv = np.where(full, du, su), np.where(full, dv, sv)
+        ax, ay = -hxx, -hyy  # the curvature (negated Hessian): its inverse's trace is the peak's spread
+        with np.errstate(invalid="ignore", divide="ignore"):
+            inv_trace = np.where((ax > 0) & (ax * ay - e * e > 0), (ax + ay) / (ax * ay - e * e),
+                                 1.0 / np.maximum(ax, _MIN_CURVATURE) + 1.0 / np.maximum(ay, _MIN_CURVATURE))
+        inv_trace = np.minimum(inv_trace, 2.0 / _MIN_CURVATURE)
+        g = idx[m]
+        xy[g, 0] = icx[g] - r + bj[m] + du
+        xy[g, 1] = icy[g] - r + bi[m] + dv
+        sigma[g] = np.sqrt(np.maximum(1.0 - score[g], 0.0) / npx * inv_trace + _SIGMA_FLOOR_PX ** 2)
+    return xy, score, sigma

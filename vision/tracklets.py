@@ -32,8 +32,9 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from scipy.spatial import cKDTree
 
-from .subpixel import correlation_map
+from .subpixel import correlation_map, match_near
 
 __all__ = ["Tracklet", "detect_markers", "link_tracklets"]
 
@@ -140,16 +141,31 @@ def detect_markers(image, template, *, min_score: float = 0.75, min_separation_p
 
 def _keep(matches, min_separation_px: float) -> np.ndarray:
     """(N, 4) rows of the found matches, highest score first, none within ``min_separation_px`` of a higher one."""
-    out: list[tuple[float, float, float, float]] = []
-    for m in sorted((m for m in matches if m.found), key=lambda m: -m.score):
-        if any(math.dist(m.xy_px, d[:2]) < min_separation_px for d in out):
-            continue
-        out.append((m.xy_px[0], m.xy_px[1], m.score, m.sigma_px))
-    return np.array(out, dtype=float).reshape(-1, 4)
+    rows = np.array([(m.xy_px[0], m.xy_px[1], m.score, m.sigma_px) for m in matches if m.found],
+                    dtype=float).reshape(-1, 4)
+    return _keep_rows(rows, min_separation_px)
+
+
+def _keep_rows(rows: np.ndarray, min_separation_px: float) -> np.ndarray:
+    """``rows`` (x, y, score, sigma) highest score first, each dropped within ``min_separation_px`` of a kept higher one."""
+    rows = rows[np.argsort(-rows[:, 2], kind="stable")]
+    if len(rows) < 2 or not min_separation_px > 0:
+        return rows
+    pairs = cKDTree(rows[:, :2]).query_pairs(min_separation_px * (1 - 1e-12), output_type="ndarray")
+    if not len(pairs):
+        return rows
+    later: dict[int, list[int]] = {}
+    for a, b in np.sort(pairs, axis=1):
+        later.setdefault(int(a), []).append(int(b))
+    keep = np.ones(len(rows), dtype=bool)
+    for a in sorted(later):  # in score order: a dropped row drops nothing
+        if keep[a]:
+            keep[later[a]] = False
+    return rows[keep]
 
 
 def _detect_coarse_to_fine(img, tpl, box, min_score: float, min_separation_px: float, coarse_score: float):
-    """:func:`detect_markers` on a half-size image first, each candidate then matched at full size."""
+    """:func:`detect_markers` on a half-size image first, every candidate then matched at full size at once."""
     x0, y0, x1, y1 = box
     small, small_tpl = cv2.pyrDown(img), cv2.pyrDown(tpl)
     if small_tpl.shape[0] % 2 == 0:
@@ -163,18 +179,12 @@ def _detect_coarse_to_fine(img, tpl, box, min_score: float, min_separation_px: f
     s = smap.scores
     local_max = s >= cv2.dilate(s, np.ones((3, 3), np.uint8))
     rows, cols = np.nonzero(local_max & (s >= coarse_score))
-    found = []
-    for i, j in zip(rows, cols):
-        xs, ys = smap.xy_px(int(i), int(j))  # pyrDown keeps the even pixels: small pixel u is full-size 2u
-        fine = correlation_map(img, tpl, centre_xy_px=(2 * xs, 2 * ys), search_radius_px=3)
-        if fine.failure or not fine.scores.size:
-            continue
-        at = np.unravel_index(int(np.argmax(fine.scores)), fine.scores.shape)
-        if fine.scores[at] >= min_score:
-            m = fine.match((int(at[0]), int(at[1])))
-            if m.found and x0 <= m.xy_px[0] <= x1 and y0 <= m.xy_px[1] <= y1:
-                found.append(m)
-    return _keep(found, min_separation_px)
+    # pyrDown keeps the even pixels: small pixel u is full-size 2u
+    centres = 2.0 * np.c_[smap.origin_xy_px[0] + cols, smap.origin_xy_px[1] + rows]
+    xy, score, sigma = match_near(img, tpl, centres, radius_px=3)
+    ok = (np.isfinite(xy[:, 0]) & (score >= min_score) & (xy[:, 0] >= x0) & (xy[:, 0] <= x1)
+          & (xy[:, 1] >= y0) & (xy[:, 1] <= y1))
+    return _keep_rows(np.c_[xy[ok], score[ok], sigma[ok]], min_separation_px)
 
 
 def _predict(xy: list, speed_factor: float, gate_px: float, first_gate_px: float):

@@ -15,6 +15,8 @@ than one camera (``docs/architecture.md``):
   runs the other cameras contradict;
 * :mod:`.anchors` -- :func:`find_anchors`, :func:`find_anchors_3d`: a lost
   landmark re-found where the other cameras, or its own 3-D motion, put it;
+* :mod:`.residuals` -- :func:`camera_agreement`, :func:`calibrate_sigma`: the
+  cameras' epipolar agreement over the trial, and the sigma it implies;
 * :mod:`.body_check` -- :func:`rigid_check`: tracked samples that break the
   body's rigid pairs (from ``kinematics.map_body``);
 * :mod:`.rigid` -- the lengths of rigid pairs measured in 3-D;
@@ -30,6 +32,7 @@ from .completion import TrackletReport, complete_tracks
 from .crosscheck import MultiviewSettings, crosscheck, verify_runs
 from .joint import JointSettings, JointTrackResult, track_joint
 from .naming import TrackletSettings, name_tracklets
+from .residuals import PairAgreement, calibrate_sigma, camera_agreement, sigma_factors
 from .rigid import pair_lengths, rigid_pairs
 from .tracking import JOINT_METHODS, TrackingSettings, TrialTracks, track_summary, track_trial
 from .workers import process_pool
@@ -41,9 +44,12 @@ __all__ = [
     "JointSettings",
     "JointTrackResult",
     "MultiviewSettings",
+    "PairAgreement",
     "TrackletReport",
     "TrackletSettings",
     "TrialTracks",
+    "calibrate_sigma",
+    "camera_agreement",
     "complete_tracks",
     "crosscheck",
     "find_anchors",
@@ -55,6 +61,7 @@ __all__ = [
     "rigid_pairs",
     "seed_templates",
     "segment_lengths",
+    "sigma_factors",
     "track_joint",
     "track_positions_3d",
     "track_summary",

@@ -72,6 +72,12 @@ class MultiviewSettings:
         ``accel_reach_m_s2 * t**2 / 2`` with the time ``t`` since the last
         triangulated sample (m/s^2: the largest acceleration assumed), and no
         search is made once it exceeds ``max_reach_m`` (m).
+    calibrate_sigma : bool
+        Scale each landmark's ``sigma_px`` so that it explains the
+        landmark's epipolar residuals in the trial
+        (:func:`vision.multiview.calibrate_sigma`), before the cross-check
+        and in the output; the cross-check then also allows each camera
+        pair's measured systematic offset (:func:`vision.multiview.camera_agreement`).
     max_contradictions, contradicted_fraction : int, float
         A tracked run with more blamed frames than both is flagged whole
         (:func:`verify_runs`).
@@ -99,6 +105,7 @@ class MultiviewSettings:
     min_confirmations: int = 3
     accel_reach_m_s2: float = 50.0
     max_reach_m: float = 0.5
+    calibrate_sigma: bool = True
 
     def __post_init__(self):
         for name in ("min_px", "n_sigma", "search_px", "min_separation_px"):
@@ -128,12 +135,15 @@ def check_tracks(xy_px, status, cameras):
     return xy, st
 
 
-def _agreement(xy, st, sig, cameras, s: MultiviewSettings):
+def _agreement(xy, st, sig, cameras, s: MultiviewSettings, offsets=None):
     """Per sample: (agrees with some other camera, seen by another camera) masks, and pairwise disagreement.
 
     ``disagree[(a, b)]`` is the (T, K) mask where cameras a and b both see
-    the landmark confidently and their rays do not meet.
+    the landmark confidently and their rays do not meet. ``offsets[(a, b)]``
+    (px): the pair's measured systematic epipolar offset, half of which each
+    view's tolerance allows on top (the calibration's share of the gap).
     """
+    offsets = offsets or {}
     C = xy.shape[0]
     conf = vouched(st) & np.isfinite(xy).all(axis=-1)
     rays = np.stack([pixel_rays(np.where(conf[c, ..., None], xy[c], np.nan), cam) for c, cam in enumerate(cameras)])
@@ -151,8 +161,9 @@ def _agreement(xy, st, sig, cameras, s: MultiviewSettings):
             X = intersect_rays(o, np.nan_to_num(d), both[..., None].astype(float) * np.ones(2))
             ea = np.linalg.norm(project(X, cameras[a]) - xy[a], axis=-1)
             eb = np.linalg.norm(project(X, cameras[b]) - xy[b], axis=-1)
-            tol_a = np.maximum(s.min_px, s.n_sigma * np.nan_to_num(sig[a], nan=0.0))
-            tol_b = np.maximum(s.min_px, s.n_sigma * np.nan_to_num(sig[b], nan=0.0))
+            slack = 0.5 * abs(offsets.get((a, b), 0.0))
+            tol_a = np.maximum(s.min_px, s.n_sigma * np.nan_to_num(sig[a], nan=0.0)) + slack
+            tol_b = np.maximum(s.min_px, s.n_sigma * np.nan_to_num(sig[b], nan=0.0)) + slack
             ok = both & (ea <= tol_a) & (eb <= tol_b)
             agree[a] |= ok
             agree[b] |= ok
@@ -170,7 +181,8 @@ def _agreement(xy, st, sig, cameras, s: MultiviewSettings):
             X = intersect_rays(o, np.nan_to_num(np.moveaxis(rays[others], 0, -2)),
                            np.moveaxis(conf[others], 0, -1).astype(float))
             e = np.linalg.norm(project(X, cameras[a]) - xy[a], axis=-1)
-            tol = np.maximum(s.min_px, s.n_sigma * np.nan_to_num(sig[a], nan=0.0))
+            tol = (np.maximum(s.min_px, s.n_sigma * np.nan_to_num(sig[a], nan=0.0))
+                   + 0.5 * max((abs(offsets.get((min(a, b), max(a, b)), 0.0)) for b in others), default=0.0))
             agree[a] = np.where(fixed, e <= tol, agree[a])
             for b in others:
                 pair = (min(a, b), max(a, b))
@@ -185,7 +197,8 @@ def _runs(mask_1d):
     return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)))
 
 
-def verify_runs(xy_px, status, sigma_px, cameras, *, settings: MultiviewSettings | None = None) -> np.ndarray:
+def verify_runs(xy_px, status, sigma_px, cameras, *, settings: MultiviewSettings | None = None,
+                offsets_px=None) -> np.ndarray:
     """Tracked runs that the other cameras contradict, flagged whole.
 
     A landmark's identity belongs to a run of ``TRACKED`` samples (between
@@ -201,13 +214,13 @@ def verify_runs(xy_px, status, sigma_px, cameras, *, settings: MultiviewSettings
     agrees with in fewer than ``min_confirmations`` frames is flagged as well
     (``unconfirmed_runs``): nothing vouches for its identity.
 
-    Parameters and returns as :func:`crosscheck`.
+    Parameters and returns as :func:`crosscheck`; ``offsets_px`` as there.
     """
     s = settings or MultiviewSettings()
     xy, st = check_tracks(xy_px, status, cameras)
     sig = np.broadcast_to(np.asarray(sigma_px, dtype=float), st.shape)
     C, T, K = st.shape
-    conf, agree, seen, disagree = _agreement(xy, st, sig, cameras, s)
+    conf, agree, seen, disagree = _agreement(xy, st, sig, cameras, s, offsets_px)
     tracked = st == int(Status.TRACKED)
     run_len = np.zeros(st.shape)
     run_id = np.full(st.shape, -1)
@@ -244,7 +257,8 @@ def verify_runs(xy_px, status, sigma_px, cameras, *, settings: MultiviewSettings
     return flagged
 
 
-def crosscheck(xy_px, status, sigma_px, cameras, *, settings: MultiviewSettings | None = None) -> np.ndarray:
+def crosscheck(xy_px, status, sigma_px, cameras, *, settings: MultiviewSettings | None = None,
+               offsets_px=None) -> np.ndarray:
     """Confident samples that no other camera agrees with.
 
     Parameters
@@ -255,6 +269,12 @@ def crosscheck(xy_px, status, sigma_px, cameras, *, settings: MultiviewSettings 
     sigma_px : (C, T, K) float, px
     cameras : sequence of calib.Camera, length C
     settings : MultiviewSettings, optional
+    offsets_px : mapping (a, b) -> float, px, optional
+        Each camera pair's measured systematic epipolar offset
+        (:func:`vision.multiview.camera_agreement`): a calibration that
+        disagrees with the footage by that much does not make right samples
+        disagree (half of it is allowed in each view on top of the
+        tolerance).
 
     Returns
     -------
@@ -280,5 +300,5 @@ def crosscheck(xy_px, status, sigma_px, cameras, *, settings: MultiviewSettings 
     s = settings or MultiviewSettings()
     xy, st = check_tracks(xy_px, status, cameras)
     sig = np.broadcast_to(np.asarray(sigma_px, dtype=float), st.shape)
-    conf, agree, seen_by_other, _ = _agreement(xy, st, sig, cameras, s)
+    conf, agree, seen_by_other, _ = _agreement(xy, st, sig, cameras, s, offsets_px)
     return conf & seen_by_other & ~agree

@@ -65,6 +65,7 @@ from .completion import complete_tracks
 from .crosscheck import MultiviewSettings, verify_runs
 from .joint import JointSettings, track_joint
 from .naming import TrackletSettings
+from .residuals import calibrate_sigma, camera_agreement
 from .workers import process_pool
 
 __all__ = ["JOINT_METHODS", "TrackingSettings", "TrialTracks", "run_joint", "track_trial", "track_summary"]
@@ -90,6 +91,12 @@ class TrialTracks:
     rounds : int
         Re-anchoring rounds run.
     timings_s : dict
+    agreement : tuple of PairAgreement
+        Every camera pair's epipolar agreement over the vouched-for samples
+        (:func:`vision.multiview.camera_agreement`; empty with one camera).
+    sigma_factors : (K,) float ndarray or None
+        The factors each landmark's ``sigma_px`` was calibrated by
+        (:func:`vision.multiview.calibrate_sigma`), or None where it was not.
     """
 
     xy_px: np.ndarray
@@ -102,6 +109,8 @@ class TrialTracks:
     skipped: tuple
     rounds: int
     timings_s: dict
+    agreement: tuple = ()
+    sigma_factors: np.ndarray | None = None
 
 
 def _fingerprint(path: Path) -> list:
@@ -364,20 +373,25 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, fps:
     xy, st = _stack(results, "xy_px"), _stack(results, "status").copy()
     sigma, score = _stack(results, "sigma_px"), _stack(results, "score")
     flagged = np.zeros(st.shape, dtype=bool)
+    agreement, factors = (), None
     if C >= 2 and rounds > 0:
-        flagged = _cross_check(xy, st, sigma, cameras, ts, rigid=rigid)
+        raw = sigma
+        sigma, factors, agreement = _calibrated(xy, st, raw, cameras, ts)
+        flagged = _cross_check(xy, st, sigma, cameras, ts, rigid=rigid, agreement=agreement)
         if tracklets.enabled:
             t0 = time.perf_counter()
             frames = [CachedFrames(open_frames(p, camera=n), cache_path=cp)
                       for p, n, cp in zip(frames_paths, names, caches)]
             try:
-                done = complete_tracks(frames, cameras, xy, st, sigma, score, fps=fps, rigid=_pairs(rigid),
+                done = complete_tracks(frames, cameras, xy, st, raw, score, fps=fps, rigid=_pairs(rigid),
                                        settings=tracklets, tracker=s)
             finally:
                 for f in frames:
                     f.close()
-            xy, st, sigma, score = done.xy_px, done.status, done.sigma_px, done.score
-            flagged = (flagged & ~done.filled) | _cross_check(xy, st, sigma, cameras, ts, rigid=rigid)
+            xy, st, raw, score = done.xy_px, done.status, done.sigma_px, done.score
+            sigma, factors, agreement = _calibrated(xy, st, raw, cameras, ts)
+            flagged = (flagged & ~done.filled) | _cross_check(xy, st, sigma, cameras, ts, rigid=rigid,
+                                                              agreement=agreement)
             timings["tracklets"] = time.perf_counter() - t0
     if not keep_cache:
         for cp in caches:
@@ -385,7 +399,7 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, fps:
             cp.with_name(cp.name + ".json").unlink(missing_ok=True)
     skipped = tuple(_camera_message(names[c], msg) for c in range(C) for msg in results[c].skipped)
     return TrialTracks(xy, score, sigma, st, _stack(results, "fb_gap_px"), flagged,
-                       tuple(anchors), skipped, done_rounds, timings)
+                       tuple(anchors), skipped, done_rounds, timings, agreement, factors)
 
 
 def _joint_trial(frames_paths, cameras, seeds, *, n_landmarks, out_dir: Path, ts: TrackingSettings, rigid, resume,
@@ -403,18 +417,23 @@ def _joint_trial(frames_paths, cameras, seeds, *, n_landmarks, out_dir: Path, ts
             tracker=ts.template, resume=resume, progress=progress, frames=frames)
         st = st.copy()
         timings = {"track joint": sec}
-        flagged = _cross_check(xy, st, sigma, cameras, ts, rigid=rigid)
+        raw = sigma
+        sigma, factors, agreement = _calibrated(xy, st, raw, cameras, ts)
+        flagged = _cross_check(xy, st, sigma, cameras, ts, rigid=rigid, agreement=agreement)
         if complete:
             t0 = time.perf_counter()
-            done = complete_tracks(frames, cameras, xy, st, sigma, score, fps=fps, rigid=_pairs(rigid),
+            done = complete_tracks(frames, cameras, xy, st, raw, score, fps=fps, rigid=_pairs(rigid),
                                    settings=ts.tracklets, tracker=ts.template)
-            xy, st, sigma, score = done.xy_px, done.status, done.sigma_px, done.score
-            flagged = (flagged & ~done.filled) | _cross_check(xy, st, sigma, cameras, ts, rigid=rigid)
+            xy, st, raw, score = done.xy_px, done.status, done.sigma_px, done.score
+            sigma, factors, agreement = _calibrated(xy, st, raw, cameras, ts)
+            flagged = (flagged & ~done.filled) | _cross_check(xy, st, sigma, cameras, ts, rigid=rigid,
+                                                              agreement=agreement)
             timings["tracklets"] = time.perf_counter() - t0
     finally:
         for f in frames or ():
             f.close()
-    return TrialTracks(xy, score, sigma, st, gap, flagged, tuple({} for _ in cameras), skipped, 0, timings)
+    return TrialTracks(xy, score, sigma, st, gap, flagged, tuple({} for _ in cameras), skipped, 0, timings,
+                       agreement, factors)
 
 
 def _pairs(rigid):
@@ -422,9 +441,19 @@ def _pairs(rigid):
     return None if rigid is None else [(int(a), int(b)) for a, b, _ in rigid]
 
 
-def _cross_check(xy, st, sigma, cameras, ts: TrackingSettings, *, rigid) -> np.ndarray:
+def _calibrated(xy, st, raw_sigma, cameras, ts: TrackingSettings):
+    """(sigma, factors, agreement): the tracker's sigma calibrated by the trial's epipolar residuals, if asked."""
+    agreement = camera_agreement(xy, st, raw_sigma, cameras)
+    if not ts.multiview.calibrate_sigma:
+        return raw_sigma, None, agreement
+    sigma, factors = calibrate_sigma(xy, st, raw_sigma, cameras)
+    return sigma, factors, agreement
+
+
+def _cross_check(xy, st, sigma, cameras, ts: TrackingSettings, *, rigid, agreement=()) -> np.ndarray:
     """The run-level cross-check (``verify_runs``, then ``rigid_check``): the samples it flags, set ``PREDICTED`` in ``st``."""
-    flagged = verify_runs(xy, st, sigma, cameras, settings=ts.multiview)  # clicks are never overruled
+    offsets = {(p.a, p.b): p.offset_px for p in agreement if ts.multiview.calibrate_sigma and np.isfinite(p.offset_px)}
+    flagged = verify_runs(xy, st, sigma, cameras, settings=ts.multiview, offsets_px=offsets)  # clicks never overruled
     st[flagged] = int(Status.PREDICTED)
     if ts.body_check.enabled and rigid is not None:  # two cameras on one wrong marker agree; the body does not
         flagged |= rigid_check(xy, st, cameras, segments=rigid, settings=ts.body_check)
@@ -468,6 +497,9 @@ def track_summary(tracks: TrialTracks, camera_names, landmarks, *, n_first: int 
     order = [int(t) for t in np.argsort(-bad, kind="stable") if bad[t] > 0][:n_first]
     return {"per_camera": per, "look_first": [{"frame": t, "flagged_or_lost": int(bad[t])} for t in order],
             "anchors": int(sum(len(v) for a in tracks.anchors for v in a.values())), "rounds": tracks.rounds,
+            "camera_agreement": [p.summary(camera_names) for p in tracks.agreement],
+            "sigma_factors": (None if tracks.sigma_factors is None else
+                              {lm: round(float(f), 4) for lm, f in zip(landmarks, tracks.sigma_factors)}),
             "skipped": list(tracks.skipped)}
 
 

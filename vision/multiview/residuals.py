@@ -1,0 +1,206 @@
+"""What the cameras say about each other's samples: epipolar residuals, and the sigma they imply.
+
+Two cameras that both vouch for a landmark in a frame give a residual the
+calibration and the tracker must explain: the signed distance of one
+sample from the epipolar line of the other (:func:`calib.epipolar_distances`).
+Over a trial the residuals of a camera pair have
+
+* a **median** (``offset_px``): with a calibration that agrees with the
+  footage, zero within its standard error; a constant offset is the
+  calibration disagreeing with the videos (a rotation or a translation
+  off), which :func:`camera_agreement` reports (``disagrees``) rather than
+  letting the cross-camera stages flag right samples or name wrong ones;
+* a **spread** (1.4826 MAD about the median): the tracks' own error
+  perpendicular to the epipolar lines, which the samples' ``sigma_px``
+  must explain. :func:`calibrate_sigma` scales each landmark's
+  ``sigma_px`` up so that the residuals, divided by the sigma they should
+  have (``hypot(sigma_a, sigma_b)``), have a robust standard deviation of
+  at most 1: about 68 and 95 % of the errors then fall within 1 and 2 sigma
+  on footage where the tracker's own model of its uncertainty is too
+  confident (features, blur, compression). It never scales a sigma down:
+  the residuals cannot see an error the cameras share (a marker's image
+  centre off the projection of its 3-D centre in both views), so they can
+  prove a sigma too small but not too large (on the synthetic trials the
+  residuals alone would make the tracker's markers 1.5 times too confident:
+  65 % of the errors within 1 sigma instead of 80 %).
+
+Both are measured on the trial itself; no threshold here was tuned on a
+render. A landmark with too few residuals (fewer than ``min_pairs``) takes
+the factor of its kind of landmarks in the trial (all of them pooled).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from calib import epipolar_distances, vouched
+
+from .crosscheck import check_tracks
+
+__all__ = ["PairAgreement", "calibrate_sigma", "camera_agreement", "sigma_factors"]
+
+#: Robust standard deviation of a normal sample from its median absolute deviation.
+_MAD_SD = 1.4826
+
+
+@dataclass(frozen=True)
+class PairAgreement:
+    """How two cameras' vouched-for samples agree (epipolar residuals of camera ``b`` against ``a``).
+
+    Attributes
+    ----------
+    a, b : int
+        Camera indices (trial order), ``a < b``.
+    n : int
+        Samples of one landmark in one frame that both cameras vouch for.
+    offset_px : float, px
+        Median signed residual; NaN when ``n`` is 0.
+    spread_px : float, px
+        Robust standard deviation of the residuals about the median.
+    expected_px : float, px
+        Median of ``hypot(sigma_a, sigma_b)``: the spread the samples' own
+        sigmas allow.
+    disagrees : bool
+        The offset is significant (beyond three standard errors of the
+        median, ``1.2533 spread / sqrt(n)``) and larger than ``tolerance``
+        times the spread the sigmas allow: the calibration disagrees with
+        the footage between these cameras.
+    """
+
+    a: int
+    b: int
+    n: int
+    offset_px: float
+    spread_px: float
+    expected_px: float
+    disagrees: bool
+
+    def summary(self, names) -> dict:
+        """The entry of ``track_summary.json``'s ``camera_agreement`` list."""
+        r = (lambda v: None if not math.isfinite(v) else round(float(v), 4))
+        return {"cameras": [names[self.a], names[self.b]], "pairs": self.n, "offset_px": r(self.offset_px),
+                "spread_px": r(self.spread_px), "expected_px": r(self.expected_px), "disagrees": self.disagrees}
+
+
+def _residuals(xy, st, cameras, a: int, b: int):
+    """(T, K) signed epipolar residuals of camera b against a where both vouch for a landmark (NaN elsewhere)."""
+    both = vouched(st[a]) & vouched(st[b]) & np.isfinite(xy[a]).all(-1) & np.isfinite(xy[b]).all(-1)
+    d = np.full(both.shape, np.nan)
+    if both.any():
+        d[both] = epipolar_distances(xy[a][both], xy[b][both], cameras[a], cameras[b])
+    return d
+
+
+def camera_agreement(xy_px, status, sigma_px, cameras, *, tolerance: float = 3.0) -> tuple[PairAgreement, ...]:
+    """Every camera pair's agreement over a trial (see the module docstring).
+
+    Parameters
+    ----------
+    xy_px : (C, T, K, 2) float, px
+    status : (C, T, K) int
+        ``calib.Status`` codes; only vouched-for samples take part.
+    sigma_px : (C, T, K) float, px
+    cameras : sequence of calib.Camera, length C
+    tolerance : float
+        How many times the spread the sigmas allow an offset must exceed to
+        count as a disagreement (beside being significant).
+
+    Returns
+    -------
+    tuple of PairAgreement
+        One per pair ``a < b``, in order.
+
+    Examples
+    --------
+    >>> from calib import look_at_camera, project
+    >>> cams = [look_at_camera(n, position_m=p, target_m=(0, 0, 1), image_size=(1000, 800), focal_px=2000.0)
+    ...         for n, p in (("A", (20, 0, 2)), ("B", (0, 20, 2)))]
+    >>> X = np.random.default_rng(0).uniform(-0.5, 0.5, (50, 3, 3)) + [0, 0, 1]  # (T, K, 3)
+    >>> xy = np.stack([project(X, c) for c in cams]); xy[1, ..., 1] += 6.0  # camera B 6 px off
+    >>> st, sig = np.full((2, 50, 3), 3), np.full((2, 50, 3), 0.1)
+    >>> (p,) = camera_agreement(xy, st, sig, cams)
+    >>> p.n, round(abs(p.offset_px)) > 4, p.disagrees
+    (150, True, True)
+    """
+    xy, st = check_tracks(xy_px, status, cameras)
+    sig = np.broadcast_to(np.asarray(sigma_px, dtype=float), st.shape)
+    out = []
+    for a, b in itertools.combinations(range(len(cameras)), 2):
+        d = _residuals(xy, st, cameras, a, b)
+        ok = np.isfinite(d)
+        n = int(ok.sum())
+        if n == 0:
+            out.append(PairAgreement(a, b, 0, math.nan, math.nan, math.nan, False))
+            continue
+        med = float(np.median(d[ok]))
+        spread = _MAD_SD * float(np.median(np.abs(d[ok] - med)))
+        expected = float(np.nanmedian(np.hypot(sig[a], sig[b])[ok]))
+        significant = abs(med) > 3.0 * 1.2533 * spread / math.sqrt(n)
+        out.append(PairAgreement(a, b, n, med, spread, expected,
+                                 bool(n >= 10 and significant and abs(med) > tolerance * max(expected, 1e-9))))
+    return tuple(out)
+
+
+def sigma_factors(xy_px, status, sigma_px, cameras, *, min_pairs: int = 20) -> np.ndarray:
+    """(K,) factors that make each landmark's sigma explain its epipolar residuals (module docstring).
+
+    The residuals of every camera pair, less the pair's median offset,
+    divided by ``hypot(sigma_a, sigma_b)``: a landmark's factor is their
+    robust standard deviation. Where a landmark has fewer than
+    ``min_pairs`` residuals, it takes the factor of all landmarks pooled;
+    where no camera pair shares a sample at all, 1.
+
+    Examples
+    --------
+    >>> from calib import look_at_camera, project
+    >>> cams = [look_at_camera(n, position_m=p, target_m=(0, 0, 1), image_size=(1000, 800), focal_px=2000.0)
+    ...         for n, p in (("A", (20, 0, 2)), ("B", (0, 20, 2)))]
+    >>> rng = np.random.default_rng(1)
+    >>> X = rng.uniform(-0.5, 0.5, (400, 2, 3)) + [0, 0, 1]
+    >>> xy = np.stack([project(X, c) for c in cams]) + rng.normal(0, 1.0, (2, 400, 2, 2))  # 1 px per axis
+    >>> f = sigma_factors(xy, np.full((2, 400, 2), 3), np.full((2, 400, 2), 0.1), cams)  # claimed 0.1 px
+    >>> bool(np.all(np.abs(f - 10.0) < 1.5))  # the claim is ten times too small (400 residuals each: ~5 % error)
+    True
+    """
+    xy, st = check_tracks(xy_px, status, cameras)
+    sig = np.broadcast_to(np.asarray(sigma_px, dtype=float), st.shape)
+    C, T, K = st.shape
+    z_all, z_by_k = [], [[] for _ in range(K)]
+    for a, b in itertools.combinations(range(C), 2):
+        d = _residuals(xy, st, cameras, a, b)
+        ok = np.isfinite(d)
+        if not ok.any():
+            continue
+        expect = np.hypot(sig[a], sig[b])
+        good = ok & np.isfinite(expect) & (expect > 0)
+        z = np.where(good, (d - np.median(d[ok])) / np.where(good, expect, 1.0), np.nan)
+        for k in range(K):
+            zk = z[:, k][np.isfinite(z[:, k])]
+            z_by_k[k].extend(zk.tolist())
+            z_all.extend(zk.tolist())
+    if not z_all:
+        return np.ones(K)
+    pooled = _MAD_SD * float(np.median(np.abs(np.asarray(z_all))))
+    out = np.full(K, pooled)
+    for k in range(K):
+        if len(z_by_k[k]) >= min_pairs:
+            out[k] = _MAD_SD * float(np.median(np.abs(np.asarray(z_by_k[k]))))
+    return np.where(out > 0, out, 1.0)
+
+
+def calibrate_sigma(xy_px, status, sigma_px, cameras, *, min_pairs: int = 20):
+    """``(sigma_px, factors)``: the samples' sigma scaled up per landmark by :func:`sigma_factors` (a new array).
+
+    ``factors`` are ``max(sigma_factors, 1)`` (the module docstring says
+    why never below 1). Only the tracker's own samples (``TRACKED``) are
+    scaled; the clicks keep theirs (a person's error is not the tracker's).
+    """
+    f = np.maximum(sigma_factors(xy_px, status, sigma_px, cameras, min_pairs=min_pairs), 1.0)
+    sig = np.array(sigma_px, dtype=float, copy=True)
+    tracked = np.asarray(status) == 3
+    scaled = sig * f[None, None, :]
+    return np.where(tracked, scaled, sig), f
