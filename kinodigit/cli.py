@@ -68,6 +68,26 @@ def _synth_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--drift", type=float, default=None, help="brightness drift over the trial (fraction)")
     g.add_argument("--bit-depth", type=int, choices=(8, 16), default=None, help="PNG bit depth")
     g.add_argument("--seed", type=int, default=None, help="random seed (texture, noise)")
+    g = p.add_argument_group("look of the footage (docs/synth-looks.md; each option after --look's fields)")
+    g.add_argument("--look", default=None, metavar="NAME",
+                   help="a named look: ring (default), disc, retro, dark, mixed, markerless, blur, jpeg, video, grain, "
+                        "lowcontrast, crowd, night, uneven, small, occlusion (vision.synth.LOOKS)")
+    g.add_argument("--marker-kind", default=None, help="ring (default), disc, retro or dark")
+    g.add_argument("--marker-radius-m", type=float, default=None, help="marker radius in m (default 0.04)")
+    g.add_argument("--vary-markers", action="store_const", const=True, default=None,
+                   help="a kind, size and contrast per landmark (from the seed)")
+    g.add_argument("--markerless", action="store_const", const=True, default=None,
+                   help="no markers: truth at the joint centres, visibility of each landmark's own surface")
+    g.add_argument("--clothing", default=None, help="plain (default), kit or light (textured clothing)")
+    g.add_argument("--background", default=None, help="today (default), crowd or dark")
+    g.add_argument("--lighting", type=float, default=None, help="uneven illumination: gain 1 +- lighting/2 over the image")
+    g.add_argument("--flicker", type=float, default=None, help="per-frame relative sigma of the gain")
+    g.add_argument("--exposure-s", type=float, default=None, help="shutter time in s: motion blur (default 0)")
+    g.add_argument("--jpeg-quality", type=int, default=None, help="JPEG round trip of every frame at this quality (0: none)")
+    g.add_argument("--codec", default=None, help="write a video per camera: MJPG, FFV1 or mp4v (default: PNG frames)")
+    g.add_argument("--grain", type=float, default=None, help="film grain: relative sigma (default 0)")
+    g.add_argument("--contrast", type=float, default=None, help="scale of the image about mid-grey (default 1)")
+    g.add_argument("--limb-girth", type=float, default=None, help="factor on every segment's radius (default 1)")
 
 
 def _synth_settings(args):
@@ -80,11 +100,29 @@ def _synth_settings(args):
         "k1": args.k1, "k2": args.k2, "p1": args.p1, "p2": args.p2,
         "fps": args.fps, "duration_s": args.duration_s, "noise_sigma": args.noise, "blur_sigma_px": args.blur_px,
         "brightness_drift": args.drift, "bit_depth": args.bit_depth, "seed": args.seed,
+        "marker_kind": args.marker_kind, "marker_radius_m": args.marker_radius_m,
+        "marker_kinds_vary": args.vary_markers, "markers": False if args.markerless else None,
+        "clothing": args.clothing, "background": args.background, "lighting": args.lighting,
+        "flicker": args.flicker, "exposure_s": args.exposure_s, "jpeg_quality": args.jpeg_quality,
+        "codec": args.codec, "grain": args.grain, "contrast": args.contrast, "limb_girth": args.limb_girth,
     }
     options = {k: v for k, v in options.items() if v is not None}
     if args.command == "demo" and args.cameras is None and args.angle_deg is None:
         options.update(DEMO_CAMERAS)
-    return synth_settings_from_options(options)
+    return synth_settings_from_options(options, look=args.look)
+
+
+def _click_sigma(text: str):
+    """An argparse type: a click error in px (>= 0), or ``"operator"``."""
+    if text == "operator":
+        return text
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a sigma in px or 'operator', got {text!r}") from None
+    if not v >= 0:
+        raise argparse.ArgumentTypeError(f"expected a sigma >= 0 px, got {v}")
+    return v
 
 
 def count_argument(low: int):
@@ -223,7 +261,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("out", type=Path, nargs="?", default=Path("kinodigit-demo"),
                    help="trial folder to create (default ./kinodigit-demo; an earlier demo there is replaced)")
-    p.add_argument("--click-sigma-px", type=float, default=0.5, help="simulated click error per axis (px)")
+    p.add_argument("--click-sigma-px", type=_click_sigma, default=None, metavar="PX",
+                   help="simulated click error per axis in px (default 0.5, markerless 1), or 'operator': the "
+                        "paper's 2 mm operator error on the digitizer (kinodigit.bench.operator_sigma_px)")
     p.add_argument("--review-rounds", type=int, default=2,
                    help="rounds in which the simulated operator re-clicks landmarks lost while in view (default 2)")
     _synth_arguments(p)
@@ -281,8 +321,12 @@ def main(argv=None) -> int:
         elif args.command == "demo":
             from .demo import run_demo
 
-            demo = run_demo(args.out, synth_settings=synth, run_settings=settings,
-                            click_sigma_px=args.click_sigma_px,
+            sigma = args.click_sigma_px
+            if sigma == "operator":
+                from .bench import operator_sigma_px
+
+                sigma = operator_sigma_px(synth.image_size[0])
+            demo = run_demo(args.out, synth_settings=synth, run_settings=settings, click_sigma_px=sigma,
                             review_rounds=args.review_rounds, progress=progress)
             progress.close()
             print(f"demo trial: {demo.folder}")

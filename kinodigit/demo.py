@@ -1,7 +1,9 @@
 """``kinodigit demo``: render a synthetic trial, seed it like an operator, run it, measure it.
 
 The simulated operator clicks each landmark once per camera (truth plus
-0.5 px noise at its first visible frame), lets the tracker run, then, like a
+0.5 px noise at its first visible frame; 1 px in a markerless trial, where a
+person judges where a joint centre is: :func:`click_sigma_for`), lets the
+tracker run, then, like a
 person stepping through the flagged gaps, clicks again where a landmark in
 view has no sample the tracker vouches for (lost or flagged), and re-runs. The table reports the errors of the
 last run and how many clicks it took, against the number a fully manual
@@ -24,7 +26,27 @@ from .settings import RunSettings
 from .synthtrial import make_synthetic_trial
 from .trial import Seed, read_trial, write_seeds
 
-__all__ = ["DemoResult", "operator_reclicks", "run_demo", "simulated_clicks"]
+__all__ = ["DemoResult", "MARKER_CLICK_SIGMA_PX", "FEATURE_CLICK_SIGMA_PX", "click_sigma_for", "operator_reclicks",
+           "run_demo", "simulated_clicks"]
+
+#: Per-axis error of a simulated click on a marker's centre (px).
+MARKER_CLICK_SIGMA_PX = 0.5
+#: Per-axis error of a simulated click on a joint centre without a marker (px): a person judging it.
+FEATURE_CLICK_SIGMA_PX = 1.0
+
+
+def click_sigma_for(synth_settings=None) -> float:
+    """The simulated operator's click error for a synthetic trial: 0.5 px on markers, 1 px markerless.
+
+    Examples
+    --------
+    >>> from vision.synth import look_settings
+    >>> click_sigma_for(), click_sigma_for(look_settings("markerless"))
+    (0.5, 1.0)
+    """
+    if synth_settings is not None and not synth_settings.markers:
+        return FEATURE_CLICK_SIGMA_PX
+    return MARKER_CLICK_SIGMA_PX
 
 
 def simulated_clicks(points2d_px, visible, *, click_sigma_px: float = 0.5, seed: int = 0) -> list[Seed]:
@@ -137,8 +159,9 @@ class DemoResult:
     full_manual_clicks: int
 
 
-def run_demo(out, *, synth_settings=None, run_settings: RunSettings | None = None, click_sigma_px: float = 0.5,
-             review_rounds: int = 2, seed: int = 0, progress=None) -> DemoResult:
+def run_demo(out, *, synth_settings=None, run_settings: RunSettings | None = None,
+             click_sigma_px: float | None = None, review_rounds: int = 2, seed: int = 0,
+             progress=None) -> DemoResult:
     """Render a default trial into ``out``, seed it with simulated clicks, run it and measure its errors.
 
     Parameters
@@ -148,8 +171,9 @@ def run_demo(out, *, synth_settings=None, run_settings: RunSettings | None = Non
         trial (which is replaced).
     synth_settings : vision.synth.SynthSettings, optional
     run_settings : RunSettings, optional
-    click_sigma_px : float, px
-        Click error of the simulated operator (per axis).
+    click_sigma_px : float, px, optional
+        Click error of the simulated operator (per axis); default
+        :func:`click_sigma_for` the trial (0.5 px, or 1 px markerless).
     review_rounds : int
         After the first run, how many times the simulated operator clicks
         the landmarks the tracker lost while in view
@@ -172,6 +196,8 @@ def run_demo(out, *, synth_settings=None, run_settings: RunSettings | None = Non
     spec = read_trial(folder)
     if isinstance(review_rounds, bool) or not isinstance(review_rounds, int) or review_rounds < 0:
         raise ValueError(f"review_rounds: expected a whole number >= 0, got {review_rounds!r}")
+    if click_sigma_px is None:
+        click_sigma_px = click_sigma_for(synth_settings)
     seeds = simulated_clicks(truth.points2d_px, truth.visible, click_sigma_px=click_sigma_px, seed=seed)
     clicks = [len(seeds)]
     for round_ in range(review_rounds + 1):

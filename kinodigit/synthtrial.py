@@ -14,31 +14,44 @@ from pathlib import Path
 
 from calib import write_calibration
 from kinematics import MODEL_LANDMARKS, BodyModel
-from vision.synth import SynthSettings, render_synthetic_trial
+from vision.synth import LOOKS, SynthSettings, render_synthetic_trial
 
 from .trial import CameraSource, TrialError, TrialSpec, write_trial
 
 __all__ = ["make_synthetic_trial", "read_landmark_names", "synth_settings_from_options"]
 
 
-def synth_settings_from_options(options: dict) -> SynthSettings:
+def synth_settings_from_options(options: dict, *, look: str | None = None) -> SynthSettings:
     """A :class:`vision.synth.SynthSettings` with the given fields changed from the defaults.
+
+    Parameters
+    ----------
+    options : dict
+        Field name -> value.
+    look : str, optional
+        A named look (``vision.synth.LOOKS``) whose fields are set first;
+        ``options`` change them further.
 
     Raises
     ------
     ValueError
-        For an unknown option or a bad value (the message names it).
+        For an unknown option or look, or a bad value (the message names it).
 
     Examples
     --------
     >>> synth_settings_from_options({"n_cameras": 3}).n_cameras
     3
+    >>> s = synth_settings_from_options({"exposure_s": 0.002}, look="blur")
+    >>> s.exposure_s, synth_settings_from_options({}, look="markerless").markers
+    (0.002, False)
     """
     fields = {f.name for f in dataclasses.fields(SynthSettings)}
     unknown = sorted(set(options) - fields)
     if unknown:
         raise ValueError(f"unknown synthetic-trial options {', '.join(unknown)} (expected some of {', '.join(sorted(fields))})")
-    return SynthSettings(**options)
+    if look is not None and look not in LOOKS:
+        raise ValueError(f"look: expected one of {', '.join(LOOKS)}, got {look!r}")
+    return SynthSettings(**{**(LOOKS[look] if look is not None else {}), **options})
 
 
 MARKER_FILE = ".kinodigit-synthetic"

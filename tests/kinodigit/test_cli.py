@@ -163,6 +163,31 @@ def test_bad_option_exits_2(tmp_path, capsys):
     assert not (tmp_path / "t").exists()
 
 
+def test_synth_looks_are_a_thin_mapping(tmp_path, capsys):
+    code, out, err = run_cli(["synth", str(tmp_path / "t"), "--look", "markerless", "--image-size", "64", "48",
+                              "--duration-s", "0.02", "--codec", "FFV1", "--grain", "0.05"], capsys)
+    assert code == 0, err
+    with np.load(tmp_path / "t" / "truth" / "truth.npz", allow_pickle=False) as z:
+        assert z["kind"].tolist() == ["feature"] * 23
+    assert (tmp_path / "t" / "frames" / "A.avi").is_file() and "frames/A.avi" in (tmp_path / "t" / "trial.toml").read_text()
+    code, out, err = run_cli(["synth", str(tmp_path / "b"), "--look", "blur", "--exposure-s", "0.002", "--marker-kind",
+                              "disc", "--vary-markers", "--background", "crowd", "--limb-girth", "1.2", "--image-size",
+                              "64", "48", "--duration-s", "0.02"], capsys)
+    assert code == 0, err
+    s = json.loads((tmp_path / "b" / "truth" / "settings.json").read_text())
+    assert (s["exposure_s"], s["marker_kind"], s["marker_kinds_vary"], s["background"], s["limb_girth"]) == (
+        0.002, "disc", True, "crowd", 1.2)
+    from kinodigit.cli import build_parser
+
+    assert build_parser().parse_args(["demo", "--click-sigma-px", "operator"]).click_sigma_px == "operator"
+    for bad, name in ((["--look", "sepia"], "look"), (["--marker-kind", "square"], "marker_kind"),
+                      (["--jpeg-quality", "101"], "jpeg_quality")):
+        with pytest.raises(SystemExit) as info:
+            main(["synth", str(tmp_path / "u"), *bad])
+        assert info.value.code == 2 and name in capsys.readouterr().err
+    assert not (tmp_path / "u").exists()
+
+
 def test_synth_replaces_only_its_own_trials(small_trial, capsys):
     code, out, err = run_cli(["synth", str(small_trial), "--image-size", "64", "48", "--duration-s", "0.02"], capsys)
     assert code == 2 and "--replace" in err  # refused without --replace, and says how

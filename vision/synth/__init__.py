@@ -15,6 +15,17 @@ per module:
 * :mod:`.trial` -- :func:`render_synthetic_trial` writes a trial folder
   (frames, calibration images, ground truth) and returns a :class:`SynthTrial`.
 
+The looks of the footage (``docs/synth-looks.md``), each a group of
+:class:`SynthSettings` fields whose defaults are the look above:
+
+* :mod:`.looks` -- :data:`LOOKS`, the named matrix of looks;
+* :mod:`.markers` -- marker kinds (ring, disc, retro, dark) and per-landmark styles;
+* :mod:`.clothing` -- the athlete's kit, textured in the segments' own frames;
+* :mod:`.backdrops` -- the venue: stands full of spectators, a dark hall;
+* :mod:`.motionblur` -- the exposure time: sub-frames of the real motion;
+* :mod:`.film` -- uneven lighting, flicker, contrast, grain;
+* :mod:`.compression` -- JPEG round trip and video files per camera.
+
 Examples
 --------
 >>> s = SynthSettings(image_size=(160, 120))
@@ -26,6 +37,7 @@ Examples
 ((120, 160), 'uint8', (23,))
 """
 
+from .backdrops import BACKGROUNDS, dress_background
 from .background import RIM_WIDTH_M, render_background
 from .body import (
     BODY_HEIGHT_M,
@@ -40,17 +52,31 @@ from .body import (
     foot_support,
 )
 from .checkerboard import board_corners_m, checkerboard_poses, render_checkerboard, render_checkerboards
+from .clothing import CLOTHING, clothing_albedo
+from .compression import VIDEO_CODECS, VideoWriter, jpeg_roundtrip
+from .film import GRAIN_SIGMA_PX, MID_GREY, add_grain, apply_contrast, illumination
+from .looks import LOOKS, look_settings
 from .markers import (
     MARKER_BRIGHT,
+    MARKER_DARK,
+    MARKER_DISC,
     MARKER_INNER_FRACTION,
+    MARKER_KINDS,
+    MARKER_RETRO,
     MARKER_RING,
+    RETRO_BLOOM,
+    RETRO_BLOOM_SIGMA,
+    MarkerStyle,
     disk_coverage,
     draw_marker,
     draw_markers,
+    marker_styles,
 )
+from .motionblur import MAX_SUBFRAMES, SUBFRAME_STEP_PX, exposure_times_s, subframe_positions
 from .render import (
     VISIBLE_EXPOSURE,
     draw_body,
+    feature_exposure,
     finish_image,
     frame_gain,
     marker_exposure,
@@ -66,7 +92,7 @@ from .scene import (
     control_points_m,
     frame_times_s,
 )
-from .segments import SEGMENTS, Segment, segment_endpoints
+from .segments import SEGMENTS, Segment, body_segments, segment_endpoints
 from .trial import FRAME_NAME_FORMAT, SynthTrial, render_synthetic_trial, simulated_calibration_clicks
 
 __all__ = [
@@ -78,6 +104,7 @@ __all__ = [
     "SEGMENT_LENGTHS_M",
     "Segment",
     "SEGMENTS",
+    "body_segments",
     "segment_endpoints",
     "body_positions",
     "body_velocities",
@@ -103,6 +130,7 @@ __all__ = [
     "draw_body",
     "VISIBLE_EXPOSURE",
     "marker_exposure",
+    "feature_exposure",
     "marker_radii_px",
     "finish_image",
     "frame_gain",
@@ -118,4 +146,31 @@ __all__ = [
     "render_synthetic_trial",
     "simulated_calibration_clicks",
     "FRAME_NAME_FORMAT",
+    # looks
+    "LOOKS",
+    "look_settings",
+    "MARKER_KINDS",
+    "MARKER_DISC",
+    "MARKER_DARK",
+    "MARKER_RETRO",
+    "RETRO_BLOOM",
+    "RETRO_BLOOM_SIGMA",
+    "MarkerStyle",
+    "marker_styles",
+    "CLOTHING",
+    "clothing_albedo",
+    "BACKGROUNDS",
+    "dress_background",
+    "MAX_SUBFRAMES",
+    "SUBFRAME_STEP_PX",
+    "exposure_times_s",
+    "subframe_positions",
+    "MID_GREY",
+    "GRAIN_SIGMA_PX",
+    "illumination",
+    "apply_contrast",
+    "add_grain",
+    "VIDEO_CODECS",
+    "VideoWriter",
+    "jpeg_roundtrip",
 ]

@@ -10,7 +10,9 @@ local image frequency, which the Jacobian of the pixel-to-surface map gives,
 so that nothing aliases even at grazing angles. The ground is concrete inside
 the throwing circle (2.135 m inner diameter), whose rim is a 5 cm white band;
 these edges and the horizon are anti-aliased with a box filter of their local
-pixel scale. Grey levels are floats of the 8-bit scale.
+pixel scale. Grey levels are floats of the 8-bit scale. ``settings.background``
+turns the venue into stands full of spectators or a dark hall
+(:func:`~vision.synth.dress_background`).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import numpy as np
 
 from calib import Camera, check_camera, pixel_rays
 
+from .backdrops import dress_background
 from .body import CIRCLE_RADIUS_M
 from .scene import SynthSettings, check_settings
 
@@ -106,7 +109,7 @@ def render_background(camera: Camera, settings: SynthSettings) -> np.ndarray:
     settings : SynthSettings
         ``seed`` sets the texture (the same in every camera: it is painted on
         the world) and ``distance_m`` the backdrop (a cylinder of radius
-        ``max(150 m, 3 distance_m)``).
+        ``max(150 m, 3 distance_m)``); ``background`` the venue.
 
     Returns
     -------
@@ -153,5 +156,8 @@ def render_background(camera: Camera, settings: SynthSettings) -> np.ndarray:
     Jb = _jacobian(phi, pz)
     on_ground = np.where(finite, _edge(rho_f, radius, rgx, rgy), 0.0)
     back = 125.0 + _sinusoids(phi, pz, Jb, backdrop_p, on_ground < 1.0) - 8.0 * np.tanh(pz / 5.0)
+    footprint = np.maximum(np.hypot(radius * Jb[0], Jb[2]), np.hypot(radius * Jb[1], Jb[3]))
+    ground, back = dress_background(settings.background, ground, back, -radius * phi, pz, footprint,
+                                    seed=settings.seed)
     out = on_ground * ground + (1 - on_ground) * back
     return np.clip(out, 0.0, 255.0).astype(np.float32)

@@ -15,13 +15,25 @@ A marker is a camera-facing disk of radius ``fx * marker_radius_m / depth``
 centred exactly on the true distorted projection of its point
 (``calib.project``), not the image of a sphere (a projected sphere's image is
 not centred on the projection of its centre).
+
+Kinds (:data:`MARKER_KINDS`, each point-symmetric about the centre, so the
+centroid property holds for all): ``"ring"`` (above), ``"disc"`` (a solid
+disk of :data:`MARKER_DISC`), ``"dark"`` (a solid disk of
+:data:`MARKER_DARK`, for light clothing) and ``"retro"`` (a saturated disk
+of :data:`MARKER_RETRO` plus a bloom: a Gaussian glow of peak
+:data:`RETRO_BLOOM` grey levels and sigma ``RETRO_BLOOM_SIGMA * r + 0.8``
+px, integrated exactly over each pixel and scaled by the share of the dot
+that shows). A marker of contrast ``c < 1`` is drawn with opacity ``c``.
+:func:`marker_styles` draws a kind, size and contrast per landmark.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
+from scipy.special import erf
 
 from calib import Camera, check_camera, project
 
@@ -29,6 +41,14 @@ __all__ = [
     "MARKER_BRIGHT",
     "MARKER_RING",
     "MARKER_INNER_FRACTION",
+    "MARKER_KINDS",
+    "MARKER_DISC",
+    "MARKER_DARK",
+    "MARKER_RETRO",
+    "RETRO_BLOOM",
+    "RETRO_BLOOM_SIGMA",
+    "MarkerStyle",
+    "marker_styles",
     "disk_coverage",
     "draw_marker",
     "draw_markers",
@@ -42,6 +62,93 @@ MARKER_RING = 25.0
 MARKER_INNER_FRACTION = 0.55
 #: Nearest depth in front of a camera at which a point is drawn, m.
 NEAR_M = 0.05
+#: The kinds of marker (``SynthSettings.marker_kind``).
+MARKER_KINDS = ("ring", "disc", "retro", "dark")
+#: Grey level of a solid bright disc marker.
+MARKER_DISC = 235.0
+#: Grey level of a dark disc marker.
+MARKER_DARK = 30.0
+#: Grey level of a retro-reflective dot (saturated; the bloom adds to it).
+MARKER_RETRO = 255.0
+#: Peak grey levels the bloom of a fully visible retro dot adds at its centre.
+RETRO_BLOOM = 80.0
+#: Sigma of the bloom as a multiple of the dot's radius (plus 0.8 px).
+RETRO_BLOOM_SIGMA = 1.2
+_KIND_GREY = {"disc": MARKER_DISC, "dark": MARKER_DARK, "retro": MARKER_RETRO}
+_STREAM_STYLES = 6
+_VARY_RADIUS = (0.6, 1.5)
+_VARY_RETRO_RADIUS = (0.3, 0.5)
+_VARY_CONTRAST = (0.45, 1.0)
+
+
+@dataclass(frozen=True)
+class MarkerStyle:
+    """How one landmark's marker looks.
+
+    Parameters
+    ----------
+    kind : str
+        One of :data:`MARKER_KINDS`.
+    radius_factor : float
+        Factor on ``marker_radius_m``.
+    contrast : float
+        Opacity of the marker over what is behind it, in ``(0, 1]``.
+    """
+
+    kind: str = "ring"
+    radius_factor: float = 1.0
+    contrast: float = 1.0
+
+    def __post_init__(self):
+        if self.kind not in MARKER_KINDS:
+            raise ValueError(f"kind: expected one of {', '.join(MARKER_KINDS)}, got {self.kind!r}")
+        if not (math.isfinite(self.radius_factor) and self.radius_factor > 0):
+            raise ValueError(f"radius_factor: expected a positive factor, got {self.radius_factor!r}")
+        if not 0.0 < self.contrast <= 1.0:
+            raise ValueError(f"contrast: expected an opacity in (0, 1], got {self.contrast!r}")
+
+
+def marker_styles(n: int, *, kind: str = "ring", vary: bool = False, seed: int = 0) -> tuple[MarkerStyle, ...]:
+    """The style of each of ``n`` landmarks' markers.
+
+    Parameters
+    ----------
+    n : int
+        Number of landmarks.
+    kind : str
+        The kind of every marker when ``vary`` is False.
+    vary : bool
+        Draw a kind (uniformly among :data:`MARKER_KINDS`), a radius factor
+        (log-uniform in [0.6, 1.5]; [0.3, 0.5] for retro dots, which are
+        small) and a contrast (uniform in [0.45, 1]) per landmark.
+    seed : int
+        Seed of the ``np.random.default_rng`` stream the variation is drawn from.
+
+    Returns
+    -------
+    tuple of MarkerStyle
+
+    Examples
+    --------
+    >>> marker_styles(2, kind="disc")
+    (MarkerStyle(kind='disc', radius_factor=1.0, contrast=1.0), MarkerStyle(kind='disc', radius_factor=1.0, contrast=1.0))
+    >>> len({s.kind for s in marker_styles(23, vary=True)}) > 1
+    True
+    """
+    if kind not in MARKER_KINDS:
+        raise ValueError(f"kind: expected one of {', '.join(MARKER_KINDS)}, got {kind!r}")
+    if not vary:
+        return (MarkerStyle(kind),) * int(n)
+    rng = np.random.default_rng([int(seed), _STREAM_STYLES])
+    kinds = rng.integers(0, len(MARKER_KINDS), int(n))
+    size = rng.uniform(0.0, 1.0, int(n))
+    contrast = rng.uniform(*_VARY_CONTRAST, int(n))
+    out = []
+    for k, u, c in zip(kinds, size, contrast, strict=True):
+        low, high = _VARY_RETRO_RADIUS if MARKER_KINDS[k] == "retro" else _VARY_RADIUS
+        factor = math.exp(math.log(low) + u * (math.log(high) - math.log(low)))
+        out.append(MarkerStyle(MARKER_KINDS[k], factor, float(c)))
+    return tuple(out)
 
 
 def check_image(image, camera: Camera, name: str = "image") -> np.ndarray:
@@ -168,23 +275,51 @@ def draw_marker(image, center_px, radius_px: float, *, mask=None) -> np.ndarray:
     return out
 
 
-def marker_into(out, q, r_o: float, size, mask=None, occ=None):
-    """Draw a marker into ``out`` in place; return its outer coverage in its window."""
+def marker_into(out, q, r_o: float, size, mask=None, occ=None, style: MarkerStyle | None = None):
+    """Draw a marker into ``out`` in place; return its outer coverage in its window.
+
+    ``style`` (default: a ring of contrast 1) sets the kind and the
+    contrast; its ``radius_factor`` is the caller's to apply to ``r_o``.
+    """
     win = pixel_window(q[0], q[1], r_o + 1.0, size)
     x0, y0, nx, ny = win
     if nx <= 0 or ny <= 0 or not r_o > 0:
         return np.zeros((max(ny, 0), max(nx, 0)))
+    kind, c = ("ring", 1.0) if style is None else (style.kind, style.contrast)
     cov_o = disk_coverage(q, r_o, win)
-    cov_i = disk_coverage(q, MARKER_INNER_FRACTION * r_o, win)
     show = np.ones_like(cov_o)
     if mask is not None:
         show = np.asarray(mask, dtype=float)[y0 : y0 + ny, x0 : x0 + nx]
     if occ is not None:
         show = show * (1.0 - occ)
     box = out[y0 : y0 + ny, x0 : x0 + nx]
-    value = MARKER_RING * cov_o + (MARKER_BRIGHT - MARKER_RING) * cov_i
-    box[...] = box * (1.0 - cov_o * show) + value * show
+    if kind == "ring":
+        cov_i = disk_coverage(q, MARKER_INNER_FRACTION * r_o, win)
+        value = MARKER_RING * cov_o + (MARKER_BRIGHT - MARKER_RING) * cov_i
+    else:
+        value = _KIND_GREY[kind] * cov_o
+    box[...] = box * (1.0 - c * cov_o * show) + c * value * show
+    if kind == "retro":
+        share = float((cov_o * show).sum()) / (math.pi * r_o * r_o)
+        _bloom_into(out, q, RETRO_BLOOM_SIGMA * r_o + 0.8, c * share * RETRO_BLOOM, size)
     return cov_o
+
+
+def _bloom_into(out, q, sigma_px: float, peak: float, size) -> None:
+    """Add a Gaussian glow of ``peak`` grey levels at ``q``, integrated exactly over each pixel."""
+    if not peak > 0:
+        return
+    x0, y0, nx, ny = pixel_window(q[0], q[1], 3.5 * sigma_px, size)
+    if nx <= 0 or ny <= 0:
+        return
+    s = math.sqrt(2.0) * sigma_px
+
+    def cells(start, count, centre):
+        edges = erf((start - 0.5 + np.arange(count + 1) - centre) / s)
+        return 0.5 * np.diff(edges)
+
+    gx, gy = cells(x0, nx, q[0]), cells(y0, ny, q[1])
+    out[y0 : y0 + ny, x0 : x0 + nx] += (peak * 2.0 * math.pi * sigma_px**2) * (gy[:, None] * gx[None, :])
 
 
 def draw_markers(image, points_m, camera: Camera, *, marker_radius_m: float) -> np.ndarray:

@@ -40,7 +40,11 @@ import numpy as np
 
 from calib import Camera, look_at_camera
 
+from .backdrops import BACKGROUNDS
 from .body import CIRCLE_RADIUS_M, DEFAULT_DURATION_S
+from .clothing import CLOTHING
+from .compression import VIDEO_CODECS
+from .markers import MARKER_KINDS
 
 __all__ = [
     "SynthSettings",
@@ -112,8 +116,8 @@ class SynthSettings:
         Duration of the athlete's turn (the motion is time-scaled to it; its
         path does not change).
     marker_radius_m : float, m, default 0.04
-        Radius of each landmark's marker (a bright disk inside a dark ring),
-        about 10 px with the defaults.
+        Radius of each landmark's marker (a bright disk inside a dark ring,
+        or of ``marker_kind``), about 10 px with the defaults.
     limb_girth : float, default 1
         Factor on the radius of every body segment (:data:`SEGMENTS`), in
         [0.25, 4]: above 1 the limbs and trunk hide markers more often and
@@ -141,6 +145,62 @@ class SynthSettings:
         Clicks on the throwing circle's rim per camera (evenly spaced around
         it from a random start; those outside the image are dropped), in
         ``[5, 360]``.
+
+    The fields below set the *look* of the footage (``docs/synth-looks.md``;
+    named sets of them: :data:`~vision.synth.LOOKS`); their defaults are
+    the look above, exactly.
+
+    marker_kind : str, default "ring"
+        The landmarks' markers (:data:`~vision.synth.MARKER_KINDS`):
+        ``"ring"`` a bright disk in a dark ring; ``"disc"`` a solid bright
+        disk; ``"retro"`` a saturated retro-reflective dot with a bloom
+        around it (give it a small ``marker_radius_m``, e.g. 0.0125 m);
+        ``"dark"`` a dark disk (for light clothing).
+    marker_kinds_vary : bool, default False
+        Markers that differ per landmark: kind, radius (x 0.6 to 1.5; retro
+        dots x 0.3 to 0.5) and contrast (0.45 to 1) drawn per landmark from
+        ``seed`` (:func:`~vision.synth.marker_styles`).
+    markers : bool, default True
+        False for a markerless trial: no markers at all; the truth is at the
+        same joint centres and anatomical points, and a landmark's
+        visibility is that of its own segments' surface around it
+        (:func:`~vision.synth.feature_exposure`). Wear ``clothing`` then.
+    clothing : str, default "plain"
+        ``"plain"``: uniform grey capsules; ``"kit"``: shirt with stripes,
+        seams, folds and a bib number, shorts, skin, hair, socks and shoes,
+        textures fixed in each segment's own frame so that they move with
+        it; ``"light"``: the kit in white (:data:`~vision.synth.CLOTHING`).
+    background : str, default "today"
+        ``"today"``; ``"crowd"``: stands full of spectators, advertising
+        boards and marker-like bright blobs; ``"dark"``: a dark hall or a
+        night meeting (:data:`~vision.synth.BACKGROUNDS`).
+    lighting : float, default 0
+        Uneven illumination: a ramp across the image in a random direction
+        and a broad pool of light, the gain ranging over about
+        ``1 +- lighting / 2`` (per camera, from ``seed``), in ``[0, 0.9]``.
+    flicker : float, default 0
+        Relative standard deviation of a random per-frame gain (lights,
+        auto-exposure), on top of ``brightness_drift``, in ``[0, 0.2]``.
+    exposure_s : float, s, default 0
+        Shutter time: > 0 integrates the real motion over
+        ``[t - exposure_s / 2, t + exposure_s / 2]`` (sub-frames at most
+        1 px apart, 2 to 32), so fast segments blur; 0 a still at ``t``.
+        At most ``1 / fps``.
+    jpeg_quality : int, default 0
+        0: lossless frames; 1 to 100: every frame (and calibration image)
+        is encoded to JPEG at this quality and decoded before it is
+        written. 8-bit only.
+    codec : str, default ""
+        "": a folder of PNG frames per camera; ``"MJPG"``, ``"FFV1"``
+        (``frames/<camera>.avi``) or ``"mp4v"`` (``frames/<camera>.mp4``): a
+        video file per camera (:data:`~vision.synth.VIDEO_CODECS`). 8-bit
+        only.
+    grain : float, default 0
+        Film grain: relative standard deviation of a multiplicative,
+        spatially correlated (Gaussian, sigma 0.8 px) noise, in ``[0, 0.5]``.
+    contrast : float, default 1
+        Scale of the image around mid-grey (128 of 255) before blur and
+        noise: below 1 a flat, hazy picture; in ``[0.1, 2]``.
     """
 
     n_cameras: int = 2
@@ -170,6 +230,18 @@ class SynthSettings:
     camera_names: tuple[str, ...] = ()
     click_sigma_px: float = 0.5
     rim_clicks: int = 20
+    marker_kind: str = "ring"
+    marker_kinds_vary: bool = False
+    markers: bool = True
+    clothing: str = "plain"
+    background: str = "today"
+    lighting: float = 0.0
+    flicker: float = 0.0
+    exposure_s: float = 0.0
+    jpeg_quality: int = 0
+    codec: str = ""
+    grain: float = 0.0
+    contrast: float = 1.0
 
     def __post_init__(self):
         n = _integer(self.n_cameras, "n_cameras")
@@ -291,6 +363,7 @@ class SynthSettings:
             raise ValueError(f"rim_clicks: expected 5 to 360 clicks, got {rim}")
         object.__setattr__(self, "rim_clicks", rim)
         self._check_distortion()
+        self._check_look()
 
     # -- derived values --------------------------------------------------------
     @property
@@ -321,6 +394,31 @@ class SynthSettings:
     def replace(self, **changes) -> SynthSettings:
         """A copy with some fields changed (``dataclasses.replace``)."""
         return dataclasses.replace(self, **changes)
+
+    def _check_look(self) -> None:
+        for name, vocabulary in (("marker_kind", MARKER_KINDS), ("clothing", CLOTHING),
+                                 ("background", BACKGROUNDS), ("codec", ("",) + tuple(VIDEO_CODECS))):
+            value = getattr(self, name)
+            if not isinstance(value, str) or value not in vocabulary:
+                raise ValueError(f"{name}: expected one of {', '.join(map(repr, vocabulary))}, got {value!r}")
+        for name in ("marker_kinds_vary", "markers"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise TypeError(f"{name}: expected True or False, got {getattr(self, name)!r}")
+            object.__setattr__(self, name, bool(getattr(self, name)))
+        for name, low, high in (("lighting", 0.0, 0.9), ("flicker", 0.0, 0.2), ("grain", 0.0, 0.5),
+                                ("contrast", 0.1, 2.0), ("exposure_s", 0.0, 1.0 / self.fps)):
+            value = _number(getattr(self, name), name)
+            if not low <= value <= high:
+                raise ValueError(f"{name}: expected a value in [{low:g}, {high:g}], got {value:g}")
+            object.__setattr__(self, name, value)
+        quality = _integer(self.jpeg_quality, "jpeg_quality")
+        if not 0 <= quality <= 100:
+            raise ValueError(f"jpeg_quality: expected 0 (lossless) or a quality in [1, 100], got {quality}")
+        object.__setattr__(self, "jpeg_quality", quality)
+        if self.bit_depth != 8 and (quality or self.codec):
+            raise ValueError(f"jpeg_quality, codec: JPEG and video frames are 8-bit (bit_depth = {self.bit_depth})")
+        if not self.markers and (self.marker_kinds_vary or self.marker_kind != "ring"):
+            raise ValueError("marker_kind, marker_kinds_vary: a markerless trial (markers = False) has no markers")
 
     def _check_distortion(self) -> None:
         if not self.dist:

@@ -4,12 +4,14 @@
 writes, under ``out_dir``::
 
     frames/<camera>/frame_00000.png ...     8- or 16-bit grey PNG, 0-based frame numbers
+                                            (frames/<camera>.avi or .mp4 with settings.codec)
     calibration_images/<camera>.png         the control points as markers (no athlete)
     truth/truth.npz                         the ground truth as arrays (keys below)
     truth/points3d.csv                      frame,time_s,landmark,x_m,...,az_m_s2
     truth/points2d.csv                      camera,frame,landmark,x_px,y_px,visible,exposure
     truth/control_points.csv                point,x_m,y_m,z_m
     truth/control_clicks.csv                camera,point,x_px,y_px   (true projections)
+    truth/settings.json                     the SynthSettings rendered (every field, JSON)
     control_points.csv                      point,x_m,y_m,z_m        (the trial's calibration input)
     control_clicks.csv                      camera,point,x_px,y_px   (simulated clicks: truth + noise)
     circle_clicks.csv                       camera,x_px,y_px         (simulated clicks on the rim)
@@ -24,7 +26,10 @@ are dropped).
 ``velocities_m_s (T,K,3)``, ``accelerations_m_s2 (T,K,3)``, ``points2d_px
 (C,T,K,2)`` (true distorted projections), ``visible (C,T,K)`` bool,
 ``exposure (C,T,K)`` (share of each marker that shows), ``marker_radius_px
-(C,T,K)``, ``landmarks (K,)``, ``cameras (C,)``, ``control_points_m
+(C,T,K)`` (times each marker's radius factor; the disk looked at for a
+feature), ``landmarks (K,)``, ``kind (K,)`` (``"marker"``, or
+``"feature"`` in a markerless trial), ``marker_kind (K,)`` (each marker's
+kind, ``"none"`` for a feature), ``cameras (C,)``, ``control_points_m
 (P,3)``, ``control_points_px (C,P,2)``, ``control_point_names (P,)``,
 ``image_size (2,)`` and ``fps`` (scalar); strings are unicode arrays, so
 ``np.load(..., allow_pickle=False)`` reads it.
@@ -36,7 +41,9 @@ frame folders). Every file is written atomically (``calib.atomic_write_*``).
 
 from __future__ import annotations
 
+import dataclasses
 import io
+import json
 import logging
 import re
 from dataclasses import dataclass
@@ -57,6 +64,8 @@ from calib import (
 
 from .background import render_background
 from .body import LANDMARKS, body_motion
+from .compression import VIDEO_CODECS, VideoWriter
+from .markers import marker_styles
 from .render import VISIBLE_EXPOSURE, marker_radii_px, render_calibration_image, render_frame
 from .scene import (
     SynthSettings,
@@ -97,6 +106,8 @@ class SynthTrial:
     frame_dirs : tuple of str
         Each camera's frame folder, relative to ``out_dir`` (POSIX), e.g.
         ``"frames/A"``; frame ``i`` is ``FRAME_NAME_FORMAT.format(i)`` in it.
+        With ``settings.codec``, each camera's video file instead (e.g.
+        ``"frames/A.avi"``).
     calibration_images : tuple of str
         Each camera's calibration image, relative to ``out_dir``.
     truth_dir : str
@@ -128,7 +139,9 @@ class SynthTrial:
         return tuple(c.name for c in self.cameras)
 
     def frame_path(self, camera: int, frame: int) -> Path:
-        """Absolute path of frame ``frame`` (0-based) of camera number ``camera``."""
+        """Absolute path of frame ``frame`` (0-based) of camera number ``camera``; a ValueError for a video trial."""
+        if self.settings.codec:
+            raise ValueError(f"camera: the frames of camera {camera} are a video file, {self.frame_dirs[camera]}")
         return self.out_dir / self.frame_dirs[camera] / FRAME_NAME_FORMAT.format(frame)
 
 
@@ -272,9 +285,10 @@ def render_synthetic_trial(out_dir, settings: SynthSettings | None = None, *, pr
     s = settings
     cameras = build_cameras(s)
     names = tuple(c.name for c in cameras)
-    frame_dirs = tuple(f"frames/{n}" for n in names)
+    video = VIDEO_CODECS.get(s.codec)
+    frame_dirs = tuple(f"frames/{n}{video or ''}" for n in names)
     cal_images = tuple(f"calibration_images/{n}.png" for n in names)
-    for d in frame_dirs + ("calibration_images", "truth"):
+    for d in (("frames",) if video else frame_dirs) + ("calibration_images", "truth"):
         (out / d).mkdir(parents=True, exist_ok=True)
     _log.info("rendering a synthetic trial: %d cameras, %d frames, into %s", len(cameras), s.n_frames, out)
 
@@ -297,15 +311,26 @@ def render_synthetic_trial(out_dir, settings: SynthSettings | None = None, *, pr
                 "camera %s: %d control points project outside the image", cam.name, int(outside.sum())
             )
     exposure = np.zeros((C, T, K))
-    for f in range(T):
-        for c, cam in enumerate(cameras):
-            img, exposure[c, f] = render_frame(
-                pos[f], cam, s, background=backgrounds[c], frame_index=f, camera_index=c
-            )
-            atomic_write_bytes(out / frame_dirs[c] / FRAME_NAME_FORMAT.format(f), _png(img))
-        if progress is not None:
-            progress(f + 1)
-    for d in frame_dirs:
+    writers = [VideoWriter(out / d, s.codec, s.fps, s.image_size) for d in frame_dirs] if video else []
+    try:
+        for f in range(T):
+            for c, cam in enumerate(cameras):
+                img, exposure[c, f] = render_frame(
+                    pos[f], cam, s, background=backgrounds[c], frame_index=f, camera_index=c
+                )
+                if video:
+                    writers[c].write(img)
+                else:
+                    atomic_write_bytes(out / frame_dirs[c] / FRAME_NAME_FORMAT.format(f), _png(img))
+            if progress is not None:
+                progress(f + 1)
+    except BaseException:
+        for writer in writers:
+            writer.abort()
+        raise
+    for writer in writers:
+        writer.close()
+    for d in () if video else frame_dirs:
         for path in (out / d).iterdir():
             m = _FRAME_NAME_RE.match(path.name)
             if m and int(m.group(1)) >= T:
@@ -314,7 +339,11 @@ def render_synthetic_trial(out_dir, settings: SynthSettings | None = None, *, pr
     exposure = np.nan_to_num(exposure, nan=0.0)
     visible = exposure >= VISIBLE_EXPOSURE
     pts2d = np.stack([project(pos, cam) for cam in cameras])
-    radii = np.stack([marker_radii_px(pos, cam, marker_radius_m=s.marker_radius_m) for cam in cameras])
+    styles = marker_styles(K, kind=s.marker_kind, vary=s.marker_kinds_vary, seed=s.seed)
+    factors = np.array([v.radius_factor for v in styles])
+    radii = np.stack([marker_radii_px(pos, cam, marker_radius_m=s.marker_radius_m) for cam in cameras]) * factors
+    kind = np.array(["marker" if s.markers else "feature"] * K)
+    marker_kind = np.array([v.kind if s.markers else "none" for v in styles])
 
     buf = io.BytesIO()
     np.savez(
@@ -328,6 +357,8 @@ def render_synthetic_trial(out_dir, settings: SynthSettings | None = None, *, pr
         exposure=exposure,
         marker_radius_px=radii,
         landmarks=np.array(landmarks),
+        kind=kind,
+        marker_kind=marker_kind,
         cameras=np.array(names),
         control_points_m=cp,
         control_points_px=cp_px,
@@ -337,6 +368,7 @@ def render_synthetic_trial(out_dir, settings: SynthSettings | None = None, *, pr
     )
     atomic_write_bytes(out / "truth" / "truth.npz", buf.getvalue())
     csvs = _truth_csvs(names, landmarks, t, pos, vel, acc, pts2d, visible, exposure, cp_names, cp, cp_px)
+    csvs["settings.json"] = json.dumps(dataclasses.asdict(s), indent=1, sort_keys=True) + "\n"
     for fname, text in csvs.items():
         atomic_write_text(out / "truth" / fname, text)
     truth_files = ("truth/truth.npz",) + tuple(f"truth/{n}" for n in csvs)
