@@ -63,6 +63,9 @@ def illumination(settings: SynthSettings, camera_index: int, *, frame_index: int
     ((48, 64), True)
     """
     s = check_settings(settings)
+    for name, value in (("camera_index", camera_index), ("frame_index", 0 if frame_index is None else frame_index)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+            raise ValueError(f"{name}: expected a non-negative int, got {value!r}")
     gain = 1.0
     if s.flicker > 0 and frame_index is not None:
         rng = np.random.default_rng([s.seed, _STREAM_FLICKER, int(camera_index), int(frame_index)])

@@ -137,6 +137,9 @@ def marker_styles(n: int, *, kind: str = "ring", vary: bool = False, seed: int =
     """
     if kind not in MARKER_KINDS:
         raise ValueError(f"kind: expected one of {', '.join(MARKER_KINDS)}, got {kind!r}")
+    for name, value in (("n", n), ("seed", seed)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+            raise ValueError(f"{name}: expected a non-negative int, got {value!r}")
     if not vary:
         return (MarkerStyle(kind),) * int(n)
     rng = np.random.default_rng([int(seed), _STREAM_STYLES])

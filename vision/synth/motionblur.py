@@ -81,6 +81,8 @@ def subframe_positions(positions_m, camera: Camera, settings: SynthSettings, *, 
     s = check_settings(settings)
     camera = check_camera(camera)
     x = np.asarray(positions_m, dtype=float)
+    if x.ndim != 2 or x.shape[1] != 3:
+        raise ValueError(f"positions_m: expected shape (K, 3) (one frame), got {x.shape}")
     if s.exposure_s == 0:
         return x[None]
     t = float(time_s)
