@@ -495,3 +495,17 @@ def test_small_athlete_and_heavier_occlusion():
         return np.mean([marker_exposure(xf, cam, marker_radius_m=0.04, segments=segs) >= VISIBLE_EXPOSURE
                         for cam in build_cameras(settings) for xf in x])
     assert visible(occlusion) < visible(s) - 0.05
+
+
+@pytest.mark.parametrize("call, match", [
+    (lambda: illumination(SynthSettings(), -1), "camera_index"),
+    (lambda: illumination(SynthSettings(), 0, frame_index=1.5), "frame_index"),
+    (lambda: illumination(SynthSettings(), True), "camera_index"),
+    (lambda: marker_styles(-2), "n"),
+    (lambda: marker_styles(3, seed=-1), "seed"),
+    (lambda: subframe_positions(np.zeros((2, 5, 3)), build_cameras(SynthSettings())[0], SynthSettings(),
+                                time_s=0.0), "positions_m"),
+])
+def test_look_helpers_reject_bad_input(call, match):
+    with pytest.raises(ValueError, match=match):
+        call()
