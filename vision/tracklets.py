@@ -136,14 +136,13 @@ def detect_markers(image, template, *, min_score: float = 0.75, min_separation_p
     local_max = s >= cv2.dilate(s, np.ones((size, size), np.uint8))
     rows, cols = np.nonzero(local_max & (s >= min_score))
     order = np.argsort(-s[rows, cols], kind="stable")
-    return _keep([smap.match((int(i), int(j))) for i, j in zip(rows[order], cols[order])], min_separation_px)
-
-
-def _keep(matches, min_separation_px: float) -> np.ndarray:
-    """(N, 4) rows of the found matches, highest score first, none within ``min_separation_px`` of a higher one."""
-    rows = np.array([(m.xy_px[0], m.xy_px[1], m.score, m.sigma_px) for m in matches if m.found],
-                    dtype=float).reshape(-1, 4)
-    return _keep_rows(rows, min_separation_px)
+    rows, cols = rows[order], cols[order]
+    # each peak's sub-pixel fit and sigma, all at once: a local maximum is the best of its 3x3 square
+    xy, score, sigma = match_near(img, tpl, np.c_[smap.origin_xy_px[0] + cols, smap.origin_xy_px[1] + rows],
+                                  radius_px=1)
+    ok = np.flatnonzero(np.isfinite(xy[:, 0]))
+    ok = ok[np.argsort(-score[ok], kind="stable")]
+    return _keep_rows(np.c_[xy[ok], score[ok], sigma[ok]], min_separation_px)
 
 
 def _keep_rows(rows: np.ndarray, min_separation_px: float) -> np.ndarray:

@@ -350,3 +350,33 @@ def test_name_tracklets_refutes_a_tracklet_named_by_a_wrong_run_and_doubts_the_r
     # landmark 0 elsewhere: it is not named 0, and the run that named it is doubted
     assert labels[0][1] != 0 and counts["refuted"] >= 1
     assert doubted[0, 10:30, 0].all() and doubted.sum() == 20
+
+
+def test_detect_markers_small_template_matches_one_peak_fit_at_a_time():
+    # a small template (below the coarse-to-fine size) is searched at full size and every peak fitted at once:
+    # the result must be what fitting each peak of the score map on its own gives (ScoreMap.match)
+    from vision import correlation_map
+
+    rng = np.random.default_rng(11)
+    yy, xx = np.mgrid[0:120, 0:160]
+    truth = rng.uniform(12, 108, size=(30, 2)) * (1.4, 1.0)
+    truth = truth[[all(np.hypot(*(truth[:i] - p).T) > 9) for i, p in enumerate(truth)]]
+    img = sum(np.exp(-((xx - x) ** 2 + (yy - y) ** 2) / 3.0) for x, y in truth)
+    img = (img + rng.normal(0, 0.02, img.shape)).astype(np.float32)
+    tpl = np.exp(-((xx[:7, :7] - 3) ** 2 + (yy[:7, :7] - 3) ** 2) / 3.0).astype(np.float32)
+    got = detect_markers(img, tpl, min_score=0.8, min_separation_px=3)
+    smap = correlation_map(img, tpl, centre_xy_px=(79.5, 59.5), search_radius_px=80)
+    s = smap.scores
+    ref = []
+    for i, j in zip(*np.nonzero(s >= 0.8)):
+        nb = s[max(i - 3, 0):i + 4, max(j - 3, 0):j + 4]
+        if s[i, j] >= nb.max():
+            m = smap.match((int(i), int(j)))
+            if m.found:
+                ref.append((*m.xy_px, m.score, m.sigma_px))
+    ref = np.array(sorted(ref, key=lambda r: -r[2]))
+    assert len(got) == len(truth) and len(ref) >= len(got)
+    for row in got:  # each detection is the one-at-a-time fit of its peak: same arithmetic, float32 map
+        d = np.hypot(*(ref[:, :2] - row[:2]).T)
+        assert d.min() < 1e-3
+        assert_allclose(row[2:], ref[np.argmin(d), 2:], rtol=1e-3, atol=1e-4)
