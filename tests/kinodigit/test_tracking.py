@@ -100,3 +100,31 @@ def test_tracklet_completion_adds_samples_on_the_right_markers(small_trial):
     # every filled sample is on its own marker: well under the 2 px of a gross error (issue 3); the
     # synthetic markers are centred to ~0.1 px (benchmarks/results/tracking.md)
     assert np.nanmax(err[filled]) < 2.0 and np.sqrt(np.nanmean(err[filled] ** 2)) < 0.3
+
+
+def test_finished_result_is_loaded_whole_and_remade_when_an_input_changes(small_trial, monkeypatch):
+    """kinodigit run after kinodigit track loads the finished tracks (completion included) instead of redoing them."""
+    import vision.multiview.tracking as tracking
+
+    inputs = load_trial_inputs(small_trial)
+    a = track_inputs(inputs, settings=RunSettings(), workers=1)
+    final = small_trial / "out" / ".tracking" / "trial.npz"
+    assert final.is_file() and "loaded" not in a.timings_s
+
+    def no_work(*args, **kwargs):
+        raise AssertionError("the finished result should have been loaded")
+
+    monkeypatch.setattr(tracking, "_track_trial", no_work)
+    b = track_inputs(load_trial_inputs(small_trial), settings=RunSettings(), workers=1)
+    assert "loaded" in b.timings_s
+    for name in ("xy_px", "score", "sigma_px", "status", "fb_gap_px", "flagged"):
+        assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=name != "status" and name != "flagged"), name
+    assert b.agreement == a.agreement and b.rounds == a.rounds and b.skipped == a.skipped
+    assert (a.sigma_factors is None) == (b.sigma_factors is None)
+    assert [sum(len(v) for v in d.values()) for d in b.anchors] == [sum(len(v) for v in d.values()) for d in a.anchors]
+    # another setting is another result: tracked again (here: refused by the patched function)
+    other = settings_from_dict({"tracking": {"rounds": 1}})
+    import pytest
+
+    with pytest.raises(AssertionError, match="should have been loaded"):
+        track_inputs(load_trial_inputs(small_trial), settings=other, workers=1)

@@ -36,6 +36,10 @@ the camera's key frames, the tracker settings and the frame files' sizes
 and times), and the joint tracker's as ``out/.tracking/joint.npz`` (keyed
 by the frames, seeds, both trackers' settings and the rigid pairs): an
 interrupted run started again loads what is done and goes on from there.
+The finished result (after the cross-checks and the tracklet completion)
+is saved as ``out/.tracking/trial.npz``, keyed by everything it depends on
+(frames, cameras, seeds, settings, rigid pairs, fps): ``kinodigit run``
+after ``kinodigit track`` loads it instead of completing the tracks again.
 """
 
 from __future__ import annotations
@@ -48,7 +52,7 @@ import logging
 import math
 import os
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -65,7 +69,7 @@ from .completion import complete_tracks
 from .crosscheck import MultiviewSettings, verify_runs
 from .joint import JointSettings, track_joint
 from .naming import TrackletSettings
-from .residuals import calibrate_sigma, camera_agreement
+from .residuals import PairAgreement, calibrate_sigma, camera_agreement
 from .workers import process_pool
 
 __all__ = ["JOINT_METHODS", "TrackingSettings", "TrialTracks", "run_joint", "track_trial", "track_summary"]
@@ -140,6 +144,44 @@ def _load(path: Path, key: str) -> TrackResult | None:
             return TrackResult(z["xy_px"], z["score"], z["sigma_px"], z["status"].astype(np.int8), z["fb_gap_px"],
                                tuple(str(s) for s in z["skipped"]))
     except (OSError, ValueError, KeyError):
+        return None
+
+
+def _trial_key(frames_paths, cameras, seeds, n_landmarks, ts: TrackingSettings, rigid, fps) -> str:
+    blob = json.dumps({"frames": [_fingerprint(p) for p in frames_paths], "cameras": [asdict(c) for c in cameras],
+                       "seeds": [{str(k): sorted(v) for k, v in sc.items()} for sc in seeds],
+                       "n_landmarks": n_landmarks, "settings": asdict(ts), "rigid": rigid, "fps": fps},
+                      sort_keys=True, default=str)
+    return hashlib.sha256(blob.encode()).hexdigest()
+
+
+def _save_trial(path: Path, key: str, tt: TrialTracks) -> None:
+    meta = {"anchors": [{str(k): [list(map(float, a)) for a in v] for k, v in d.items()} for d in tt.anchors],
+            "skipped": list(tt.skipped), "rounds": tt.rounds, "timings_s": tt.timings_s,
+            "agreement": [asdict(p) for p in tt.agreement]}
+    buf = io.BytesIO()
+    arrays = dict(xy_px=tt.xy_px, score=tt.score, sigma_px=tt.sigma_px, status=tt.status, fb_gap_px=tt.fb_gap_px,
+                  flagged=tt.flagged)
+    if tt.sigma_factors is not None:
+        arrays["sigma_factors"] = tt.sigma_factors
+    np.savez(buf, key=np.array(key), meta=np.array(json.dumps(meta)), **arrays)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def _load_trial(path: Path, key: str) -> TrialTracks | None:
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            if str(z["key"]) != key:
+                return None
+            meta = json.loads(str(z["meta"]))
+            anchors = tuple({int(k): [(int(a[0]), *a[1:-1], int(a[-1])) if len(a) > 3 else tuple(a) for a in v]
+                             for k, v in d.items()} for d in meta["anchors"])
+            return TrialTracks(z["xy_px"], z["score"], z["sigma_px"], z["status"].astype(np.int8), z["fb_gap_px"],
+                               z["flagged"].astype(bool), anchors, tuple(meta["skipped"]), int(meta["rounds"]),
+                               dict(meta["timings_s"]), tuple(PairAgreement(**p) for p in meta["agreement"]),
+                               z["sigma_factors"] if "sigma_factors" in z.files else None)
+    except (OSError, ValueError, KeyError, TypeError):
         return None
 
 
@@ -258,10 +300,27 @@ def track_trial(frames_paths, cameras, seeds, *, n_landmarks: int, out_dir, fps:
         raise TypeError(f"settings: expected a TrackingSettings, got {type(ts).__name__}")
     if isinstance(fps, bool) or not isinstance(fps, int | float) or not (math.isfinite(fps) and fps > 0):
         raise ValueError(f"fps: expected a positive number of frames per second, got {fps!r}")
+    if len(frames_paths) != len(cameras) or len(seeds) != len(cameras):
+        raise ValueError(f"frames_paths, seeds: expected one per camera ({len(cameras)}), got {len(frames_paths)} "
+                         f"and {len(seeds)}")
+    final = Path(out_dir) / ".tracking" / "trial.npz"
+    key = _trial_key(frames_paths, cameras, seeds, n_landmarks, ts, rigid, fps)
+    t0 = time.perf_counter()
+    done = _load_trial(final, key) if resume else None
+    if done is not None:
+        logger.info("tracking: loaded the finished result %s", final)
+        return replace(done, timings_s={**done.timings_s, "loaded": time.perf_counter() - t0})
+    tracks = _track_trial(frames_paths, cameras, seeds, n_landmarks=n_landmarks, out_dir=out_dir, fps=fps, ts=ts,
+                          rigid=rigid, workers=workers, resume=resume, keep_cache=keep_cache, progress=progress)
+    _save_trial(final, key, tracks)
+    return tracks
+
+
+def _track_trial(frames_paths, cameras, seeds, *, n_landmarks, out_dir, fps, ts: TrackingSettings, rigid, workers,
+                 resume, keep_cache, progress) -> TrialTracks:
+    """:func:`track_trial` itself, its inputs checked, no finished result loaded."""
     s, mv, rounds, method, tracklets = ts.template, ts.multiview, ts.rounds, ts.method, ts.tracklets
     C = len(cameras)
-    if len(frames_paths) != C or len(seeds) != C:
-        raise ValueError(f"frames_paths, seeds: expected one per camera ({C}), got {len(frames_paths)} and {len(seeds)}")
     if method == "joint" and C < 2:
         raise ValueError(f"method: 'joint' needs two or more calibrated cameras, got {C}")
     if method == "joint" or (method == "auto" and C >= 3):
