@@ -198,15 +198,27 @@ def _pair_rms(ta: Tracklet, tb: Tracklet, na, nb, cam_a: Camera, cam_b: Camera, 
     """(RMS reprojection error px, first, last common frame) of two tracklets as one marker, or None.
 
     Linear two-view triangulation in normalised coordinates ``na, nb``
-    (:func:`_normalised`); the errors are scaled to pixels by the focal
-    lengths (the lens distortion's local scale is ignored: a check, not a
-    measurement).
+    (:func:`_normalised`, :func:`_frame_errors`).
     """
     lo, hi = max(ta.frames[0], tb.frames[0]), min(ta.frames[-1], tb.frames[-1])
     if hi - lo + 1 < min_common:
         return None
     a = na[lo - ta.frames[0]: hi - ta.frames[0] + 1]
     b = nb[lo - tb.frames[0]: hi - tb.frames[0] + 1]
+    e = _frame_errors(a, b, cam_a, cam_b)
+    if not np.isfinite(e).all():
+        return None
+    return float(np.sqrt(np.mean(e**2))), int(lo), int(hi)
+
+
+def _frame_errors(a, b, cam_a: Camera, cam_b: Camera) -> np.ndarray:
+    """(n,) px: per frame, the larger reprojection error of the linear two-view triangulation of ``a``, ``b``.
+
+    ``a``, ``b``: (n, 2) normalised coordinates (:func:`_normalised`) of one
+    point per frame in each camera; the errors are scaled to pixels by the
+    focal lengths (the lens distortion's local scale is ignored: a check,
+    not a measurement). NaN where the point is at infinity.
+    """
     Pa, Pb = np.c_[cam_a.R, cam_a.t], np.c_[cam_b.R, cam_b.t]
     A = np.stack([a[:, :1] * Pa[2] - Pa[0], a[:, 1:] * Pa[2] - Pa[1],
                   b[:, :1] * Pb[2] - Pb[0], b[:, 1:] * Pb[2] - Pb[1]], axis=1)  # (n, 4, 4)
@@ -216,10 +228,35 @@ def _pair_rms(ta: Tracklet, tb: Tracklet, na, nb, cam_a: Camera, cam_b: Camera, 
         x = X @ P.T
         with np.errstate(divide="ignore", invalid="ignore"):
             err.append(f * np.hypot(x[:, 0] / x[:, 2] - q[:, 0], x[:, 1] / x[:, 2] - q[:, 1]))
-    e = np.maximum(*err)
-    if not np.isfinite(e).all():
-        return None
-    return float(np.sqrt(np.mean(e**2))), int(lo), int(hi)
+    return np.maximum(*err)
+
+
+def _candidates(tracks_a, tracks_b, norm_a, norm_b, cam_a: Camera, cam_b: Camera, min_common: int, limit_px: float):
+    """The tracklet pairs ``(a, b)`` of two cameras whose :func:`_pair_rms` can be below ``limit_px``.
+
+    All pairs are tested at once at the middle of their common frames: an
+    RMS over ``n`` frames is at least the error of any one frame over
+    ``sqrt(n)``, so a pair whose middle frame is off by ``limit_px *
+    sqrt(n)`` or more (or is not finite) cannot fit, and :func:`_pair_rms`
+    is not computed for it (in a cluttered scene almost every pair: the
+    result is the same as testing them all).
+    """
+    if not tracks_a or not tracks_b:
+        return []
+    fa = np.array([[t.frames[0], t.frames[-1]] for t in tracks_a])
+    fb = np.array([[t.frames[0], t.frames[-1]] for t in tracks_b])
+    lo = np.maximum(fa[:, None, 0], fb[None, :, 0])
+    hi = np.minimum(fa[:, None, 1], fb[None, :, 1])
+    ia, ib = np.nonzero(hi - lo + 1 >= min_common)
+    if ia.size == 0:
+        return []
+    lo, hi = lo[ia, ib], hi[ia, ib]
+    mid = (lo + hi) // 2
+    qa = np.array([norm_a[i][m - fa[i, 0]] for i, m in zip(ia, mid)])
+    qb = np.array([norm_b[j][m - fb[j, 0]] for j, m in zip(ib, mid)])
+    e = _frame_errors(qa, qb, cam_a, cam_b)
+    keep = np.isfinite(e) & (e < limit_px * np.sqrt(hi - lo + 1))
+    return list(zip(ia[keep].tolist(), ib[keep].tolist()))
 
 
 def _explained(pair, edge, rms_pair, fits, s: TrackletSettings) -> bool:
@@ -512,11 +549,12 @@ def name_tracklets(tracklets, cameras, xy_px, status, *, fps: float, rigid=None,
     norm = [[_normalised(tr, cameras[c]) for tr in tracklets[c]] for c in range(C)]
     for c, o in itertools.combinations(range(C), 2):
         fits = {}
-        for a, ta in enumerate(tracklets[c]):
-            for b, tb in enumerate(tracklets[o]):
-                r = _pair_rms(ta, tb, norm[c][a], norm[o][b], cameras[c], cameras[o], s.min_common_frames)
-                if r is not None and r[0] < s.rival_rms_px:
-                    fits[(a, b)] = r
+        for a, b in _candidates(tracklets[c], tracklets[o], norm[c], norm[o], cameras[c], cameras[o],
+                                s.min_common_frames, s.rival_rms_px):
+            r = _pair_rms(tracklets[c][a], tracklets[o][b], norm[c][a], norm[o][b], cameras[c], cameras[o],
+                          s.min_common_frames)
+            if r is not None and r[0] < s.rival_rms_px:
+                fits[(a, b)] = r
         for (a, b), (rms, lo, hi) in fits.items():
             if rms >= s.pair_rms_px:
                 continue

@@ -380,3 +380,42 @@ def test_detect_markers_small_template_matches_one_peak_fit_at_a_time():
         d = np.hypot(*(ref[:, :2] - row[:2]).T)
         assert d.min() < 1e-3
         assert_allclose(row[2:], ref[np.argmin(d), 2:], rtol=1e-3, atol=1e-4)
+
+
+def test_name_tracklets_pair_prefilter_gives_what_testing_every_pair_gives(monkeypatch):
+    # among 40 clutter tracklets per camera (random walks, some near the epipolar lines of the markers)
+    # the tracklets are named exactly as when every pair of tracklets is triangulated
+    import vision.multiview.naming as naming
+
+    rng = np.random.default_rng(21)
+    cams, xy = _views()
+    T, K = xy.shape[1:3]
+    status = np.full((2, T, K), int(Status.LOST), np.int8)
+    status[:, :10] = int(Status.TRACKED)
+    status[:, 0] = int(Status.SEEDED)
+    base = np.where((status != Status.LOST)[..., None], xy, np.nan)
+    trs = [[_tracklet(xy[c, :, k], 0, T) for k in range(K)] for c in range(2)]
+    for c in range(2):
+        for _ in range(40):
+            t0 = int(rng.integers(0, T - 8))
+            t1 = int(rng.integers(t0 + 6, T + 1))
+            start = xy[c, t0, rng.integers(K)] + rng.normal(0, 25, 2)  # near a marker: some fit, most do not
+            walk = start + np.cumsum(rng.normal(0, 1.0, (T, 2)), axis=0)
+            trs[c].append(_tracklet(walk, t0, t1))
+    kept = []
+    prefilter = naming._candidates
+    monkeypatch.setattr(naming, "_candidates", lambda *a: kept.append(prefilter(*a)) or kept[-1])
+    fast = name_tracklets(trs, cams, base, status, fps=100.0)
+    assert K <= len(kept[0]) < 0.2 * 43 * 43  # the prefilter leaves the few pairs that can fit
+    tested = []
+
+    def every_pair(ta, tb, *args):
+        pairs = [(a, b) for a in range(len(ta)) for b in range(len(tb))]
+        tested.append(len(pairs))
+        return pairs
+
+    monkeypatch.setattr(naming, "_candidates", every_pair)
+    slow = name_tracklets(trs, cams, base, status, fps=100.0)
+    assert tested == [43 * 43]
+    assert fast[0] == slow[0] and fast[1] == slow[1] and np.array_equal(fast[2], slow[2])
+    assert fast[0][0][:K] == [0, 1, 2] and fast[0][1][:K] == [0, 1, 2]
