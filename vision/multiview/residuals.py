@@ -66,9 +66,11 @@ class PairAgreement:
         sigmas allow.
     disagrees : bool
         The offset is significant (beyond three standard errors of the
-        median, ``1.2533 spread / sqrt(n)``) and larger than ``tolerance``
-        times the spread the sigmas allow: the calibration disagrees with
-        the footage between these cameras.
+        median, ``1.2533 spread / sqrt(n)``), larger than ``tolerance``
+        times the spread the sigmas allow, and larger than the residuals'
+        own spread: the calibration disagrees with the footage between
+        these cameras by more than the tracks scatter (an offset within the
+        scatter is the tracks' error, which ``calibrate_sigma`` answers).
     """
 
     a: int
@@ -141,7 +143,7 @@ def camera_agreement(xy_px, status, sigma_px, cameras, *, tolerance: float = 3.0
         expected = float(np.nanmedian(np.hypot(sig[a], sig[b])[ok]))
         significant = abs(med) > 3.0 * 1.2533 * spread / math.sqrt(n)
         out.append(PairAgreement(a, b, n, med, spread, expected,
-                                 bool(n >= 10 and significant and abs(med) > tolerance * max(expected, 1e-9))))
+                                 bool(n >= 10 and significant and abs(med) > max(tolerance * expected, spread, 1e-9))))
     return tuple(out)
 
 

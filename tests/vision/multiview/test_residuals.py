@@ -63,6 +63,12 @@ def test_a_camera_off_its_calibration_shows_as_a_constant_offset():
     assert bad[(0, 1)].disagrees and bad[(1, 2)].disagrees and not bad[(0, 2)].disagrees
     assert 4.0 < abs(bad[(0, 1)].offset_px) < 8.5  # the part of 8 px across the epipolar lines
     assert bad[(0, 1)].spread_px < 1.0  # the noise, not the offset
+    # tracks that scatter more than the offset (features: 2 px) are the tracks' error, not the calibration's,
+    # even though the tracker's own sigma (0.05 px) is far smaller than both
+    xy2, st2 = _scene(noise_px=(2.0, 2.0, 2.0))
+    xy2[1, ..., 1] += 1.0
+    noisy = {(p.a, p.b): p for p in camera_agreement(xy2, st2, np.full(st2.shape, 0.05), CAMS)}
+    assert noisy[(0, 1)].spread_px > abs(noisy[(0, 1)].offset_px) and not noisy[(0, 1)].disagrees
 
 
 def test_the_cross_check_allows_for_the_offset_it_measured():
