@@ -30,7 +30,10 @@ from .camera import (
 )
 from .circle import (
     CIRCLE_DIAMETERS_M,
+    CIRCLE_EDGE,
     CirclePose,
+    RigCircle,
+    circle_in_rig,
     circle_pose,
     circle_pose_candidates,
     ground_length_m,
@@ -56,11 +59,12 @@ from .dlt import (
     dlt_project,
     dlt_to_convention,
 )
-from .epipolar import distance_to_curve, epipolar_curve
+from .epipolar import PairResiduals, distance_to_curve, epipolar_curve, epipolar_residuals, fundamental_matrix
 from .ellipse import Ellipse, ellipse_conic, ellipse_points, fit_ellipse
 from .geometry import intersect_rays, ray_bundle, ray_gap, triangulate_linear
 from .fileio import atomic_write_bytes, atomic_write_lines, atomic_write_text
 from .interchange import (
+    anipose_length_unit,
     read_anipose_calibration,
     read_dlt_coefficients,
     read_opencv_yaml,
@@ -68,16 +72,26 @@ from .interchange import (
     write_dlt_coefficients,
     write_opencv_yaml,
 )
+from .boards import (
+    BoardSpec,
+    BoardView,
+    board_views_array,
+    charuco_board,
+    checkerboard_object_points,
+    detect_board,
+    detect_charuco,
+    detect_checkerboard,
+    parse_board_spec,
+)
 from .lens import (
+    DISTORTION_MODELS,
     LensCalibration,
     Undistorter,
     calibrate_lens,
     calibrate_lens_from_images,
-    checkerboard_object_points,
-    detect_charuco,
-    detect_checkerboard,
     intrinsics_from_lens,
     make_undistorter,
+    read_board_images,
 )
 from .paper_errors import (
     AXIS_WARNING_DEG,
@@ -91,6 +105,11 @@ from .paper_errors import (
     tilt_scale_error,
 )
 from .pnp import calibrate_pnp, leave_one_out
+from .rig_board import BoardRig, SpacingCheck, board_spacing_check, calibrate_board_rig
+from .rig_bundle import FIXED_LENS, LensModel, RigAdjustment, adjust_rig
+from .rig_refine import PoseRefinement, hold_gauge, refine_rig_poses
+from .wand import WandRig, calibrate_wand
+from .world_frame import floor_frame, similarity_transform, transform_rig
 from .provenance import CLICKED, VOUCHED, Status, combine_status, status_from_names, status_names, vouched
 from .rim_edges import RimEdges, find_rim_edges
 
@@ -105,6 +124,9 @@ __all__ = [
     "pixel_rays",
     "epipolar_curve",
     "distance_to_curve",
+    "fundamental_matrix",
+    "PairResiduals",
+    "epipolar_residuals",
     "look_at_camera",
     "camera_to_dlt",
     "camera_from_dlt",
@@ -153,24 +175,36 @@ __all__ = [
     "CircleRig",
     "circle_rig",
     "CIRCLE_DIAMETERS_M",
+    "CIRCLE_EDGE",
     "CirclePose",
+    "RigCircle",
+    "circle_in_rig",
     "circle_pose",
     "circle_pose_candidates",
     "ground_length_m",
     "ground_tilt_deg",
     "read_dlt_coefficients",
     "write_dlt_coefficients",
+    "anipose_length_unit",
     "read_anipose_calibration",
     "write_anipose_calibration",
     "read_opencv_yaml",
     "write_opencv_yaml",
-    "LensCalibration",
-    "Undistorter",
+    "BoardSpec",
+    "BoardView",
+    "parse_board_spec",
+    "board_views_array",
+    "charuco_board",
+    "detect_board",
     "detect_checkerboard",
     "detect_charuco",
     "checkerboard_object_points",
+    "DISTORTION_MODELS",
+    "LensCalibration",
+    "Undistorter",
     "calibrate_lens",
     "calibrate_lens_from_images",
+    "read_board_images",
     "intrinsics_from_lens",
     "make_undistorter",
     "half_field_angle_deg",
@@ -182,6 +216,22 @@ __all__ = [
     "calibration_warnings",
     "AXIS_WARNING_DEG",
     "SCALE_WARNING",
+    "LensModel",
+    "FIXED_LENS",
+    "RigAdjustment",
+    "adjust_rig",
+    "BoardRig",
+    "SpacingCheck",
+    "calibrate_board_rig",
+    "board_spacing_check",
+    "WandRig",
+    "calibrate_wand",
+    "PoseRefinement",
+    "refine_rig_poses",
+    "hold_gauge",
+    "similarity_transform",
+    "transform_rig",
+    "floor_frame",
     "Status",
     "combine_status",
     "status_names",

@@ -162,8 +162,8 @@ def read_calibration(path) -> tuple[Camera, ...]:
     return tuple(cameras)
 
 
-def calibration_to_toml(cameras) -> str:
-    """The text of a ``calibration.toml`` for ``cameras`` (in their order)."""
+def calibration_to_toml(cameras, *, extra: dict | None = None) -> str:
+    """The text of a ``calibration.toml`` for ``cameras`` (in their order), with an optional ``[extra]`` table of notes."""
     cameras = tuple(cameras)
     if not cameras or not all(isinstance(c, Camera) for c in cameras):
         raise TypeError("cameras: expected a non-empty sequence of calib.Camera")
@@ -183,14 +183,19 @@ def calibration_to_toml(cameras) -> str:
             for c in cameras
         ],
     }
+    if extra:
+        if not isinstance(extra, dict):
+            raise TypeError(f"extra: expected a dict of notes, got {type(extra).__name__}")
+        doc["extra"] = extra
     return tomli_w.dumps(doc)
 
 
-def write_calibration(path, cameras) -> Path:
+def write_calibration(path, cameras, *, extra: dict | None = None) -> Path:
     """Write ``cameras`` to ``path`` as ``calibration.toml``, atomically.
 
     Floats are written with full precision, so a write and a read give back
-    equal cameras.
+    equal cameras. ``extra``: free notes for the ``[extra]`` table (TOML
+    values: numbers, strings, lists, tables), which the reader ignores.
 
     Examples
     --------
@@ -201,4 +206,4 @@ def write_calibration(path, cameras) -> Path:
     >>> read_calibration(p) == (cam,)
     True
     """
-    return atomic_write_text(path, calibration_to_toml(cameras))
+    return atomic_write_text(path, calibration_to_toml(cameras, extra=extra))

@@ -48,6 +48,9 @@ from .ellipse import Ellipse, fit_ellipse
 
 __all__ = [
     "CIRCLE_DIAMETERS_M",
+    "CIRCLE_EDGE",
+    "RigCircle",
+    "circle_in_rig",
     "CirclePose",
     "circle_pose",
     "circle_pose_candidates",
@@ -57,6 +60,9 @@ __all__ = [
 
 #: Inner diameters of throwing circles (World Athletics rules), m.
 CIRCLE_DIAMETERS_M = {"shot": 2.135, "hammer": 2.135, "discus": 2.5}
+#: Which edge of the painted (white) band the diameter refers to, for reports.
+CIRCLE_EDGE = ("the inner edge of the rim: the edge of the band nearest the centre (the rules' inner diameter); "
+               "clicks and the rim found in the image must be on that edge")
 
 
 @dataclass(frozen=True)
@@ -83,6 +89,13 @@ class CirclePose:
     branch : int
         Which closed-form solution this is (0 or 1, the order of
         :func:`circle_pose_candidates`).
+    scale_sigma : float
+        The fit's own expected relative error of the distance to the centre,
+        so of the scale (the covariance ``s^2 (J^T J)^-1`` of the polish, ``s^2``
+        from its residuals); NaN without the polish.
+    tilt_sigma_deg : float, deg
+        Likewise the expected error of the ground normal's direction (the RMS
+        of its two tilt angles).
     """
 
     camera: Camera
@@ -94,6 +107,8 @@ class CirclePose:
     hint_deviation_deg: np.ndarray
     alternative: Camera
     branch: int = 0
+    scale_sigma: float = math.nan
+    tilt_sigma_deg: float = math.nan
 
     @property
     def rms_px(self) -> float:
@@ -191,8 +206,28 @@ def _polish(rim_px, camera: Camera, n0, c0, radius_m):
     sol = least_squares(fun, p0, method="trf", jac_sparsity=J, x_scale="jac",
                         max_nfev=100 * len(p0))
     n, u, v, c = unpack(sol.x)
-    res = np.linalg.norm(fun(sol.x).reshape(-1, 2), axis=1)
-    return n, c, res
+    r = fun(sol.x)
+    res = np.linalg.norm(r.reshape(-1, 2), axis=1)
+    scale_sigma, tilt_sigma = _pose_sigmas(sol.jac, r, c, scale)
+    return n, c, res, scale_sigma, tilt_sigma
+
+
+def _pose_sigmas(jac, r: np.ndarray, c: np.ndarray, scale: float) -> tuple[float, float]:
+    """Relative distance and tilt (deg) sigmas of the polish from ``s^2 (J^T J)^-1``, ``s^2 = |r|^2 / dof``."""
+    J = jac.toarray() if hasattr(jac, "toarray") else np.asarray(jac)
+    dof = J.shape[0] - J.shape[1]
+    if dof <= 0:
+        return math.nan, math.nan
+    s2 = float(r @ r) / dof
+    try:
+        cov = s2 * np.linalg.inv(J.T @ J)
+    except np.linalg.LinAlgError:
+        return math.nan, math.nan
+    u = c / np.linalg.norm(c)
+    var_d = float(u @ cov[2:5, 2:5] @ u) * scale**2
+    scale_sigma = math.sqrt(max(var_d, 0.0)) / float(np.linalg.norm(c))
+    tilt = math.degrees(math.sqrt(max(float(cov[0, 0] + cov[1, 1]), 0.0)))
+    return scale_sigma, tilt
 
 
 def _world_camera(camera: Camera, n_cam, c_cam, x_dir_cam) -> Camera:
@@ -308,15 +343,17 @@ def circle_pose(
     best, other = order[0], order[1]
     n, c = cands[best]
     res = None
+    sigmas = (math.nan, math.nan)
     if refine:
-        n, c, res = _polish(rim, camera, n, c, radius)
+        n, c, res, *sigmas = _polish(rim, camera, n, c, radius)
     xd = None
     if x_dir is not None:
         xd = x_dir * ((n @ c) / (x_dir @ n)) - c
     cam = _world_camera(camera, n, c, xd)
     if res is None:
         res = _rim_distances(rim, cam, radius)
-    return CirclePose(cam, ellipse, res, float(diameter_m), n, c, dev[[best, other]], cams[other], int(best))
+    return CirclePose(cam, ellipse, res, float(diameter_m), n, c, dev[[best, other]], cams[other], int(best),
+                      float(sigmas[0]), float(sigmas[1]))
 
 
 def _rim_distances(rim_px, cam: Camera, radius_m: float) -> np.ndarray:
@@ -363,3 +400,146 @@ def ground_tilt_deg(camera: Camera, reference: Camera) -> float:
     a = check_camera(camera).R[:, 2]
     b = check_camera(reference, "reference").R[:, 2]
     return math.degrees(math.acos(float(np.clip(a @ b, -1.0, 1.0))))
+
+
+@dataclass(frozen=True)
+class RigCircle:
+    """The throwing circle in the frame of a calibrated rig.
+
+    Parameters
+    ----------
+    centre_m : (3,) float, m
+    normal : (3,) float
+        The circle plane's unit normal, on the cameras' side (up).
+    diameter_m : float, m
+        The diameter the rig measures (its scale against the circle's).
+    given_diameter_m : float, m
+    residuals_px : tuple of (M_c,) float, px
+        Each camera's rim points' distances from the projected circle (empty
+        for a camera without rim points).
+    """
+
+    centre_m: np.ndarray
+    normal: np.ndarray
+    diameter_m: float
+    given_diameter_m: float
+    residuals_px: tuple
+
+    @property
+    def scale_ratio(self) -> float:
+        """Rig diameter over the given diameter (1 when the rig's scale agrees with the circle's)."""
+        return self.diameter_m / self.given_diameter_m
+
+    def frame(self, x_direction) -> tuple[np.ndarray, np.ndarray]:
+        """``(R, t)`` of the circle's world frame, ``X_circle = R X + t``: origin at the centre, ``z`` up,
+        ``x`` along ``x_direction`` (a rig-frame vector, e.g. a camera's optical axis) projected on the plane."""
+        ez = self.normal
+        d = np.asarray(x_direction, float)
+        ex = d - (d @ ez) * ez
+        if np.linalg.norm(ex) < 1e-9:
+            raise CalibrationError("x_direction: vertical; the circle's azimuth is undetermined")
+        ex /= np.linalg.norm(ex)
+        R = np.vstack([ex, np.cross(ez, ex), ez])
+        return R, -R @ self.centre_m
+
+
+def circle_in_rig(rims_px, cameras, *, diameter_m: float = 2.135, fit_diameter: bool = True) -> RigCircle:
+    """Fit the throwing circle to rim points seen by the posed cameras of a rig.
+
+    The centre, the normal and (with ``fit_diameter``) the diameter are found
+    by least squares on every camera's rim points at once (one rim angle per
+    point), starting from :func:`circle_pose` of the first camera with rim
+    points. With the diameter fitted, :attr:`RigCircle.scale_ratio` checks the
+    rig's scale against the circle's.
+
+    Parameters
+    ----------
+    rims_px : sequence of (M_c, 2) float or None, px
+        Each camera's rim points (distorted pixels; None or empty: none).
+    cameras : sequence of Camera
+        The rig, posed.
+    diameter_m : float, m
+    fit_diameter : bool
+
+    Returns
+    -------
+    RigCircle
+
+    Raises
+    ------
+    CalibrationError
+        No camera with 5 or more rim points, or a rim that is not a circle's image.
+
+    Examples
+    --------
+    >>> from calib import look_at_camera
+    >>> cams = [look_at_camera(n, position_m=p, target_m=(0, 0, 0.5), image_size=(1024, 768), focal_px=1600)
+    ...         for n, p in (("A", (0, -9, 3)), ("B", (9, 0, 3)))]
+    >>> t = np.linspace(0, 2 * np.pi, 24, endpoint=False)
+    >>> rims = [project(np.c_[1.0675 * np.cos(t), 1.0675 * np.sin(t), 0 * t], c) for c in cams]
+    >>> rc = circle_in_rig(rims, cams, diameter_m=2.135)
+    >>> bool(np.allclose(rc.centre_m, 0, atol=1e-6)), bool(np.allclose(rc.normal, [0, 0, 1])), round(rc.scale_ratio, 6)
+    (True, True, 1.0)
+    """
+    cams = [check_camera(c, "cameras") for c in cameras]
+    rims = [np.zeros((0, 2)) if r is None else np.asarray(r, float).reshape(-1, 2) for r in rims_px]
+    if len(rims) != len(cams):
+        raise CalibrationError(f"rims_px: expected one rim (or None) per camera, {len(cams)}, got {len(rims)}")
+    radius0 = _check_diameter(diameter_m) / 2.0
+    first = next((c for c, r in enumerate(rims) if len(r) >= 5), None)
+    if first is None:
+        raise CalibrationError("rims_px: no camera has 5 or more rim points")
+    pose = circle_pose(rims[first], cams[first], diameter_m=diameter_m)
+    R, t = cams[first].R, cams[first].t
+    c0 = R.T @ (pose.center_cam_m - t)
+    n0 = R.T @ pose.normal_cam
+    u0, v0 = _basis(n0)
+    phis, which = [], []
+    for c, r in enumerate(rims):
+        if not len(r):
+            continue
+        rays = pixel_rays(r, cams[c])
+        o = cams[c].center_m
+        lam = ((c0 - o) @ n0) / (rays @ n0)
+        q = o + rays * lam[:, None] - c0
+        phis.append(np.arctan2(q @ v0, q @ u0))
+        which.append(c)
+    scale = float(np.linalg.norm(c0 - np.mean([cams[c].center_m for c in which], axis=0))) or 1.0
+    sizes = [len(rims[c]) for c in which]
+    n_pose = 6 if fit_diameter else 5
+
+    def unpack(p):
+        rot = Rotation.from_rotvec(p[0] * u0 + p[1] * v0)
+        radius = radius0 * p[5] if fit_diameter else radius0
+        return rot.apply(n0), rot.apply(u0), rot.apply(v0), c0 + p[2:5] * scale, radius
+
+    def fun(p):
+        n, u, v, c, radius = unpack(p)
+        out, k = [], n_pose
+        for cam_i, m in zip(which, sizes):
+            phi = p[k:k + m]
+            k += m
+            X = c + radius * (np.cos(phi)[:, None] * u + np.sin(phi)[:, None] * v)
+            out.append((project(X, cams[cam_i]) - rims[cam_i]).ravel())
+        return np.nan_to_num(np.concatenate(out), nan=1e4)
+
+    p0 = np.r_[0.0, 0.0, 0.0, 0.0, 0.0, [1.0] if fit_diameter else [], np.concatenate(phis)]
+    m = sum(sizes)
+    J = np.zeros((2 * m, n_pose + m), bool)
+    J[:, :n_pose] = True
+    J[np.arange(2 * m), n_pose + np.arange(2 * m) // 2] = True
+    sol = least_squares(fun, p0, method="trf", jac_sparsity=J, x_scale="jac", max_nfev=200)
+    n, u, v, c, radius = unpack(sol.x)
+    mean_centre = np.mean([cam.center_m for cam in cams], axis=0)
+    if n @ (mean_centre - c) < 0:
+        n = -n
+    err = np.linalg.norm(fun(sol.x).reshape(-1, 2), axis=1)
+    res, k = [], 0
+    for cam_i in range(len(cams)):
+        if cam_i in which:
+            mm = sizes[which.index(cam_i)]
+            res.append(err[k:k + mm])
+            k += mm
+        else:
+            res.append(np.zeros(0))
+    return RigCircle(c, n / np.linalg.norm(n), 2.0 * float(radius), float(diameter_m), tuple(res))

@@ -78,6 +78,11 @@ class CircleRig:
         branch.
     margin : float
         The second-best total score over the best (>> 1: a clear decision).
+    azimuth_sigma_deg : (C,) float, deg
+        The fit's own expected error of each camera's azimuth (NaN for the
+        first): ``2 s^2 / S''`` with ``S(theta)`` the sum of squared
+        reprojection errors of the common points and ``s^2 = S / (N - 1)``
+        (``4N`` coordinates, ``3N`` point coordinates and the angle fitted).
     """
 
     cameras: tuple[Camera, ...]
@@ -87,6 +92,7 @@ class CircleRig:
     branch_rms_px: np.ndarray
     hint_agrees: np.ndarray
     margin: float
+    azimuth_sigma_deg: np.ndarray | None = None
 
 
 def _turned(cam: Camera, theta: float) -> Camera:
@@ -120,6 +126,19 @@ def _score(ref: Camera, cam: Camera, xn: tuple, cap_px: float) -> float:
     e = np.concatenate(errs)
     e = np.where(np.isfinite(e), np.minimum(e, cap_px), cap_px)
     return float(np.sqrt(np.mean(e**2)))
+
+
+def _azimuth_sigma_deg(ref: Camera, cam: Camera, xn: tuple, cap_px: float, theta: float) -> float:
+    """Expected error of the azimuth from the curvature of the sum of squares at its minimum (deg)."""
+    n = len(xn[0])
+    if n < 2:
+        return math.nan
+    h = 1e-4
+    S = [2 * n * _score(ref, _turned(cam, theta + k * h), xn, cap_px) ** 2 for k in (-1, 0, 1)]
+    curv = (S[0] - 2 * S[1] + S[2]) / h**2
+    if not curv > 0:
+        return math.nan
+    return math.degrees(math.sqrt(2.0 * (S[1] / (n - 1)) / curv))
 
 
 def _best_azimuth(ref: Camera, cam: Camera, xn: tuple, cap_px: float):
@@ -229,5 +248,10 @@ def circle_rig(
                                for c in range(1, C)]
     margin = float(min(alts) / totals[b0]) if totals[b0] > 0 else math.inf
     chosen = tuple(poses[c][branches[c]] for c in range(C))
+    sig = [math.nan]
+    for c in range(1, C):
+        pts = common[[0, c]][:, shared[c - 1]]
+        xn = (_normalised(pts[0], intr[0]), _normalised(pts[1], intr[c]))
+        sig.append(_azimuth_sigma_deg(poses[0][b0].camera, poses[c][branches[c]].camera, xn, float(cap_px), az[c]))
     return CircleRig(cams, chosen, np.degrees(np.angle(np.exp(1j * az))), rms, table,
-                     np.array([hint[c] == branches[c] for c in range(C)]), margin)
+                     np.array([hint[c] == branches[c] for c in range(C)]), margin, np.array(sig))

@@ -1,4 +1,4 @@
-"""Epipolar curves: where a point seen by one camera can be in another camera's image.
+"""Epipolar geometry: where a point seen by one camera can be in another's image, and how well tracks agree.
 
 A point at ``(x, y)`` px in camera A lies on A's viewing ray; every world
 point of that ray projects into camera B onto A's epipolar line in B. With
@@ -8,17 +8,31 @@ straight ideal (undistorted) image in B; that segment is clipped to the
 field where B's distortion model holds (1.2 times the ideal radius of the
 image corners: the polynomial folds back beyond), sampled evenly, distorted
 and kept where it falls in B's image.
+
+**Residuals of matched tracks** (:func:`epipolar_residuals`). For every pair
+of cameras ``(a, b)`` and every sample seen by both, the two image points
+are undistorted (ideal pixels) and ``e = x_b^T F x_a`` is formed with the
+fundamental matrix of the two calibrated cameras
+(:func:`fundamental_matrix`: ``F = K_b^-T [t]_x R K_a^-1``, ``R, t`` the pose
+of ``b`` relative to ``a``); the residual is the signed distance of each
+point from the other's epipolar line, averaged over the two images:
+``e (1 / |(F x_a)_12| + 1 / |(F^T x_b)_12|) / 2`` px. A calibration that
+fits the footage leaves residuals of the size of the tracking noise,
+centred on zero; a pose error shifts them (a median away from zero) and a
+wrong match scatters them. :class:`PairResiduals` keeps them with their
+median and robust spread (1.4826 times the median absolute deviation).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from .camera import Camera, check_camera, distort_points, pixel_rays, undistort_points
 
-__all__ = ["epipolar_curve", "distance_to_curve"]
+__all__ = ["epipolar_curve", "distance_to_curve", "fundamental_matrix", "PairResiduals", "epipolar_residuals"]
 
 
 def epipolar_curve(point_px, camera_from: Camera, camera_to: Camera, *, near_m: float = 0.5,
@@ -141,3 +155,112 @@ def distance_to_curve(point_px, curve_px) -> float:
     n2 = np.einsum("ij,ij->i", seg, seg)
     u = np.clip(np.einsum("ij,ij->i", q - a, seg) / np.where(n2 > 0, n2, 1.0), 0.0, 1.0)
     return float(np.min(np.hypot(*(a + u[:, None] * seg - q).T)))
+
+
+def fundamental_matrix(camera_a: Camera, camera_b: Camera) -> np.ndarray:
+    """The fundamental matrix ``F`` of two calibrated cameras: ``x_b^T F x_a = 0`` for ideal pixels ``(x, y, 1)``.
+
+    Examples
+    --------
+    >>> from calib import look_at_camera, project
+    >>> a = look_at_camera("A", position_m=(5, 0, 1), target_m=(0, 0, 1), focal_px=800, image_size=(640, 480))
+    >>> b = look_at_camera("B", position_m=(0, 5, 1), target_m=(0, 0, 1), focal_px=700, image_size=(640, 480))
+    >>> X = np.array([0.3, -0.2, 1.4])
+    >>> xa, xb = (np.r_[project(X, c), 1.0] for c in (a, b))
+    >>> abs(float(xb @ fundamental_matrix(a, b) @ xa)) < 1e-9
+    True
+    """
+    a, b = check_camera(camera_a, "camera_a"), check_camera(camera_b, "camera_b")
+    R = b.R @ a.R.T
+    t = b.t - R @ a.t
+    tx = np.array([[0.0, -t[2], t[1]], [t[2], 0.0, -t[0]], [-t[1], t[0], 0.0]])
+    return np.linalg.inv(b.K).T @ tx @ R @ np.linalg.inv(a.K)
+
+
+@dataclass(frozen=True)
+class PairResiduals:
+    """The epipolar residuals of one camera pair's matched samples.
+
+    Parameters
+    ----------
+    cameras : (int, int)
+        The pair's camera indices ``(a, b)``, ``a < b``.
+    residuals_px : (n,) float, px
+        Signed symmetric epipolar distance of each sample both cameras see.
+    """
+
+    cameras: tuple[int, int]
+    residuals_px: np.ndarray
+
+    @property
+    def n(self) -> int:
+        """Number of samples."""
+        return int(self.residuals_px.size)
+
+    @property
+    def median_px(self) -> float:
+        """Median residual, px (a pose error shifts it away from 0)."""
+        return float(np.median(self.residuals_px)) if self.n else math.nan
+
+    @property
+    def spread_px(self) -> float:
+        """Robust spread: 1.4826 x the median absolute deviation from the median, px."""
+        if not self.n:
+            return math.nan
+        return float(1.4826 * np.median(np.abs(self.residuals_px - np.median(self.residuals_px))))
+
+    @property
+    def median_abs_px(self) -> float:
+        """Median of the absolute residuals, px."""
+        return float(np.median(np.abs(self.residuals_px))) if self.n else math.nan
+
+    def figures(self) -> dict:
+        """The distribution as plain numbers for a report."""
+        return {"samples": self.n, "median_px": self.median_px, "spread_px": self.spread_px,
+                "median_abs_px": self.median_abs_px}
+
+
+def epipolar_residuals(cameras, tracks_px) -> tuple[PairResiduals, ...]:
+    """Epipolar residuals of matched image points for every pair of cameras (module docstring).
+
+    Parameters
+    ----------
+    cameras : sequence of Camera, length C
+    tracks_px : (C, ..., 2) float, px
+        The same points (e.g. landmarks in frames) seen by every camera,
+        distorted pixels, NaN where not seen.
+
+    Returns
+    -------
+    tuple of PairResiduals
+        One per pair ``(a, b)``, ``a < b``, in the order ``(0, 1), (0, 2), ...``.
+
+    Examples
+    --------
+    >>> from calib import look_at_camera, project
+    >>> cams = [look_at_camera(n, position_m=p, target_m=(0, 0, 1), focal_px=800, image_size=(640, 480))
+    ...         for n, p in (("A", (5, 0, 1)), ("B", (0, 5, 1)), ("C", (-4, -3, 2)))]
+    >>> X = np.random.default_rng(0).uniform(-0.5, 0.5, (20, 3)) + [0, 0, 1]
+    >>> res = epipolar_residuals(cams, np.stack([project(X, c) for c in cams]))
+    >>> [r.cameras for r in res], max(abs(r.median_px) for r in res) < 1e-9
+    ([(0, 1), (0, 2), (1, 2)], True)
+    """
+    cams = [check_camera(c, "cameras") for c in cameras]
+    pts = np.asarray(tracks_px, dtype=float)
+    if pts.ndim < 2 or pts.shape[0] != len(cams) or pts.shape[-1] != 2:
+        raise ValueError(f"tracks_px: expected shape ({len(cams)}, ..., 2) for {len(cams)} cameras, got {pts.shape}")
+    flat = pts.reshape(len(cams), -1, 2)
+    ideal = [undistort_points(flat[c], cam) for c, cam in enumerate(cams)]
+    out = []
+    for a in range(len(cams)):
+        for b in range(a + 1, len(cams)):
+            both = np.all(np.isfinite(flat[a]), axis=1) & np.all(np.isfinite(flat[b]), axis=1)
+            xa = np.c_[ideal[a][both], np.ones(int(both.sum()))]
+            xb = np.c_[ideal[b][both], np.ones(int(both.sum()))]
+            F = fundamental_matrix(cams[a], cams[b])
+            la, lb = xa @ F.T, xb @ F  # lines in b (F x_a) and in a (F^T x_b)
+            e = np.sum(xb * la, axis=1)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                r = 0.5 * e * (1.0 / np.hypot(la[:, 0], la[:, 1]) + 1.0 / np.hypot(lb[:, 0], lb[:, 1]))
+            out.append(PairResiduals((a, b), r[np.isfinite(r)]))
+    return tuple(out)

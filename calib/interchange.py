@@ -10,7 +10,13 @@
   camera with ``name``, ``size = [w, h]``, ``matrix`` (3x3), ``distortions``
   (5, OpenCV order), ``rotation`` (Rodrigues, world to camera) and
   ``translation`` (in the unit of the calibration board), plus ``[metadata]``.
-  Pixels follow OpenCV, as kinodigit does.
+  Pixels follow OpenCV, as kinodigit does. The file does not say its length
+  unit (Anipose uses the board's: metres or millimetres), so the reader
+  needs ``length_unit_m`` or infers it (:func:`anipose_length_unit`): from
+  ``[metadata] length_unit_m`` where kinodigit wrote one, else from how far
+  apart the cameras are (median distance between centres, in file units:
+  below 30 the file is in metres, above 300 in millimetres, in between it
+  cannot tell and asks), and warns which it chose.
 * **OpenCV YAML** (``cv2.FileStorage``): one camera per file with
   ``image_width``, ``image_height``, ``camera_matrix``,
   ``distortion_coefficients`` (as in OpenCV's calibration sample), and
@@ -25,6 +31,7 @@ import csv
 import io
 import math
 import tomllib
+import warnings
 from pathlib import Path
 
 import cv2
@@ -39,6 +46,7 @@ from .fileio import atomic_write_text
 __all__ = [
     "read_dlt_coefficients",
     "write_dlt_coefficients",
+    "anipose_length_unit",
     "read_anipose_calibration",
     "write_anipose_calibration",
     "read_opencv_yaml",
@@ -148,23 +156,20 @@ def write_anipose_calibration(path, cameras, *, length_unit_m: float = 1.0, erro
             "rotation": [float(v) for v in c.rvec],
             "translation": [float(v) / unit for v in c.tvec_m],
         }
-    meta = {"adjusted": False}
+    meta = {"adjusted": False, "length_unit_m": unit}
     if error_px is not None:
         meta["error"] = float(error_px)
     doc["metadata"] = meta
     return atomic_write_text(path, tomli_w.dumps(doc))
 
 
-def read_anipose_calibration(path, *, length_unit_m: float = 1.0) -> tuple[Camera, ...]:
-    """Read an Anipose ``calibration.toml`` (cameras in file order).
+#: Median camera distances (file units) below which an Anipose file is read as metres, above which as mm.
+ANIPOSE_METRES_BELOW = 30.0
+ANIPOSE_MILLIMETRES_ABOVE = 300.0
 
-    Raises
-    ------
-    CalibrationFileError
-        Invalid TOML, a ``cam_N`` table with missing keys, or skew in a matrix.
-    """
-    path = Path(path)
-    unit = _unit(length_unit_m)
+
+def _anipose_cameras(path: Path) -> tuple[list[Camera], dict]:
+    """The cameras of an Anipose file with translations in file units, and its ``[metadata]``."""
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8-sig"))
     except FileNotFoundError:
@@ -186,13 +191,84 @@ def read_anipose_calibration(path, *, length_unit_m: float = 1.0) -> tuple[Camer
             if K.shape != (3, 3) or abs(K[0, 1]) > 1e-9 * abs(K[0, 0]):
                 raise ValueError(f"matrix: expected a 3x3 camera matrix without skew, got {entry['matrix']!r}")
             out.append(Camera(str(entry["name"]), tuple(entry["size"]), K[0, 0], K[1, 1], K[0, 2], K[1, 2],
-                              tuple(entry["distortions"]), tuple(entry["rotation"]),
-                              tuple(np.asarray(entry["translation"], float) * unit)))
+                              tuple(entry["distortions"]), tuple(entry["rotation"]), tuple(entry["translation"])))
         except (ValueError, TypeError) as exc:
             raise CalibrationFileError(f"{path}: [{table}]: {exc}") from None
     if not out:
         raise CalibrationFileError(f"{path}: no [cam_N] tables")
-    return tuple(out)
+    meta = data.get("metadata", {})
+    return out, meta if isinstance(meta, dict) else {}
+
+
+def _infer_unit(path: Path, cams: list[Camera], meta: dict) -> tuple[float, str]:
+    if "length_unit_m" in meta:
+        try:
+            return _unit(meta["length_unit_m"]), "file"
+        except ValueError as exc:
+            raise CalibrationFileError(f"{path}: [metadata] {exc}") from None
+    c = np.array([cam.center_m for cam in cams])
+    if len(c) > 1:
+        d = float(np.median([np.linalg.norm(a - b) for i, a in enumerate(c) for b in c[i + 1:]]))
+        what = "distance between camera centres"
+    else:
+        d = float(np.linalg.norm(c[0]))
+        what = "distance of the camera from the origin"
+    if d < ANIPOSE_METRES_BELOW:
+        return 1.0, f"inferred: metres (median {what} {d:.4g} file units)"
+    if d > ANIPOSE_MILLIMETRES_ABOVE:
+        return 0.001, f"inferred: millimetres (median {what} {d:.4g} file units)"
+    raise CalibrationFileError(f"{path}: cannot tell its length unit: the median {what} is {d:.4g} file units "
+                               f"(metres below {ANIPOSE_METRES_BELOW:g}, millimetres above "
+                               f"{ANIPOSE_MILLIMETRES_ABOVE:g}); pass length_unit_m")
+
+
+def anipose_length_unit(path) -> tuple[float, str]:
+    """The length unit of an Anipose ``calibration.toml`` and how it is known.
+
+    Returns
+    -------
+    length_unit_m : float, m
+        1.0 (metres) or 0.001 (millimetres).
+    source : str
+        ``"file"`` (``[metadata] length_unit_m``) or a sentence saying what it
+        was inferred from.
+
+    Raises
+    ------
+    CalibrationFileError
+        A malformed file, or camera distances that fit neither metres nor
+        millimetres.
+    """
+    path = Path(path)
+    return _infer_unit(path, *_anipose_cameras(path))
+
+
+def read_anipose_calibration(path, *, length_unit_m: float | None = None) -> tuple[Camera, ...]:
+    """Read an Anipose ``calibration.toml`` (cameras in file order).
+
+    Parameters
+    ----------
+    path : path
+    length_unit_m : float, m, optional
+        The file's length unit (1 for metres, 0.001 for millimetres). If not
+        given it is taken from the file or inferred (:func:`anipose_length_unit`),
+        with a ``UserWarning`` saying which when inferred.
+
+    Raises
+    ------
+    CalibrationFileError
+        Invalid TOML, a ``cam_N`` table with missing keys, skew in a matrix, or
+        a length unit that cannot be inferred.
+    """
+    path = Path(path)
+    cams, meta = _anipose_cameras(path)
+    if length_unit_m is None:
+        unit, source = _infer_unit(path, cams, meta)
+        if source != "file":
+            warnings.warn(f"{path}: length unit {source}; pass length_unit_m to say", stacklevel=2)
+    else:
+        unit = _unit(length_unit_m)
+    return tuple(c.replace(tvec_m=tuple(c.t * unit)) for c in cams)
 
 
 def write_opencv_yaml(path, camera: Camera) -> Path:

@@ -47,6 +47,7 @@ import numpy as np
 from calib import (
     CIRCLE_CLICKS_FILE,
     CIRCLE_DIAMETERS_M,
+    CIRCLE_EDGE,
     CONTROL_CLICKS_FILE,
     CONTROL_POINTS_FILE,
     CalibrationError,
@@ -78,16 +79,22 @@ from .trial import TrialError, frames_path, read_trial
 __all__ = [
     "COMMAND",
     "METHODS",
+    "RIG_METHODS",
     "CameraReport",
     "TrialCalibration",
     "add_parser",
+    "CIRCLE_SCALE_WARNING",
+    "CIRCLE_ANGLE_WARNING_DEG",
     "calibrate_trial",
+    "circle_error_warnings",
     "run",
     "write_calibration_outputs",
 ]
 
 COMMAND = "calibrate"
 METHODS = ("auto", "dlt", "pnp", "circle")
+#: The rig methods of the command (``kinodigit.calibrate_board``, ``kinodigit.calibrate_wand``).
+RIG_METHODS = ("board", "wand")
 REPORT_FORMAT_VERSION = 1
 PREVIOUS_FILE = "calibration.previous.toml"
 
@@ -133,13 +140,21 @@ class CameraReport:
 
 @dataclass(frozen=True)
 class TrialCalibration:
-    """The cameras of a trial and the report of how they were found."""
+    """The cameras of a trial and the report of how they were found.
+
+    ``details`` holds what a rig method found beyond the cameras (``"rig"`` in
+    the JSON report): its views or frames, the worst of them, its checks and
+    the world frame, as plain JSON data; ``notes`` are its lines for the text
+    report.
+    """
 
     folder: Path
     method: str
     cameras: tuple[Camera, ...]
     reports: tuple[CameraReport, ...]
     warnings: tuple[str, ...]
+    details: dict = field(default_factory=dict)
+    notes: tuple[str, ...] = ()
 
     def to_json(self) -> dict:
         """The report as plain JSON data (``format_version``, fixed keys, px and m units)."""
@@ -160,8 +175,11 @@ class TrialCalibration:
                 "checks": r.checks,
             }
             cams.append(entry)
-        return {"format_version": REPORT_FORMAT_VERSION, "method": self.method, "units": {"length": "m", "image": "px"},
-                "cameras": cams, "warnings": list(self.warnings)}
+        out = {"format_version": REPORT_FORMAT_VERSION, "method": self.method, "units": {"length": "m", "image": "px"},
+               "cameras": cams, "warnings": list(self.warnings)}
+        if self.details:
+            out["rig"] = self.details
+        return out
 
     def report_text(self) -> str:
         """A readable report: per camera intrinsics, centre, residuals, worst point, circle check, warnings."""
@@ -188,6 +206,8 @@ class TrialCalibration:
                     text = f"{value:.4g}" if isinstance(value, float) else f"{value}"
                     lines.append(f"  {group} {key.replace('_', ' ')}: {text}")
             lines.append("")
+        if self.notes:
+            lines += list(self.notes) + [""]
         lines.append("warnings:" if self.warnings else "warnings: none")
         lines += [f"  - {w}" for w in self.warnings]
         return "\n".join(lines) + "\n"
@@ -227,10 +247,13 @@ def _circle_figures(rim_px, camera: Camera, diameter_m: float, *, pose_camera: C
     out = {
         "clicks": len(rim_px),
         "diameter_m": float(diameter_m),
+        "diameter_edge": CIRCLE_EDGE,
         "rim_rms_px": float(np.sqrt(np.mean(dist**2))),
         "distance_m": pose.distance_m,
         "elevation_deg": pose.elevation_deg,
         "hint_margin_deg": float(pose.hint_deviation_deg[1] - pose.hint_deviation_deg[0]),
+        "expected_scale_error_percent": 100 * pose.scale_sigma,
+        "expected_tilt_error_deg": pose.tilt_sigma_deg,
     }
     if pose_camera is not None:
         d_ref = float(np.linalg.norm(pose_camera.t))
@@ -256,6 +279,7 @@ def calibrate_trial(
     circle_center_m=(0.0, 0.0, 0.0),
     rim_image: str = "auto",
     bundle_engine: str = "scipy",
+    board=None,
 ) -> TrialCalibration:
     """Calibrate every camera of a trial from its calibration inputs.
 
@@ -280,6 +304,9 @@ def calibrate_trial(
     board_inner_corners : (int, int)
         Inner corners of the board, ``(cols, rows)``.
     board_square_m : float, m
+    board : calib.BoardSpec, optional
+        The board of the ``checkerboard`` images (a checkerboard or a ChArUco
+        board), instead of ``board_inner_corners`` and ``board_square_m``.
     bundle : bool
         Refine all cameras jointly with the tracked landmarks of
         ``out/tracks2d.csv`` (seeded, corrected and tracked samples of every
@@ -332,14 +359,16 @@ def calibrate_trial(
         raise TrialError(f"{folder}: method {method} needs {CONTROL_POINTS_FILE} and {CONTROL_CLICKS_FILE} "
                          "(survey control points and click them in every camera)")
     if method == "circle" and not rim_path.is_file():
+        lens_only = " (for the lenses alone: kinodigit calibrate-lens IMAGES... --board SPEC)" \
+            if checkerboard is not None else ""
         raise TrialError(f"{rim_path}: no such file (method circle needs clicks on the circle's rim; "
-                         f"or give {CONTROL_POINTS_FILE} and {CONTROL_CLICKS_FILE})")
+                         f"or give {CONTROL_POINTS_FILE} and {CONTROL_CLICKS_FILE}){lens_only}")
     known = {c.name: c for c in existing or ()}
     lens_notes = {}
     if checkerboard is not None:
         for src in spec.cameras:
             known[src.name], lens_notes[src.name] = _lens_from_folder(Path(checkerboard), src.name,
-                                                                      board_inner_corners, board_square_m)
+                                                                      board_inner_corners, board_square_m, board)
         if method == "dlt":
             raise TrialError("--checkerboard gives the intrinsics; use --method pnp or circle with it, not dlt")
     if method in ("pnp", "circle"):
@@ -403,6 +432,8 @@ def calibrate_trial(
         if tilt is not None and tilt_scale_error(tilt) > 0.005:
             warnings.append(f"camera {r.camera.name}: the circle's plane is {tilt:.2f} deg off the control points' "
                             "ground (a scale error above 0.5 %); check the survey or the rim clicks")
+    if method == "circle":
+        warnings += circle_error_warnings(reports)
     if method == "circle" and len(cams) > 1:
         joint_cams, joint_reports, notes = circle_rig_step(folder, spec, known, rim_used, reports, circle_diameter_m)
         warnings += notes
@@ -412,7 +443,36 @@ def calibrate_trial(
                             "landmarks) to relate them, or add control points")
         else:
             cams, reports = list(joint_cams), joint_reports
+            warnings += circle_error_warnings(reports, azimuth_only=True)
     return TrialCalibration(folder, method, tuple(cams), tuple(reports), tuple(warnings))
+
+
+#: The circle's own expected errors above which the report warns: scale (fraction) and angles (deg).
+CIRCLE_SCALE_WARNING = 0.005
+CIRCLE_ANGLE_WARNING_DEG = 0.5
+
+
+def circle_error_warnings(reports, *, azimuth_only: bool = False) -> list[str]:
+    """Warnings for circle calibrations whose own expected scale, tilt or azimuth error passes 0.5 % or 0.5 deg."""
+    out = []
+    for r in reports:
+        fig = r.checks.get("circle", {})
+        name = r.camera.name
+        scale = fig.get("expected_scale_error_percent")
+        tilt = fig.get("expected_tilt_error_deg")
+        az = fig.get("expected_azimuth_error_deg")
+        if not azimuth_only and scale is not None and scale > 100 * CIRCLE_SCALE_WARNING:
+            out.append(f"camera {name}: the circle's own fit leaves an expected scale error of {scale:.2f} % (above "
+                       f"{100 * CIRCLE_SCALE_WARNING:g} %): add rim clicks, spread them round the whole rim, or find "
+                       "the rim in the image")
+        if not azimuth_only and tilt is not None and tilt > CIRCLE_ANGLE_WARNING_DEG:
+            out.append(f"camera {name}: the circle's own fit leaves an expected tilt error of {tilt:.2f} deg (above "
+                       f"{CIRCLE_ANGLE_WARNING_DEG:g} deg)")
+        if az is not None and az > CIRCLE_ANGLE_WARNING_DEG:
+            out.append(f"camera {name}: the common points leave an expected azimuth error of {az:.2f} deg (above "
+                       f"{CIRCLE_ANGLE_WARNING_DEG:g} deg): click more common points, higher and farther from the "
+                       "centre")
+    return out
 
 
 def _bundle_step(folder, spec, names3, pts, clicks, cams, reports, *, every: int, refine_intrinsics: bool,
@@ -457,15 +517,16 @@ def _bundle_step(folder, spec, names3, pts, clicks, cams, reports, *, every: int
     return tuple(res.cameras), out
 
 
-def _lens_from_folder(folder: Path, camera: str, inner_corners, square_m):
+def _lens_from_folder(folder: Path, camera: str, inner_corners, square_m, board=None):
     from calib import calibrate_lens_from_images
 
     sub = folder / camera
     if not sub.is_dir():
-        raise TrialError(f"{sub}: no such folder (expected checkerboard images of camera {camera!r} in it)")
+        raise TrialError(f"{sub}: no such folder (expected board images of camera {camera!r} in it)")
     files = sorted(p for p in sub.iterdir() if p.suffix.lower() in (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp"))
     try:
-        lens = calibrate_lens_from_images(files, inner_corners=tuple(inner_corners), square_m=square_m, name=camera)
+        lens = calibrate_lens_from_images(files, inner_corners=tuple(inner_corners), square_m=square_m, board=board,
+                                          name=camera)
     except CalibrationError as exc:
         raise TrialError(f"{sub}: camera {camera!r}: {exc}") from None
     notes = {"rms_px": lens.rms_px, "views_used": f"{int(lens.used.sum())} of {len(lens.used)}"}
@@ -527,18 +588,49 @@ def write_calibration_outputs(folder, result: TrialCalibration) -> list[Path]:
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Add ``calibrate`` to the ``kinodigit`` sub-commands."""
+    from .cmd_calibrate_lens import board_argument
+
     p = subparsers.add_parser(
-        COMMAND, help="calibrate the cameras from control points or the throwing circle",
+        COMMAND, help="calibrate the cameras: control points, the throwing circle, a board or a wand seen by all",
         description="Calibrate every camera of TRIAL from control_points.csv + control_clicks.csv "
-                    "(DLT or PnP) or circle_clicks.csv (throwing circle); writes calibration.toml "
-                    "(the old one kept as calibration.previous.toml) and out/calibration_report.txt.",
+                    "(DLT or PnP), circle_clicks.csv (throwing circle), a board filmed by every camera "
+                    "(--method board --board SPEC: calibration/board/<camera>/) or a wand (--method wand --wand-m "
+                    "LENGTH: calibration/wand/<camera>/); or refine the present cameras' poses on out/tracks2d.csv "
+                    "(--refine-from-tracks). Writes calibration.toml (the old one kept as calibration.previous.toml) "
+                    "and out/calibration_report.txt / .json.",
     )
     p.add_argument("trial", type=Path, help="trial folder (see docs/trial-format.md)")
-    p.add_argument("--method", choices=METHODS, default="auto", help="calibration method (default auto)")
+    p.add_argument("--method", choices=METHODS + RIG_METHODS, default="auto",
+                   help="calibration method (default auto: board with --board, wand with --wand-m, else dlt with "
+                        "control points, else circle)")
+    g = p.add_argument_group("board and wand (rig) methods")
+    g.add_argument("--board", type=board_argument, default=None, metavar="SPEC",
+                   help="the board: checkerboard:COLSxROWS:SQUARE_M (inner corners) or "
+                        "charuco:COLSxROWS:SQUARE_M:MARKER_M:DICT[:legacy][:ids=N] (squares; OpenCV >= 4.6 layout "
+                        "unless :legacy)")
+    g.add_argument("--wand-m", type=float, default=None, metavar="LENGTH",
+                   help="wand method: distance between the centres of the wand's two markers, m")
+    g.add_argument("--lens", action="append", default=[], metavar="[CAMERA=]FILE",
+                   help="a known lens (lens.toml from kinodigit calibrate-lens, or a calibration.toml): held by the "
+                        "rig methods; repeat per file")
+    g.add_argument("--principal-point", choices=("free", "centre"), default="free",
+                   help="board: estimate the principal points (default) or hold them at the image centre")
+    g.add_argument("--aspect", choices=("free", "square"), default="free",
+                   help="board: estimate fx and fy (default) or hold them equal")
+    g.add_argument("--ground-frame", type=int, default=None, metavar="FRAME",
+                   help="board: the board lies on the ground in this frame: the world frame is its (z up)")
+    g.add_argument("--board-step", type=int, default=None, metavar="N",
+                   help="board: examine every N-th frame (default: all, or about 300 of a long recording)")
+    g.add_argument("--max-frames", type=int, default=150,
+                   help="board: frames in the bundle adjustment at most (default 150)")
+    g.add_argument("--refine-from-tracks", action="store_true",
+                   help="refine the present cameras' poses (intrinsics held) on the vouched-for samples of "
+                        "out/tracks2d.csv and report the epipolar residuals per camera pair before and after")
     p.add_argument("--circle-diameter-m", type=float, default=CIRCLE_DIAMETERS_M["shot"],
                    help="inner diameter of the throwing circle (2.135 shot/hammer, 2.5 discus)")
-    p.add_argument("--distortion", choices=("none", "k1", "k1k2"), default="k1",
-                   help="lens distortion estimated by the DLT method (default k1)")
+    p.add_argument("--distortion", choices=("auto", "none", "k1", "k1k2", "k1k2p", "k1k2pk3"), default=None,
+                   help="lens distortion estimated: dlt none|k1|k1k2 (default k1); board any (default auto: chosen "
+                        "by the data)")
     p.add_argument("--free-principal-point", action="store_true",
                    help="estimate the principal point (default: the image centre)")
     p.add_argument("--no-leave-one-out", action="store_true", help="skip the leave-one-out check")
@@ -562,15 +654,67 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     return p
 
 
+def _rig_method(args) -> str | None:
+    """``board`` or ``wand`` if the command asks for a rig method (explicitly, or ``auto`` with its option)."""
+    if args.method in RIG_METHODS:
+        return args.method
+    if args.method == "auto" and args.board is not None and args.checkerboard is None:
+        return "board"
+    if args.method == "auto" and args.wand_m is not None:
+        return "wand"
+    return None
+
+
+def _run_rig(args, progress, method: str) -> TrialCalibration:
+    from .calibrate_board import board_calibration
+    from .calibrate_wand import wand_calibration
+    from .cmd_calibrate_lens import read_lens_options
+
+    folder = Path(args.trial)
+    spec = read_trial(folder)
+    lenses = read_lens_options(args.lens, spec.camera_names)
+    if method == "board":
+        if args.board is None:
+            raise TrialError("--method board needs --board SPEC (e.g. checkerboard:9x6:0.03)")
+        if args.board_step is not None and args.board_step < 1:
+            raise TrialError(f"--board-step: expected a positive number of frames, got {args.board_step}")
+        return board_calibration(folder, spec, args.board, lenses=lenses, distortion=args.distortion or "auto",
+                                 fix_principal_point=args.principal_point == "centre",
+                                 fix_aspect_ratio=args.aspect == "square", step=args.board_step,
+                                 max_frames=args.max_frames, ground_frame=args.ground_frame,
+                                 circle_diameter_m=args.circle_diameter_m, rim_image=args.rim_image,
+                                 progress=progress)
+    if args.wand_m is None:
+        raise TrialError("--method wand needs --wand-m LENGTH (the distance between the wand's marker centres, m)")
+    cal = folder / "calibration.toml"
+    known = {c.name: c for c in read_calibration(cal)} if cal.is_file() else {}
+    known.update(lenses)
+    return wand_calibration(folder, spec, known, wand_m=args.wand_m, circle_diameter_m=args.circle_diameter_m,
+                            rim_image=args.rim_image, progress=progress)
+
+
 def run(args, progress) -> int:
     """Run ``kinodigit calibrate``; raises an ``INPUT_ERRORS`` exception on bad input."""
-    result = calibrate_trial(args.trial, method=args.method, circle_diameter_m=args.circle_diameter_m,
-                             distortion=args.distortion, fix_principal_point=not args.free_principal_point,
-                             leave_one_out_check=not args.no_leave_one_out, checkerboard=args.checkerboard,
-                             board_inner_corners=tuple(args.board_corners), board_square_m=args.square_m,
-                             bundle=args.bundle, bundle_every=args.bundle_every, use_circle=args.use_circle,
-                             circle_center_m=tuple(args.circle_center_m), rim_image=args.rim_image,
-                             bundle_engine=args.bundle_engine)
+    rig = _rig_method(args)
+    if args.refine_from_tracks:
+        if args.method != "auto" or rig is not None:
+            raise TrialError("--refine-from-tracks refines the present calibration.toml; give it without --method, "
+                             "--board or --wand-m (calibrate first, then refine)")
+        from .calibrate_tracks import refine_from_tracks
+
+        result = refine_from_tracks(args.trial)
+    elif rig is not None:
+        result = _run_rig(args, progress, rig)
+    else:
+        if args.distortion not in (None, "none", "k1", "k1k2"):
+            raise TrialError(f"--distortion {args.distortion}: method {args.method} estimates none, k1 or k1k2")
+        result = calibrate_trial(args.trial, method=args.method, circle_diameter_m=args.circle_diameter_m,
+                                 distortion=args.distortion or "k1", fix_principal_point=not args.free_principal_point,
+                                 leave_one_out_check=not args.no_leave_one_out, checkerboard=args.checkerboard,
+                                 board_inner_corners=tuple(args.board_corners), board_square_m=args.square_m,
+                                 bundle=args.bundle, bundle_every=args.bundle_every, use_circle=args.use_circle,
+                                 circle_center_m=tuple(args.circle_center_m), rim_image=args.rim_image,
+                                 bundle_engine=args.bundle_engine, board=args.board)
     for path in write_calibration_outputs(args.trial, result):
         print(f"wrote {path}")
     for r in result.reports:

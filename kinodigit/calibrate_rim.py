@@ -114,6 +114,9 @@ def circle_rig_step(folder: Path, spec, known: dict, rims: dict, reports, diamet
         fig = dict(r.checks["circle"])
         fig.update({"common_points": source, "azimuth_deg": float(rig.azimuth_deg[c]),
                     "vertical_hint_agrees": bool(rig.hint_agrees[c]), "branch_margin": rig.margin})
+        fig.update({"expected_scale_error_percent": 100 * pose.scale_sigma, "expected_tilt_error_deg": pose.tilt_sigma_deg})
+        if c:
+            fig["expected_azimuth_error_deg"] = float(rig.azimuth_sigma_deg[c])
         if c:
             fig["common_rms_px"] = float(rig.rms_px[c])
         out.append(dataclasses.replace(r, camera=cam, method="circle+common", rms_px=pose.rms_px,

@@ -182,6 +182,7 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "cmd_track",
     "cmd_settings",
     "calibrate",
+    "cmd_calibrate_lens",
     "export",
     "cmd_review",
     "cmd_bench",

@@ -39,7 +39,15 @@ from .body import (
     body_velocities,
     foot_support,
 )
-from .checkerboard import board_corners_m, checkerboard_poses, render_checkerboard, render_checkerboards
+from .checkerboard import (
+    board_corners_m,
+    board_to_camera,
+    checkerboard_poses,
+    render_charuco,
+    render_checkerboard,
+    render_checkerboards,
+    rig_board_poses,
+)
 from .markers import (
     MARKER_BRIGHT,
     MARKER_INNER_FRACTION,
@@ -113,6 +121,9 @@ __all__ = [
     "render_checkerboard",
     "render_checkerboards",
     "checkerboard_poses",
+    "render_charuco",
+    "board_to_camera",
+    "rig_board_poses",
     # trial
     "SynthTrial",
     "render_synthetic_trial",
