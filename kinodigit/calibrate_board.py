@@ -18,6 +18,7 @@ their neighbours' distances against the square).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from dataclasses import dataclass
@@ -36,7 +37,7 @@ from calib import (
 )
 
 from .calibrate import CameraReport, TrialCalibration
-from .calibrate_world import place_rig
+from .calibrate_world import place_rig, world_notes
 from .trial import TrialError
 
 __all__ = ["BOARD_DIR", "BoardDetections", "board_calibration", "camera_frames", "detect_board_frames"]
@@ -99,14 +100,15 @@ class BoardDetections:
     step: int
 
 
-def _detect_camera(path: str, camera: str, board: BoardSpec, step: int):
-    """Worker: the board in every ``step``-th frame of one camera: (sizes, indices, views, detectors, names)."""
+def _detect_camera(path: str, camera: str, board: BoardSpec, step: int, limit: int | None = None):
+    """Worker: the board in every ``step``-th frame of one camera (the first ``limit`` of them):
+    (size, indices, views, detectors, names)."""
     from vision import FrameError, open_frames
 
     src = open_frames(path, camera=camera)
     try:
         n = len(src)
-        views, detectors, names, indices = [], [], [], list(range(0, n, step))
+        views, detectors, names, indices = [], [], [], list(range(0, n, step))[:limit]
         slots = getattr(src, "slots", None)
         for i in indices:
             names.append(slots[i].name if slots is not None and slots[i] is not None else f"frame {i}")
@@ -192,10 +194,23 @@ def detect_board_frames(folder, spec, board: BoardSpec, *, step: int | None = No
     names = tuple(tuple(r[4]) + tuple(f"frame {int(t)}" for t in frames[len(r[4]):]) for r in results)
     for c in range(C):
         if not np.isfinite(corners[c]).any():
+            hint = _legacy_hint(paths[c], spec.cameras[c].name, board, step) or (
+                "check the board specification: checkerboards count inner corners, ChArUco boards squares; the "
+                "dictionary; the legacy flag")
             raise TrialError(f"{paths[c]}: camera {spec.cameras[c].name!r}: the board {board} was never found in "
-                             f"{len(results[c][1])} frames (check the board specification: checkerboards count inner "
-                             "corners, ChArUco boards squares; the dictionary; the legacy flag)")
+                             f"{len(results[c][1])} frames ({hint})")
     return BoardDetections(corners, frames, tuple(r[0] for r in results), detectors, names, step)
+
+
+def _legacy_hint(path, camera: str, board: BoardSpec, step: int, n_try: int = 20) -> str | None:
+    """Where a ChArUco board is never found: whether the other layout (OpenCV's legacy flag) finds it."""
+    if board.kind != "charuco":
+        return None
+    other = dataclasses.replace(board, legacy=not board.legacy)
+    _, _, views, _, _ = _detect_camera(str(path), camera, other, step, limit=n_try)
+    if any(v is not None for v in views):
+        return f"it is found as {other}: the board was made with the {'legacy' if other.legacy else 'current'} layout"
+    return None
 
 
 def _select_frames(seen: np.ndarray, max_frames: int) -> np.ndarray:
@@ -328,17 +343,14 @@ def board_calibration(folder, spec, board: BoardSpec, *, lenses=None, distortion
                "frames_used": int(rig.used.any(axis=0).sum()), "reference_frame": int(frames[rig.reference_frame]),
                "world_frame": world, "spacing_check": spacing.figures(), "worst_views": worst, "views": views,
                "converged": rig.success}
-    notes = [f"board {board}: {len(det.frames)} frames examined (every {det.step}-th), "
+    notes = [f"board {board}: {len(det.frames)} frames examined (step {det.step}), "
              f"{int(rig.used.any(axis=0).sum())} used, {int(rig.rejected.sum())} views rejected by their residuals",
-             f"world frame: {world['source']}",
              f"triangulation check: {spacing.n} neighbour spacings through the new cameras, mean "
              f"{spacing.mean_m:.6g} m (square {board.square_m:g} m, {spacing.scale_error_percent:+.3f} %), spread "
              f"{spacing.spread_percent:.3f} %, worst {spacing.max_error_percent:.3f} %",
              "worst views: " + ", ".join(f"{w['camera']} {w['file']} {w['rms_px']:.2f} px"
                                          + (" (rejected)" if w["rejected"] else "") for w in worst)]
-    for key, value in world.items():
-        if key != "source":
-            notes.append(f"world frame {key.replace('_', ' ')}: {value}")
+    notes += world_notes(world)
     if not rig.success:
         warnings.append("the bundle adjustment stopped before converging (more frames, or check the views listed)")
     return TrialCalibration(folder, "board", tuple(cams), tuple(reports), tuple(warnings), details, tuple(notes))

@@ -31,7 +31,7 @@ from calib import CalibrationError, Status, calibrate_wand, vouched
 
 from .calibrate import CameraReport, TrialCalibration
 from .calibrate_board import camera_frames
-from .calibrate_world import place_rig
+from .calibrate_world import place_rig, world_notes
 from .trial import TrialError, read_csv_rows
 
 __all__ = ["WAND_DIR", "WAND_POINTS_FILE", "WAND_SEEDS_FILE", "WAND_ENDS", "read_wand_csv", "wand_calibration"]
@@ -41,6 +41,9 @@ WAND_POINTS_FILE = Path("calibration") / "wand_points.csv"
 WAND_SEEDS_FILE = Path("calibration") / "wand_seeds.csv"
 #: The names of the wand's two ends, in the order of the end axis.
 WAND_ENDS = ("a", "b")
+#: The template tracker's search and gate for a wand: it is waved faster than a body moves (10-20 px a frame
+#: is usual), and its two markers are alone in the image.
+WAND_SEARCH_PX = 20.0
 _COLUMNS = ("camera", "frame", "end", "x_px", "y_px")
 
 
@@ -92,7 +95,7 @@ def read_wand_csv(path: Path, names, n_frames=None) -> np.ndarray:
 
 def _track(folder: Path, spec, seeds: np.ndarray, progress=None) -> tuple[np.ndarray, list[str]]:
     """Track the wand's ends from their seeds in every camera; the vouched-for samples, ``(C, T, 2, 2)`` px."""
-    from vision import CachedFrames, open_frames, track_camera
+    from vision import CachedFrames, TrackerSettings, open_frames, track_camera
 
     base = folder / WAND_DIR
     out, skipped = [], []
@@ -105,7 +108,8 @@ def _track(folder: Path, spec, seeds: np.ndarray, progress=None) -> tuple[np.nda
                              f"(a and b), got {', '.join(WAND_ENDS[e] for e in keys) or 'none'}")
         frames = CachedFrames(open_frames(camera_frames(base, src.name), camera=src.name))
         try:
-            res = track_camera(frames, keys, n_landmarks=2)
+            res = track_camera(frames, keys, n_landmarks=2,
+                               settings=TrackerSettings(max_jump_px=WAND_SEARCH_PX, search_radius_px=int(WAND_SEARCH_PX)))
         finally:
             frames.close()
         skipped += [f"camera {src.name}: {m}" for m in res.skipped]
@@ -205,9 +209,6 @@ def wand_calibration(folder, spec, intrinsics: dict, *, wand_m: float, circle_di
                "status_used": [Status.SEEDED.label, Status.CORRECTED.label, Status.TRACKED.label]}
     notes = [f"wand {wand_m:g} m: {rig.n_frames} frames measured ({source}); length mean {np.mean(lengths):.5f} m, "
              f"spread {spread:.3f} % (std/mean), worst {details['length_max_error_percent']:.3f} %",
-             "worst frames: " + ", ".join(f"{d['frame']} ({d['length_m']:.4f} m)" for d in details["worst_frames"]),
-             f"world frame: {world['source']}"]
-    for key, value in world.items():
-        if key != "source":
-            notes.append(f"world frame {key.replace('_', ' ')}: {value}")
+             "worst frames: " + ", ".join(f"{d['frame']} ({d['length_m']:.4f} m)" for d in details["worst_frames"])]
+    notes += world_notes(world)
     return TrialCalibration(folder, "wand", tuple(cams), tuple(reports), tuple(warnings), details, tuple(notes))

@@ -48,7 +48,7 @@ from calib import (
 from .calibrate_rim import rim_points
 from .trial import TrialError
 
-__all__ = ["FLOOR_CLICKS_FILE", "FLOOR_POINTS", "place_rig", "clicked_points"]
+__all__ = ["FLOOR_CLICKS_FILE", "FLOOR_POINTS", "place_rig", "clicked_points", "world_notes"]
 
 #: Floor points clicked per camera (``camera,point,x_px,y_px``), relative to the trial folder.
 FLOOR_CLICKS_FILE = "calibration/floor_clicks.csv"
@@ -171,3 +171,19 @@ def place_rig(folder, spec, cameras, *, circle_diameter_m: float, rim_image: str
         return cams, {"source": own_frame}, [f"world frame: {own_frame} (no ground: add circle_clicks.csv, "
                                              f"{FLOOR_CLICKS_FILE} or control points to put z = 0 on the floor)"]
     return transform_rig(cams, rotation=R, translation_m=t), figures, warnings
+
+
+def world_notes(figures: dict) -> list[str]:
+    """Report lines of :func:`place_rig`'s figures: the source, then each scalar (tables of cameras on one line)."""
+    lines = [f"world frame: {figures['source']}"]
+    for key, value in figures.items():
+        if key == "source":
+            continue
+        if isinstance(value, dict):
+            value = ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}" for k, v in value.items())
+        elif isinstance(value, float):
+            value = f"{value:.6g}"
+        elif isinstance(value, list):
+            continue  # arrays stay in the JSON report
+        lines.append(f"world frame {key.replace('_', ' ')}: {value}")
+    return lines

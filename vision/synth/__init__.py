@@ -12,6 +12,7 @@ per module:
 * :mod:`.background` -- each camera's static background (ground, circle, backdrop);
 * :mod:`.render` -- frames: shaded body, occlusion, marker exposure and
   visibility, noise, blur, brightness drift;
+* :mod:`.checkerboard`, :mod:`.wand` -- calibration boards and a wand (calibration fixtures);
 * :mod:`.trial` -- :func:`render_synthetic_trial` writes a trial folder
   (frames, calibration images, ground truth) and returns a :class:`SynthTrial`.
 
@@ -75,6 +76,7 @@ from .scene import (
     frame_times_s,
 )
 from .segments import SEGMENTS, Segment, segment_endpoints
+from .wand import render_wand, wand_motion
 from .trial import FRAME_NAME_FORMAT, SynthTrial, render_synthetic_trial, simulated_calibration_clicks
 
 __all__ = [
@@ -124,6 +126,9 @@ __all__ = [
     "render_charuco",
     "board_to_camera",
     "rig_board_poses",
+    # wand (rig-calibration fixture)
+    "wand_motion",
+    "render_wand",
     # trial
     "SynthTrial",
     "render_synthetic_trial",
