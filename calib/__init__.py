@@ -104,7 +104,7 @@ from .paper_errors import (
     tilt_length_error,
     tilt_scale_error,
 )
-from .pnp import calibrate_pnp, leave_one_out
+from .pnp import PLANAR_RATIO, calibrate_pnp, leave_one_out
 from .rig_board import BoardRig, SpacingCheck, board_spacing_check, calibrate_board_rig
 from .rig_bundle import FIXED_LENS, LensModel, RigAdjustment, adjust_rig
 from .rig_refine import PoseRefinement, hold_gauge, refine_rig_poses
@@ -149,6 +149,7 @@ __all__ = [
     "calibrate_dlt",
     "refine_camera",
     "calibrate_pnp",
+    "PLANAR_RATIO",
     "leave_one_out",
     "CONTROL_POINTS_FILE",
     "CONTROL_CLICKS_FILE",

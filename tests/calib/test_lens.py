@@ -108,3 +108,71 @@ def test_bad_input(call, match):
 def test_zero_focal_camera_refused():
     with pytest.raises(ValueError, match="positive focal"):
         Camera("A", (10, 10), 0.0, 10.0, 5.0, 5.0)
+
+
+def _projected_views(lens, n=12, seed=0, sigma=0.1):
+    """Board corners projected through ``lens`` from tilted poses filling the image, with detection noise."""
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(seed)
+    obj = checkerboard_object_points((9, 6), 0.03)
+    centred = obj - obj.mean(axis=0)
+    views = []
+    w, h = lens.image_size
+    while len(views) < n:
+        R = Rotation.from_euler("xyz", rng.uniform([-40, -40, -20], [40, 40, 20]), degrees=True)
+        t = np.r_[rng.uniform(-0.06, 0.06, 2), rng.uniform(0.25, 0.35)]
+        px = project(R.apply(centred) + t, lens) + rng.normal(0, sigma, (len(obj), 2))
+        if np.all((px > 2) & (px < [w - 3, h - 3])):
+            views.append(px)
+    return views, obj
+
+
+@pytest.mark.parametrize("truth, expected", [
+    ((), "none"),
+    ((-0.28, 0.0, 0.0, 0.0, 0.0), "k1"),
+    ((-0.28, 0.09, 0.0, 0.0, 0.0), "k1k2"),
+])
+def test_the_data_choose_the_distortion_model(truth, expected):
+    lens = LENS.replace(dist=truth)
+    views, obj = _projected_views(lens)
+    res = calibrate_lens(views, obj, image_size=lens.image_size, model="auto")
+    assert res.model == expected  # the least BIC: a coefficient is kept only where the data need it
+    assert set(res.model_scores) == {"none", "k1", "k1k2", "k1k2p", "k1k2pk3"}
+    assert_allclose(res.camera.fx_px, 210.0, rtol=5e-3)  # 12 views at 0.1 px
+
+
+def test_principal_point_and_aspect_ratio_held():
+    lens = LENS.replace(fy_px=212.0, cx_px=165.0)  # pixels not square, centre off the image centre
+    views, obj = _projected_views(lens, seed=1)
+    free = calibrate_lens(views, obj, image_size=lens.image_size)
+    # free: the truth back (12 views at 0.1 px: measured 0.8 px on the centre, 0.01 % on the aspect ratio)
+    assert_allclose(free.camera.cx_px, 165.0, atol=1.5)
+    assert_allclose(free.camera.fy_px / free.camera.fx_px, 212.0 / 210.0, rtol=1e-3)
+    held = calibrate_lens(views, obj, image_size=lens.image_size, fix_principal_point=True, fix_aspect_ratio=True)
+    assert (held.camera.cx_px, held.camera.cy_px) == (159.5, 119.5)
+    assert held.camera.fx_px == held.camera.fy_px
+    # what holding costs where the truth differs: the fit can tell, its residuals grow above the noise
+    # (measured 0.22 px against 0.14 px)
+    assert held.rms_px > 1.4 * free.rms_px
+
+
+def test_charuco_images_map_ids_to_object_points():
+    from calib import look_at_camera, parse_board_spec
+    from vision.synth import board_to_camera, render_charuco, rig_board_poses
+
+    board = parse_board_spec("charuco:7x5:0.04:0.03:DICT_4X4_50")
+    cam = look_at_camera("C", position_m=(0, -0.7, 0.3), target_m=(0, 0, 0.3), image_size=(480, 360), focal_px=520,
+                         dist=(-0.2, 0.05, 0, 0, 0))
+    poses = rig_board_poses([cam], 8, board_size_m=(0.28, 0.2), centre_m=(0, 0, 0.3), spread_m=0.12, seed=3,
+                            coverage="partial", points_m=board.object_points_m, seen_fraction=(0.5, 0.95),
+                            max_spin_deg=180)
+    images, _ = render_charuco(cam, [board_to_camera(cam, r, t) for r, t in poses], board, supersample=2,
+                               noise_sigma=1.0, seed=2)
+    res = calibrate_lens_from_images(list(images), board=board, name="C", fix_principal_point=True)
+    # partial ChArUco views, ids mapped to their corners: the lens back (8 views, ~0.05 px corners)
+    assert res.used.all() and res.rms_px < 0.15
+    assert_allclose(res.camera.fx_px, 520.0, rtol=3e-3)
+    assert_allclose(res.camera.dist[0], -0.2, atol=0.02)
+    with pytest.raises(TypeError, match="board: expected a calib.BoardSpec, got str"):
+        calibrate_lens_from_images(list(images), board="charuco:7x5:0.04:0.03:DICT_4X4_50")
