@@ -1,6 +1,7 @@
 """Rig calibration benchmark (issue 22): synthetic board and wand rigs against truth, and real lens photos.
 
-Run ``python benchmarks/bench_rig_calibration.py``; writes
+Run ``python benchmarks/bench_rig_calibration.py`` (``--report-only``: the
+markdown again from the recorded JSON); writes
 ``benchmarks/results/rig_calibration.md`` and ``.json``.
 
 a. **Synthetic rigs** (truth by construction): 2, 3 and 4 cameras 3-4 m from
@@ -183,16 +184,19 @@ def pose2sim_lenses() -> dict | None:
 def _table(rows, keys, fmt):
     out = ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
     for r in rows:
-        out.append("| " + " | ".join(fmt.get(k, "{}").format(r.get(k, "")) for k in keys) + " |")
+        out.append("| " + " | ".join(fmt.get(k, "{}").format(r[k]) if k in r else "" for k in keys) + " |")
     return out
 
 
 def main() -> int:
-    t0 = time.perf_counter()
-    report = {"machine": machine_info(), "synthetic": synthetic_rigs(), "pose2sim": pose2sim_lenses()}
-    report["run_time_s"] = time.perf_counter() - t0
-    RESULTS.mkdir(exist_ok=True)
-    (RESULTS / "rig_calibration.json").write_text(json.dumps(report, indent=1, default=float) + "\n")
+    if "--report-only" in sys.argv[1:]:  # the markdown again from the recorded JSON
+        report = json.loads((RESULTS / "rig_calibration.json").read_text())
+    else:
+        t0 = time.perf_counter()
+        report = {"machine": machine_info(), "synthetic": synthetic_rigs(), "pose2sim": pose2sim_lenses()}
+        report["run_time_s"] = time.perf_counter() - t0
+        RESULTS.mkdir(exist_ok=True)
+        (RESULTS / "rig_calibration.json").write_text(json.dumps(report, indent=1, default=float) + "\n")
     m = report["machine"]
     lines = ["# Rig calibration (issue 22)", "",
              f"Produced by `python benchmarks/bench_rig_calibration.py` on {m['date_utc']} (git {m['git_commit']}), "
