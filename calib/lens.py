@@ -269,7 +269,7 @@ def calibrate_lens_from_images(images, *, inner_corners=None, square_m: float | 
     arrays, size = read_board_images(images)
     found = [detect_board(a, board) for a in arrays]
     if all(v is None for v in found):
-        hint = (f" (COLSxROWS counts inner corners, e.g. 9x6 for a 10x7-square board)" if board.kind == "checkerboard"
+        hint = (" (COLSxROWS counts inner corners, e.g. 9x6 for a 10x7-square board)" if board.kind == "checkerboard"
                 else " (check the dictionary, the square count and the legacy flag)")
         raise CalibrationError(f"the board {board} was never found in {len(arrays)} images{hint}")
     obj_all = board.object_points_m

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from calib import look_at_camera, parse_board_spec, project, read_calibration, transform_rig
+from calib import look_at_camera, parse_board_spec, project, read_calibration
 from kinodigit.cli import main
 from vision.synth import board_to_camera, render_checkerboards, render_wand, rig_board_poses, wand_motion
 
