@@ -59,7 +59,14 @@ from .dlt import (
     dlt_project,
     dlt_to_convention,
 )
-from .epipolar import PairResiduals, distance_to_curve, epipolar_curve, epipolar_residuals, fundamental_matrix
+from .epipolar import (
+    PairResiduals,
+    distance_to_curve,
+    epipolar_curve,
+    epipolar_distances,
+    epipolar_residuals,
+    fundamental_matrix,
+)
 from .ellipse import Ellipse, ellipse_conic, ellipse_points, fit_ellipse
 from .geometry import intersect_rays, ray_bundle, ray_gap, triangulate_linear
 from .fileio import atomic_write_bytes, atomic_write_lines, atomic_write_text
@@ -123,8 +130,9 @@ __all__ = [
     "undistort_points",
     "pixel_rays",
     "epipolar_curve",
-    "distance_to_curve",
+    "epipolar_distances",
     "fundamental_matrix",
+    "distance_to_curve",
     "PairResiduals",
     "epipolar_residuals",
     "look_at_camera",

@@ -1,6 +1,11 @@
-"""Epipolar geometry: where a point seen by one camera can be in another's image, and how well tracks agree.
+"""Epipolar geometry: where a point seen by one camera can be in another camera's image.
 
-A point at ``(x, y)`` px in camera A lies on A's viewing ray; every world
+:func:`fundamental_matrix` of two calibrated cameras (ideal pixels);
+:func:`epipolar_distances`, how far matched points lie from each other's
+epipolar lines (signed, px: the cameras' agreement with the footage);
+:func:`epipolar_curve`, the curve itself with lens distortion.
+
+Epipolar curves: a point at ``(x, y)`` px in camera A lies on A's viewing ray; every world
 point of that ray projects into camera B onto A's epipolar line in B. With
 lens distortion the "line" is a curve, so it is returned as a polyline. The
 part of the ray from ``near_m`` to ``far_m`` that is in front of B has a
@@ -9,18 +14,14 @@ field where B's distortion model holds (1.2 times the ideal radius of the
 image corners: the polynomial folds back beyond), sampled evenly, distorted
 and kept where it falls in B's image.
 
-**Residuals of matched tracks** (:func:`epipolar_residuals`). For every pair
-of cameras ``(a, b)`` and every sample seen by both, the two image points
-are undistorted (ideal pixels) and ``e = x_b^T F x_a`` is formed with the
-fundamental matrix of the two calibrated cameras
-(:func:`fundamental_matrix`: ``F = K_b^-T [t]_x R K_a^-1``, ``R, t`` the pose
-of ``b`` relative to ``a``); the residual is the signed distance of each
-point from the other's epipolar line, averaged over the two images:
-``e (1 / |(F x_a)_12| + 1 / |(F^T x_b)_12|) / 2`` px. A calibration that
-fits the footage leaves residuals of the size of the tracking noise,
-centred on zero; a pose error shifts them (a median away from zero) and a
-wrong match scatters them. :class:`PairResiduals` keeps them with their
-median and robust spread (1.4826 times the median absolute deviation).
+**Residuals of matched tracks** (:func:`epipolar_residuals`): for every pair
+of cameras ``(a, b)`` and every sample seen by both, the signed distance of
+each point from the other's epipolar line (:func:`epipolar_distances` both
+ways), averaged over the two images, px. A calibration that fits the footage
+leaves residuals of the size of the tracking noise, centred on zero; a pose
+error shifts them (a median away from zero) and a wrong match scatters them.
+:class:`PairResiduals` keeps them with their median and robust spread (1.4826
+times the median absolute deviation).
 """
 
 from __future__ import annotations
@@ -32,7 +33,8 @@ import numpy as np
 
 from .camera import Camera, check_camera, distort_points, pixel_rays, undistort_points
 
-__all__ = ["epipolar_curve", "distance_to_curve", "fundamental_matrix", "PairResiduals", "epipolar_residuals"]
+__all__ = ["distance_to_curve", "epipolar_curve", "epipolar_distances", "fundamental_matrix", "PairResiduals",
+           "epipolar_residuals"]
 
 
 def epipolar_curve(point_px, camera_from: Camera, camera_to: Camera, *, near_m: float = 0.5,
@@ -157,24 +159,72 @@ def distance_to_curve(point_px, curve_px) -> float:
     return float(np.min(np.hypot(*(a + u[:, None] * seg - q).T)))
 
 
-def fundamental_matrix(camera_a: Camera, camera_b: Camera) -> np.ndarray:
-    """The fundamental matrix ``F`` of two calibrated cameras: ``x_b^T F x_a = 0`` for ideal pixels ``(x, y, 1)``.
+def fundamental_matrix(camera1: Camera, camera2: Camera) -> np.ndarray:
+    """The fundamental matrix ``F`` with ``x2^T F x1 = 0`` for ideal pixels ``x1, x2``.
 
     Examples
     --------
     >>> from calib import look_at_camera, project
-    >>> a = look_at_camera("A", position_m=(5, 0, 1), target_m=(0, 0, 1), focal_px=800, image_size=(640, 480))
-    >>> b = look_at_camera("B", position_m=(0, 5, 1), target_m=(0, 0, 1), focal_px=700, image_size=(640, 480))
+    >>> a = look_at_camera("A", position_m=(30, 0, 2), target_m=(0, 0, 1), image_size=(1000, 800), focal_px=3000.0)
+    >>> b = look_at_camera("B", position_m=(0, 30, 2), target_m=(0, 0, 1), image_size=(1000, 800), focal_px=3000.0)
     >>> X = np.array([0.3, -0.2, 1.4])
-    >>> xa, xb = (np.r_[project(X, c), 1.0] for c in (a, b))
-    >>> abs(float(xb @ fundamental_matrix(a, b) @ xa)) < 1e-9
+    >>> x1, x2 = np.r_[project(X, a), 1.0], np.r_[project(X, b), 1.0]
+    >>> bool(abs(x2 @ fundamental_matrix(a, b) @ x1) < 1e-9)
     True
     """
-    a, b = check_camera(camera_a, "camera_a"), check_camera(camera_b, "camera_b")
-    R = b.R @ a.R.T
-    t = b.t - R @ a.t
+    for name, cam in (("camera1", camera1), ("camera2", camera2)):
+        if not isinstance(cam, Camera):
+            raise TypeError(f"{name}: expected a calib.Camera, got {type(cam).__name__}")
+    R = camera2.R @ camera1.R.T
+    t = camera2.t - R @ camera1.t
     tx = np.array([[0.0, -t[2], t[1]], [t[2], 0.0, -t[0]], [-t[1], t[0], 0.0]])
-    return np.linalg.inv(b.K).T @ tx @ R @ np.linalg.inv(a.K)
+    F = np.linalg.inv(camera2.K).T @ tx @ R @ np.linalg.inv(camera1.K)
+    return F / np.linalg.norm(F)
+
+
+def epipolar_distances(points_a_px, points_b_px, camera_a: Camera, camera_b: Camera) -> np.ndarray:
+    """Signed distance of each point of camera B from the epipolar line of its match in camera A, px.
+
+    Both points are undistorted first; the distance is measured in B's
+    ideal pixels (within a fraction of a percent of its distorted pixels
+    near the point), positive on the side of the line its normal ``(l1,
+    l2)`` points to. With exact cameras and points it is 0; a constant
+    offset over many matches is a disagreement of the calibration with the
+    footage (a rotation or a translation off), its spread the points' own
+    error.
+
+    Parameters
+    ----------
+    points_a_px, points_b_px : (..., 2) float, px
+        Distorted image points of the same world points in cameras A and B;
+        NaN where missing.
+    camera_a, camera_b : Camera
+
+    Returns
+    -------
+    (...) float, px
+        NaN where either point is missing.
+
+    Examples
+    --------
+    >>> from calib import look_at_camera, project
+    >>> a = look_at_camera("A", position_m=(30, 0, 2), target_m=(0, 0, 1), image_size=(1000, 800), focal_px=3000.0)
+    >>> b = look_at_camera("B", position_m=(0, 30, 2), target_m=(0, 0, 1), image_size=(1000, 800), focal_px=3000.0)
+    >>> X = np.array([[0.3, -0.2, 1.4], [0.0, 0.1, 0.9]])
+    >>> d = epipolar_distances(project(X, a), project(X, b) + [0.0, 2.0], a, b)  # B's points 2 px lower
+    >>> np.round(np.abs(d), 2).tolist()  # the epipolar lines are nearly horizontal here
+    [2.0, 2.0]
+    """
+    pa = undistort_points(points_a_px, check_camera(camera_a, "camera_a"))
+    pb = undistort_points(points_b_px, check_camera(camera_b, "camera_b"))
+    if pa.shape != pb.shape:
+        raise ValueError(f"points_b_px: expected the shape of points_a_px {pa.shape}, got {pb.shape}")
+    F = fundamental_matrix(camera_a, camera_b)
+    ha = np.concatenate([pa, np.ones(pa.shape[:-1] + (1,))], axis=-1)
+    hb = np.concatenate([pb, np.ones(pb.shape[:-1] + (1,))], axis=-1)
+    lines = ha @ F.T  # (..., 3): F x_a
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.sum(lines * hb, axis=-1) / np.hypot(lines[..., 0], lines[..., 1])
 
 
 @dataclass(frozen=True)
@@ -250,17 +300,12 @@ def epipolar_residuals(cameras, tracks_px) -> tuple[PairResiduals, ...]:
     if pts.ndim < 2 or pts.shape[0] != len(cams) or pts.shape[-1] != 2:
         raise ValueError(f"tracks_px: expected shape ({len(cams)}, ..., 2) for {len(cams)} cameras, got {pts.shape}")
     flat = pts.reshape(len(cams), -1, 2)
-    ideal = [undistort_points(flat[c], cam) for c, cam in enumerate(cams)]
     out = []
     for a in range(len(cams)):
         for b in range(a + 1, len(cams)):
             both = np.all(np.isfinite(flat[a]), axis=1) & np.all(np.isfinite(flat[b]), axis=1)
-            xa = np.c_[ideal[a][both], np.ones(int(both.sum()))]
-            xb = np.c_[ideal[b][both], np.ones(int(both.sum()))]
-            F = fundamental_matrix(cams[a], cams[b])
-            la, lb = xa @ F.T, xb @ F  # lines in b (F x_a) and in a (F^T x_b)
-            e = np.sum(xb * la, axis=1)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                r = 0.5 * e * (1.0 / np.hypot(la[:, 0], la[:, 1]) + 1.0 / np.hypot(lb[:, 0], lb[:, 1]))
-            out.append(PairResiduals((a, b), r[np.isfinite(r)]))
+            pa, pb = flat[a][both], flat[b][both]
+            # F(b, a) = F(a, b)^T: the two distances share the sign of x_b^T F x_a
+            d = 0.5 * (epipolar_distances(pa, pb, cams[a], cams[b]) + epipolar_distances(pb, pa, cams[b], cams[a]))
+            out.append(PairResiduals((a, b), d[np.isfinite(d)]))
     return tuple(out)
