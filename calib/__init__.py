@@ -30,7 +30,10 @@ from .camera import (
 )
 from .circle import (
     CIRCLE_DIAMETERS_M,
+    CIRCLE_EDGE,
     CirclePose,
+    RigCircle,
+    circle_in_rig,
     circle_pose,
     circle_pose_candidates,
     ground_length_m,
@@ -56,11 +59,19 @@ from .dlt import (
     dlt_project,
     dlt_to_convention,
 )
-from .epipolar import distance_to_curve, epipolar_curve, epipolar_distances, fundamental_matrix
+from .epipolar import (
+    PairResiduals,
+    distance_to_curve,
+    epipolar_curve,
+    epipolar_distances,
+    epipolar_residuals,
+    fundamental_matrix,
+)
 from .ellipse import Ellipse, ellipse_conic, ellipse_points, fit_ellipse
 from .geometry import intersect_rays, ray_bundle, ray_gap, triangulate_linear
 from .fileio import atomic_write_bytes, atomic_write_lines, atomic_write_text
 from .interchange import (
+    anipose_length_unit,
     read_anipose_calibration,
     read_dlt_coefficients,
     read_opencv_yaml,
@@ -68,16 +79,26 @@ from .interchange import (
     write_dlt_coefficients,
     write_opencv_yaml,
 )
+from .boards import (
+    BoardSpec,
+    BoardView,
+    board_views_array,
+    charuco_board,
+    checkerboard_object_points,
+    detect_board,
+    detect_charuco,
+    detect_checkerboard,
+    parse_board_spec,
+)
 from .lens import (
+    DISTORTION_MODELS,
     LensCalibration,
     Undistorter,
     calibrate_lens,
     calibrate_lens_from_images,
-    checkerboard_object_points,
-    detect_charuco,
-    detect_checkerboard,
     intrinsics_from_lens,
     make_undistorter,
+    read_board_images,
 )
 from .paper_errors import (
     AXIS_WARNING_DEG,
@@ -90,7 +111,12 @@ from .paper_errors import (
     tilt_length_error,
     tilt_scale_error,
 )
-from .pnp import calibrate_pnp, leave_one_out
+from .pnp import PLANAR_RATIO, calibrate_pnp, leave_one_out
+from .rig_board import BoardRig, SpacingCheck, board_spacing_check, calibrate_board_rig
+from .rig_bundle import FIXED_LENS, LensModel, RigAdjustment, adjust_rig
+from .rig_refine import PoseRefinement, hold_gauge, refine_rig_poses
+from .wand import WandRig, calibrate_wand
+from .world_frame import floor_frame, similarity_transform, transform_rig
 from .provenance import CLICKED, VOUCHED, Status, combine_status, status_from_names, status_names, vouched
 from .rim_edges import RimEdges, find_rim_edges
 
@@ -107,6 +133,8 @@ __all__ = [
     "epipolar_distances",
     "fundamental_matrix",
     "distance_to_curve",
+    "PairResiduals",
+    "epipolar_residuals",
     "look_at_camera",
     "camera_to_dlt",
     "camera_from_dlt",
@@ -129,6 +157,7 @@ __all__ = [
     "calibrate_dlt",
     "refine_camera",
     "calibrate_pnp",
+    "PLANAR_RATIO",
     "leave_one_out",
     "CONTROL_POINTS_FILE",
     "CONTROL_CLICKS_FILE",
@@ -155,24 +184,36 @@ __all__ = [
     "CircleRig",
     "circle_rig",
     "CIRCLE_DIAMETERS_M",
+    "CIRCLE_EDGE",
     "CirclePose",
+    "RigCircle",
+    "circle_in_rig",
     "circle_pose",
     "circle_pose_candidates",
     "ground_length_m",
     "ground_tilt_deg",
     "read_dlt_coefficients",
     "write_dlt_coefficients",
+    "anipose_length_unit",
     "read_anipose_calibration",
     "write_anipose_calibration",
     "read_opencv_yaml",
     "write_opencv_yaml",
-    "LensCalibration",
-    "Undistorter",
+    "BoardSpec",
+    "BoardView",
+    "parse_board_spec",
+    "board_views_array",
+    "charuco_board",
+    "detect_board",
     "detect_checkerboard",
     "detect_charuco",
     "checkerboard_object_points",
+    "DISTORTION_MODELS",
+    "LensCalibration",
+    "Undistorter",
     "calibrate_lens",
     "calibrate_lens_from_images",
+    "read_board_images",
     "intrinsics_from_lens",
     "make_undistorter",
     "half_field_angle_deg",
@@ -184,6 +225,22 @@ __all__ = [
     "calibration_warnings",
     "AXIS_WARNING_DEG",
     "SCALE_WARNING",
+    "LensModel",
+    "FIXED_LENS",
+    "RigAdjustment",
+    "adjust_rig",
+    "BoardRig",
+    "SpacingCheck",
+    "calibrate_board_rig",
+    "board_spacing_check",
+    "WandRig",
+    "calibrate_wand",
+    "PoseRefinement",
+    "refine_rig_poses",
+    "hold_gauge",
+    "similarity_transform",
+    "transform_rig",
+    "floor_frame",
     "Status",
     "combine_status",
     "status_names",

@@ -13,17 +13,28 @@ straight ideal (undistorted) image in B; that segment is clipped to the
 field where B's distortion model holds (1.2 times the ideal radius of the
 image corners: the polynomial folds back beyond), sampled evenly, distorted
 and kept where it falls in B's image.
+
+**Residuals of matched tracks** (:func:`epipolar_residuals`): for every pair
+of cameras ``(a, b)`` and every sample seen by both, the signed distance of
+each point from the other's epipolar line (:func:`epipolar_distances` both
+ways), averaged over the two images, px. A calibration that fits the footage
+leaves residuals of the size of the tracking noise, centred on zero; a pose
+error shifts them (a median away from zero) and a wrong match scatters them.
+:class:`PairResiduals` keeps them with their median and robust spread (1.4826
+times the median absolute deviation).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from .camera import Camera, check_camera, distort_points, pixel_rays, undistort_points
 
-__all__ = ["distance_to_curve", "epipolar_curve", "epipolar_distances", "fundamental_matrix"]
+__all__ = ["distance_to_curve", "epipolar_curve", "epipolar_distances", "fundamental_matrix", "PairResiduals",
+           "epipolar_residuals"]
 
 
 def epipolar_curve(point_px, camera_from: Camera, camera_to: Camera, *, near_m: float = 0.5,
@@ -214,3 +225,87 @@ def epipolar_distances(points_a_px, points_b_px, camera_a: Camera, camera_b: Cam
     lines = ha @ F.T  # (..., 3): F x_a
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.sum(lines * hb, axis=-1) / np.hypot(lines[..., 0], lines[..., 1])
+
+
+@dataclass(frozen=True)
+class PairResiduals:
+    """The epipolar residuals of one camera pair's matched samples.
+
+    Parameters
+    ----------
+    cameras : (int, int)
+        The pair's camera indices ``(a, b)``, ``a < b``.
+    residuals_px : (n,) float, px
+        Signed symmetric epipolar distance of each sample both cameras see.
+    """
+
+    cameras: tuple[int, int]
+    residuals_px: np.ndarray
+
+    @property
+    def n(self) -> int:
+        """Number of samples."""
+        return int(self.residuals_px.size)
+
+    @property
+    def median_px(self) -> float:
+        """Median residual, px (a pose error shifts it away from 0)."""
+        return float(np.median(self.residuals_px)) if self.n else math.nan
+
+    @property
+    def spread_px(self) -> float:
+        """Robust spread: 1.4826 x the median absolute deviation from the median, px."""
+        if not self.n:
+            return math.nan
+        return float(1.4826 * np.median(np.abs(self.residuals_px - np.median(self.residuals_px))))
+
+    @property
+    def median_abs_px(self) -> float:
+        """Median of the absolute residuals, px."""
+        return float(np.median(np.abs(self.residuals_px))) if self.n else math.nan
+
+    def figures(self) -> dict:
+        """The distribution as plain numbers for a report."""
+        return {"samples": self.n, "median_px": self.median_px, "spread_px": self.spread_px,
+                "median_abs_px": self.median_abs_px}
+
+
+def epipolar_residuals(cameras, tracks_px) -> tuple[PairResiduals, ...]:
+    """Epipolar residuals of matched image points for every pair of cameras (module docstring).
+
+    Parameters
+    ----------
+    cameras : sequence of Camera, length C
+    tracks_px : (C, ..., 2) float, px
+        The same points (e.g. landmarks in frames) seen by every camera,
+        distorted pixels, NaN where not seen.
+
+    Returns
+    -------
+    tuple of PairResiduals
+        One per pair ``(a, b)``, ``a < b``, in the order ``(0, 1), (0, 2), ...``.
+
+    Examples
+    --------
+    >>> from calib import look_at_camera, project
+    >>> cams = [look_at_camera(n, position_m=p, target_m=(0, 0, 1), focal_px=800, image_size=(640, 480))
+    ...         for n, p in (("A", (5, 0, 1)), ("B", (0, 5, 1)), ("C", (-4, -3, 2)))]
+    >>> X = np.random.default_rng(0).uniform(-0.5, 0.5, (20, 3)) + [0, 0, 1]
+    >>> res = epipolar_residuals(cams, np.stack([project(X, c) for c in cams]))
+    >>> [r.cameras for r in res], max(abs(r.median_px) for r in res) < 1e-9
+    ([(0, 1), (0, 2), (1, 2)], True)
+    """
+    cams = [check_camera(c, "cameras") for c in cameras]
+    pts = np.asarray(tracks_px, dtype=float)
+    if pts.ndim < 2 or pts.shape[0] != len(cams) or pts.shape[-1] != 2:
+        raise ValueError(f"tracks_px: expected shape ({len(cams)}, ..., 2) for {len(cams)} cameras, got {pts.shape}")
+    flat = pts.reshape(len(cams), -1, 2)
+    out = []
+    for a in range(len(cams)):
+        for b in range(a + 1, len(cams)):
+            both = np.all(np.isfinite(flat[a]), axis=1) & np.all(np.isfinite(flat[b]), axis=1)
+            pa, pb = flat[a][both], flat[b][both]
+            # F(b, a) = F(a, b)^T: the two distances share the sign of x_b^T F x_a
+            d = 0.5 * (epipolar_distances(pa, pb, cams[a], cams[b]) + epipolar_distances(pb, pa, cams[b], cams[a]))
+            out.append(PairResiduals((a, b), d[np.isfinite(d)]))
+    return tuple(out)

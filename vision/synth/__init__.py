@@ -12,6 +12,7 @@ per module:
 * :mod:`.background` -- each camera's static background (ground, circle, backdrop);
 * :mod:`.render` -- frames: shaded body, occlusion, marker exposure and
   visibility, noise, blur, brightness drift;
+* :mod:`.checkerboard`, :mod:`.wand` -- calibration boards and a wand (calibration fixtures);
 * :mod:`.trial` -- :func:`render_synthetic_trial` writes a trial folder
   (frames, calibration images, ground truth) and returns a :class:`SynthTrial`.
 
@@ -51,7 +52,15 @@ from .body import (
     body_velocities,
     foot_support,
 )
-from .checkerboard import board_corners_m, checkerboard_poses, render_checkerboard, render_checkerboards
+from .checkerboard import (
+    board_corners_m,
+    board_to_camera,
+    checkerboard_poses,
+    render_charuco,
+    render_checkerboard,
+    render_checkerboards,
+    rig_board_poses,
+)
 from .clothing import CLOTHING, clothing_albedo
 from .compression import VIDEO_CODECS, VideoWriter, jpeg_roundtrip
 from .film import GRAIN_SIGMA_PX, MID_GREY, add_grain, apply_contrast, illumination
@@ -93,6 +102,7 @@ from .scene import (
     frame_times_s,
 )
 from .segments import SEGMENTS, Segment, body_segments, segment_endpoints
+from .wand import render_wand, wand_motion
 from .trial import FRAME_NAME_FORMAT, SynthTrial, render_synthetic_trial, simulated_calibration_clicks
 
 __all__ = [
@@ -141,6 +151,12 @@ __all__ = [
     "render_checkerboard",
     "render_checkerboards",
     "checkerboard_poses",
+    "render_charuco",
+    "board_to_camera",
+    "rig_board_poses",
+    # wand (rig-calibration fixture)
+    "wand_motion",
+    "render_wand",
     # trial
     "SynthTrial",
     "render_synthetic_trial",
