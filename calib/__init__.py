@@ -65,6 +65,7 @@ from .epipolar import (
     epipolar_curve,
     epipolar_distances,
     epipolar_residuals,
+    symmetric_epipolar_distances,
     fundamental_matrix,
 )
 from .ellipse import Ellipse, ellipse_conic, ellipse_points, fit_ellipse
@@ -135,6 +136,7 @@ __all__ = [
     "distance_to_curve",
     "PairResiduals",
     "epipolar_residuals",
+    "symmetric_epipolar_distances",
     "look_at_camera",
     "camera_to_dlt",
     "camera_from_dlt",

@@ -34,7 +34,7 @@ import numpy as np
 from .camera import Camera, check_camera, distort_points, pixel_rays, undistort_points
 
 __all__ = ["distance_to_curve", "epipolar_curve", "epipolar_distances", "fundamental_matrix", "PairResiduals",
-           "epipolar_residuals"]
+           "epipolar_residuals", "symmetric_epipolar_distances"]
 
 
 def epipolar_curve(point_px, camera_from: Camera, camera_to: Camera, *, near_m: float = 0.5,
@@ -304,8 +304,30 @@ def epipolar_residuals(cameras, tracks_px) -> tuple[PairResiduals, ...]:
     for a in range(len(cams)):
         for b in range(a + 1, len(cams)):
             both = np.all(np.isfinite(flat[a]), axis=1) & np.all(np.isfinite(flat[b]), axis=1)
-            pa, pb = flat[a][both], flat[b][both]
-            # F(b, a) = F(a, b)^T: the two distances share the sign of x_b^T F x_a
-            d = 0.5 * (epipolar_distances(pa, pb, cams[a], cams[b]) + epipolar_distances(pb, pa, cams[b], cams[a]))
+            d = symmetric_epipolar_distances(flat[a][both], flat[b][both], cams[a], cams[b])
             out.append(PairResiduals((a, b), d[np.isfinite(d)]))
     return tuple(out)
+
+
+def symmetric_epipolar_distances(xy_a_px, xy_b_px, camera_a, camera_b) -> np.ndarray:
+    """(N,) px: the signed epipolar residual of matched points, the mean of both ways.
+
+    The mean of the distance of each point in ``b`` from the epipolar line
+    of its match in ``a`` and of the point in ``a`` from the line of its
+    match in ``b`` (:func:`epipolar_distances`; ``F(b, a) = F(a, b)^T``, so
+    both share the sign of ``x_b^T F x_a``): the residual
+    :func:`epipolar_residuals` and ``vision.multiview.camera_agreement``
+    report.
+
+    Examples
+    --------
+    >>> from calib import look_at_camera, project
+    >>> cams = [look_at_camera(n, position_m=p, target_m=(0, 0, 1), focal_px=800, image_size=(640, 480))
+    ...         for n, p in (("A", (5, 0, 1)), ("B", (0, 5, 1)))]
+    >>> X = np.array([[0.1, 0.2, 1.0], [-0.2, 0.1, 1.3]])
+    >>> a, b = project(X, cams[0]), project(X, cams[1])
+    >>> np.abs(symmetric_epipolar_distances(a, b, *cams)).max() < 1e-9
+    np.True_
+    """
+    pa, pb = np.asarray(xy_a_px, dtype=float), np.asarray(xy_b_px, dtype=float)
+    return 0.5 * (epipolar_distances(pa, pb, camera_a, camera_b) + epipolar_distances(pb, pa, camera_b, camera_a))

@@ -2,7 +2,8 @@
 
 Two cameras that both vouch for a landmark in a frame give a residual the
 calibration and the tracker must explain: the signed distance of one
-sample from the epipolar line of the other (:func:`calib.epipolar_distances`).
+sample from the epipolar line of the other, the mean of both ways
+(:func:`calib.symmetric_epipolar_distances`).
 Over a trial the residuals of a camera pair have
 
 * a **median** (``offset_px``): with a calibration that agrees with the
@@ -37,7 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from calib import epipolar_distances, vouched
+from calib import PairResiduals, symmetric_epipolar_distances, vouched
 
 from .crosscheck import check_tracks
 
@@ -93,7 +94,7 @@ def _residuals(xy, st, cameras, a: int, b: int):
     both = vouched(st[a]) & vouched(st[b]) & np.isfinite(xy[a]).all(-1) & np.isfinite(xy[b]).all(-1)
     d = np.full(both.shape, np.nan)
     if both.any():
-        d[both] = epipolar_distances(xy[a][both], xy[b][both], cameras[a], cameras[b])
+        d[both] = symmetric_epipolar_distances(xy[a][both], xy[b][both], cameras[a], cameras[b])
     return d
 
 
@@ -138,8 +139,8 @@ def camera_agreement(xy_px, status, sigma_px, cameras, *, tolerance: float = 3.0
         if n == 0:
             out.append(PairAgreement(a, b, 0, math.nan, math.nan, math.nan, False))
             continue
-        med = float(np.median(d[ok]))
-        spread = _MAD_SD * float(np.median(np.abs(d[ok] - med)))
+        res = PairResiduals((a, b), d[ok])  # the median and the robust spread, as the calibration reports them
+        med, spread = res.median_px, res.spread_px
         expected = float(np.nanmedian(np.hypot(sig[a], sig[b])[ok]))
         significant = abs(med) > 3.0 * 1.2533 * spread / math.sqrt(n)
         out.append(PairAgreement(a, b, n, med, spread, expected,
