@@ -258,13 +258,18 @@ def link_tracklets(detections, *, gate_px: float = 3.0, gate_speed_factor: float
                      for _, rows in active]
             P = np.array([p for p, _ in preds])
             D = np.hypot(P[:, None, 0] - d[None, :, 0], P[:, None, 1] - d[None, :, 1])
+            # per tracklet its nearest detection and the second nearest; per detection the same over tracklets
+            near = np.argmin(D, axis=1)
+            d1 = D[np.arange(len(active)), near]
+            d2 = np.partition(D, 1, axis=1)[:, 1] if D.shape[1] > 1 else np.full(len(active), math.inf)
+            col_best = np.argmin(D, axis=0)
+            col_second = np.partition(D, 1, axis=0)[1] if D.shape[0] > 1 else np.full(D.shape[1], math.inf)
+            gates = np.array([g for _, g in preds])
+            ok = ((d1 <= gates) & (col_best[near] == np.arange(len(active)))
+                  & (d2 >= d1 + margin_px) & (col_second[near] >= d1 + margin_px))
             for i, (t0, rows) in enumerate(active):
-                j = int(np.argmin(D[i]))
-                d1 = D[i, j]
-                d2 = np.partition(D[i], 1)[1] if D.shape[1] > 1 else math.inf
-                e2 = np.partition(D[:, j], 1)[1] if D.shape[0] > 1 else math.inf
-                if (d1 <= preds[i][1] and int(np.argmin(D[:, j])) == i
-                        and d2 >= d1 + margin_px and e2 >= d1 + margin_px):
+                if ok[i]:
+                    j = int(near[i])
                     keep.append((t0, [*rows, d[j]]))
                     used.add(j)
                 else:
