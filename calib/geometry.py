@@ -121,15 +121,20 @@ def intersect_rays(origins, directions, weights) -> np.ndarray:
     return out
 
 
-def ray_gap(origin1, direction1, origin2, direction2) -> np.ndarray:
+def ray_gap(origin1, direction1, origin2, direction2, *, signed: bool = False) -> np.ndarray:
     """Distance between the lines ``o1 + s u1`` and ``o2 + t u2`` (unit ``u``), m.
 
-    Parallel lines give their separation.
+    Parallel lines give their separation. ``signed=True`` gives the
+    component of ``o2 - o1`` along ``u1 x u2 / |u1 x u2|`` instead: the same
+    magnitude, with a sign that says on which side of the first ray the
+    second passes (consistent for one pair of cameras; parallel lines: NaN).
 
     Examples
     --------
     >>> float(ray_gap([0, 0, 0], [1.0, 0, 0], [1, 0, 1], [0, 1.0, 0]))
     1.0
+    >>> float(ray_gap([0, 0, 0], [1.0, 0, 0], [1, 0, -1], [0, 1.0, 0], signed=True))
+    -1.0
     """
     o1, u1 = np.asarray(origin1, dtype=float), np.asarray(direction1, dtype=float)
     o2, u2 = np.asarray(origin2, dtype=float), np.asarray(direction2, dtype=float)
@@ -138,9 +143,11 @@ def ray_gap(origin1, direction1, origin2, direction2) -> np.ndarray:
     n_norm = np.linalg.norm(n, axis=-1)
     parallel = n_norm < 1e-12
     with np.errstate(divide="ignore", invalid="ignore"):
-        skew = np.abs(np.sum(w * n, axis=-1)) / n_norm
+        skew = np.sum(w * n, axis=-1) / n_norm
+    if signed:
+        return np.where(parallel, np.nan, skew)
     along = np.linalg.norm(np.cross(w, u1), axis=-1)
-    return np.where(parallel, along, skew)
+    return np.where(parallel, along, np.abs(skew))
 
 
 def _normalising_similarity(cams: list[Camera]) -> tuple[np.ndarray, float]:

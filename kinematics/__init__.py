@@ -1,4 +1,4 @@
-"""kinematics: gap filling, smoothing, differentiation, triangulation, body model, quantities, export.
+"""kinematics: gap filling, smoothing, differentiation, triangulation, body model, quantities, time alignment, export.
 
 Builds on ``calib`` only. Arrays follow ``docs/conventions.md``: time on
 axis 0, cameras first for multi-view data, metres and seconds, NaN missing.
@@ -42,9 +42,11 @@ from .body import (
     load_segment_table,
     segment_com,
 )
+from .resample import Resampled, frame_positions, resample
 from .smoothed import Smoothed
 from .smoothing import SMOOTHERS, butterworth_smooth, smooth
 from .splines import reinsch_spline, smoothing_spline
+from .sync import PairOffset, SyncSettings, TimeOffsets, estimate_time_offsets
 from .trc_io import TRC_AXES, read_trc, write_trc
 from .triangulate import (
     RobustTriangulation,
@@ -124,6 +126,14 @@ __all__ = [
     "path_components",
     "Release",
     "release_parameters",
+    # time alignment
+    "Resampled",
+    "frame_positions",
+    "resample",
+    "PairOffset",
+    "SyncSettings",
+    "TimeOffsets",
+    "estimate_time_offsets",
     # export
     "write_c3d",
     "read_c3d",

@@ -180,6 +180,7 @@ def _toml_value(v) -> str:
 #: ``run(args, progress) -> int`` (the exit code; raises one of ``INPUT_ERRORS`` on bad input).
 _COMMAND_MODULES: tuple[str, ...] = (
     "cmd_track",
+    "cmd_sync",
     "cmd_settings",
     "calibrate",
     "export",

@@ -7,6 +7,7 @@ fails at any stage leaves ``out/`` as it was.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import time
@@ -22,12 +23,21 @@ from calib import (
     Status,
     atomic_write_text,
     read_calibration,
-    vouched,
 )
 from kinematics import BodyMap, map_body
 from vision import FrameError, open_frames
 from vision.multiview import TrialTracks, track_summary, track_trial
 
+from .alignment import (
+    CameraRegistration,
+    align_in_time,
+    alignment_summary,
+    common_times,
+    register_inputs,
+    registered_seeds,
+    to_frame_coordinates,
+    to_reference_coordinates,
+)
 from .reconstruct import (
     Reconstruction,
     reconstruct,
@@ -35,7 +45,7 @@ from .reconstruct import (
     write_reconstruction,
 )
 from .settings import RunSettings, run_body, settings_to_dict
-from .tracks_io import write_tracks2d
+from .tracks_io import write_tracks2d, write_tracks2d_aligned
 from .trial import (
     TrialError,
     TrialSpec,
@@ -69,7 +79,13 @@ class TrialInputs:
 
 @dataclass(frozen=True)
 class RunResult:
-    """All arrays of a run (shapes: C cameras, T frames, K landmarks)."""
+    """All arrays of a run (shapes: C cameras, T frames, K landmarks, M common times).
+
+    ``tracks_px`` are the samples as tracked, in each camera's own frames
+    (``out/tracks2d.csv``); ``aligned_px`` the ones triangulated, in each
+    camera's reference geometry at the common times ``time_s``
+    (``out/tracks2d_aligned.csv``; ``kinodigit.alignment``).
+    """
 
     spec: TrialSpec
     cameras: tuple[Camera, ...]
@@ -82,6 +98,11 @@ class RunResult:
     timings_s: dict
     tracks: TrialTracks | None = None
     skipped: tuple[str, ...] = ()
+    time_s: np.ndarray | None = None  # (M,)
+    aligned_px: np.ndarray | None = None  # (C, M, K, 2)
+    aligned_sigma_px: np.ndarray | None = None  # (C, M, K)
+    aligned_status: np.ndarray | None = None  # (C, M, K) int8
+    registrations: tuple[CameraRegistration, ...] = ()
 
 
 def load_trial_inputs(folder) -> TrialInputs:
@@ -139,19 +160,29 @@ def trial_body(spec: TrialSpec, settings: RunSettings | None = None) -> BodyMap:
 
 
 def track_inputs(inputs: TrialInputs, *, settings: RunSettings | None = None, workers: int | None = None,
-                 resume: bool = True, progress=None) -> TrialTracks:
+                 resume: bool = True, progress=None, registrations=None) -> TrialTracks:
     """Track every camera of a loaded trial (:func:`vision.multiview.track_trial`).
 
     The body's rigid pairs in the trial's names (:func:`trial_body`) drive
-    the rigid tests; with ``[body] model = "none"`` there are none.
+    the rigid tests; with ``[body] model = "none"`` there are none. A camera
+    whose frames move (:func:`kinodigit.alignment.register_inputs`, run here
+    unless ``registrations`` are given) is tracked in its registered frames,
+    from its seeds mapped into them; the tracks returned are in every
+    camera's own frames either way.
     """
     spec = inputs.spec
     settings = spec.settings if settings is None else settings
-    per_cam = seeds_by_camera(inputs.seeds, len(inputs.cameras))
-    return track_trial([frames_path(inputs.folder, src) for src in spec.cameras], inputs.cameras, per_cam,
-                       n_landmarks=len(spec.landmarks), out_dir=inputs.folder / "out", fps=spec.fps,
-                       settings=settings.tracking, rigid=trial_body(spec, settings).rigid_bounds, workers=workers,
-                       resume=resume, progress=progress)
+    if registrations is None:
+        registrations = register_inputs(inputs, settings=settings, progress=progress)
+    seeds = registered_seeds(inputs.seeds, registrations)
+    per_cam = seeds_by_camera(seeds, len(inputs.cameras))
+    tracks = track_trial([r.frames for r in registrations], inputs.cameras, per_cam,
+                         n_landmarks=len(spec.landmarks), out_dir=inputs.folder / "out", fps=spec.fps,
+                         settings=settings.tracking, rigid=trial_body(spec, settings).rigid_bounds, workers=workers,
+                         resume=resume, progress=progress)
+    if any(r.applied for r in registrations):
+        tracks = dataclasses.replace(tracks, xy_px=to_frame_coordinates(tracks.xy_px, registrations))
+    return tracks
 
 
 def run_trial(folder, *, settings: RunSettings | None = None, progress=None, workers: int | None = None,
@@ -189,12 +220,21 @@ def run_trial(folder, *, settings: RunSettings | None = None, progress=None, wor
         raise TrialError(f"{inputs.folder / 'trial.toml'}: release landmark {release!r} is not "
                          f"among the trial's landmarks (expected one of {', '.join(spec.landmarks)})")
     timings["read inputs"] = time.perf_counter() - t0
-    tracks = track_inputs(inputs, settings=settings, workers=workers, resume=resume, progress=progress)
+    t0 = time.perf_counter()
+    registrations = register_inputs(inputs, settings=settings, progress=progress)
+    timings["register frames"] = time.perf_counter() - t0
+    tracks = track_inputs(inputs, settings=settings, workers=workers, resume=resume, progress=progress,
+                          registrations=registrations)
     timings.update(tracks.timings_s)
-    # flagged (predicted) and lost samples are the tracker's guesses: only vouched-for ones go into 3-D
-    ok = vouched(tracks.status)
-    recon = reconstruct(np.where(ok[..., None], tracks.xy_px, np.nan), tracks.status, cameras, fps=spec.fps,
-                        landmarks=spec.landmarks, settings=settings, sigma_px=tracks.sigma_px, body=spec.body)
+    # flagged (predicted) and lost samples are the tracker's guesses: only vouched-for ones go into 3-D,
+    # in each camera's reference geometry, at the trial's common times
+    t0 = time.perf_counter()
+    xy_ref, sigma_ref = to_reference_coordinates(tracks.xy_px, tracks.sigma_px, registrations)
+    times = common_times(spec, inputs.n_frames)
+    aligned, aligned_sigma, aligned_status = align_in_time(xy_ref, sigma_ref, tracks.status, spec, times)
+    timings["align in time"] = time.perf_counter() - t0
+    recon = reconstruct(aligned, aligned_status, cameras, fps=spec.fps, landmarks=spec.landmarks, settings=settings,
+                        sigma_px=aligned_sigma, body=spec.body, start_s=float(times[0]))
     timings.update(recon.timings_s)
     return RunResult(
         spec=spec,
@@ -208,11 +248,16 @@ def run_trial(folder, *, settings: RunSettings | None = None, progress=None, wor
         timings_s=timings,
         tracks=tracks,
         skipped=inputs.skipped + tracks.skipped,
+        time_s=times,
+        aligned_px=aligned,
+        aligned_sigma_px=aligned_sigma,
+        aligned_status=aligned_status,
+        registrations=registrations,
     )
 
 
 def write_outputs(folder, result: RunResult) -> list[Path]:
-    """Write ``out/tracks2d.csv``, ``out/points3d.csv``, ``out/kinematics.csv`` and ``out/summary.json``."""
+    """Write ``out/tracks2d.csv``, ``out/tracks2d_aligned.csv``, ``out/points3d.csv``, ``out/kinematics.csv``, ``out/summary.json``."""
     out = Path(folder) / "out"
     out.mkdir(exist_ok=True)
     t0 = time.perf_counter()
@@ -220,6 +265,9 @@ def write_outputs(folder, result: RunResult) -> list[Path]:
         write_tracks2d(out / "tracks2d.csv", result.spec, result.tracks_px, result.score, result.sigma_px,
                        result.status2d),
     ]
+    if result.aligned_px is not None:
+        paths.append(write_tracks2d_aligned(out / "tracks2d_aligned.csv", result.spec, result.time_s,
+                                            result.aligned_px, result.aligned_sigma_px, result.aligned_status))
     paths += write_reconstruction(out, result.spec, result.recon)
     timings = dict(result.timings_s)
     timings["write outputs"] = time.perf_counter() - t0
@@ -234,6 +282,8 @@ def write_outputs(folder, result: RunResult) -> list[Path]:
             st.label: int((result.status2d == st).sum()) for st in Status
         },
         **reconstruction_summary(result.recon),
+        "alignment": (alignment_summary(result.registrations, result.spec, result.time_s)
+                      if result.time_s is not None else None),
         "tracking": (track_summary(result.tracks, result.spec.camera_names, result.spec.landmarks)
                      if result.tracks is not None else None),
         "skipped": list(result.skipped),

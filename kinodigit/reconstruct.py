@@ -149,7 +149,7 @@ def _triangulate_in_chunks(points_px, cameras, *, sigma_px, **kw):
 
 def reconstruct(
     tracks_px, status2d, cameras, *, fps: float, landmarks, settings: RunSettings | None = None, sigma_px=None,
-    body: BodyModel | None = None,
+    body: BodyModel | None = None, start_s: float = 0.0,
 ) -> Reconstruction:
     """The stages after tracking: triangulate, fill gaps, smooth, differentiate, centre of mass.
 
@@ -175,6 +175,9 @@ def reconstruct(
         segment table finds all its landmarks (else it is NaN and a note
         says which are missing and how to map them); joint angles and the
         segment-length check use what the trial has.
+    start_s : float, s
+        The time of frame 0 (``time_s = start_s + frame / fps``): the trial's
+        common times start at the first camera's ``time_offset_s``.
 
     Returns
     -------
@@ -288,7 +291,7 @@ def reconstruct(
     timings["centre of mass"] = time.perf_counter() - t0
 
     return Reconstruction(
-        time_s=np.arange(T) / fps,
+        time_s=start_s + np.arange(T) / fps,
         raw_m=filled,
         reproj_px=tri.reproj_px.reshape(T, K),
         ray_gap_m=tri.ray_gap_m.reshape(T, K),

@@ -10,6 +10,8 @@ the frame rate is known)::
     tracking.multiview    cross-check and re-anchoring (vision.multiview.MultiviewSettings)
     tracking.body_check   the body's rigid pairs against the tracks (vision.multiview.BodyCheckSettings)
     tracking.tracklets    completion from marker tracklets (vision.multiview.TrackletSettings)
+    registration          scanned frames registered to the camera's reference geometry (vision.RegistrationSettings)
+    sync                  the camera time offsets kinodigit sync measures (kinematics.SyncSettings)
     reconstruction        triangulation, outlier views, gap filling
     smoothing             the smoother and its parameters
     body                  this run's overrides of trial.toml's [body]; the release landmark
@@ -36,7 +38,8 @@ from dataclasses import dataclass, field
 
 import tomli_w
 
-from kinematics import BODY_MODELS, BodyModel
+from kinematics import BODY_MODELS, BodyModel, SyncSettings
+from vision import RegistrationSettings
 from vision.multiview import TrackingSettings
 
 __all__ = [
@@ -214,6 +217,8 @@ class RunSettings:
     Attributes
     ----------
     tracking : vision.multiview.TrackingSettings
+    registration : vision.RegistrationSettings
+    sync : kinematics.SyncSettings
     reconstruction : ReconstructionSettings
     smoothing : SmoothingSettings
     body : BodySettings
@@ -226,6 +231,8 @@ class RunSettings:
     """
 
     tracking: TrackingSettings = field(default_factory=TrackingSettings)
+    registration: RegistrationSettings = field(default_factory=RegistrationSettings)
+    sync: SyncSettings = field(default_factory=SyncSettings)
     reconstruction: ReconstructionSettings = field(default_factory=ReconstructionSettings)
     smoothing: SmoothingSettings = field(default_factory=SmoothingSettings)
     body: BodySettings = field(default_factory=BodySettings)

@@ -40,6 +40,10 @@ __all__ = [
 ]
 
 TRIAL_FORMAT_VERSION = 1
+#: The keys of a ``[[cameras]]`` table.
+CAMERA_KEYS = ("name", "frames", "time_offset_s", "fps")
+#: The largest time offset ``trial.toml`` takes, s.
+MAX_TIME_OFFSET_S = 3600.0
 SEEDS_COLUMNS = ("camera", "frame", "landmark", "x_px", "y_px")
 #: The values of the optional ``status`` column of ``seeds.csv`` (empty means ``seeded``).
 SEED_STATUSES = {"seeded": int(Status.SEEDED), "corrected": int(Status.CORRECTED)}
@@ -51,7 +55,7 @@ class TrialError(ValueError):
 
 @dataclass(frozen=True)
 class CameraSource:
-    """Where one camera's frames are.
+    """Where one camera's frames are, and when they were exposed.
 
     Parameters
     ----------
@@ -60,10 +64,18 @@ class CameraSource:
     frames : str
         An image folder or a video file, relative to the trial folder (or
         absolute).
+    time_offset_s : float, s
+        Frame ``k`` of this camera was exposed at ``k / fps + time_offset_s``
+        on the trial's clock (0: in step with it; ``kinodigit sync`` measures
+        it).
+    fps : float or None, frames/s
+        The camera's own frame rate; None: the trial's ``fps``.
     """
 
     name: str
     frames: str
+    time_offset_s: float = 0.0
+    fps: float | None = None
 
 
 @dataclass(frozen=True)
@@ -97,6 +109,21 @@ class TrialSpec:
     @property
     def camera_names(self) -> tuple[str, ...]:
         return tuple(c.name for c in self.cameras)
+
+    @property
+    def camera_fps(self) -> tuple[float, ...]:
+        """Each camera's frame rate (its own ``fps`` or the trial's), frames/s."""
+        return tuple(float(c.fps) if c.fps is not None else float(self.fps) for c in self.cameras)
+
+    @property
+    def time_offsets_s(self) -> tuple[float, ...]:
+        """Each camera's ``time_offset_s``, s."""
+        return tuple(float(c.time_offset_s) for c in self.cameras)
+
+    @property
+    def synchronised(self) -> bool:
+        """Every camera exposes its frames at the trial's own instants (no offset, the trial's frame rate)."""
+        return all(o == 0.0 for o in self.time_offsets_s) and all(f == float(self.fps) for f in self.camera_fps)
 
 
 @dataclass(frozen=True)
@@ -189,7 +216,21 @@ def read_trial(folder) -> TrialSpec:
             raise TrialError(
                 f"{path}: camera {cname!r}: frames: expected an image folder or video path, got {frames!r}"
             )
-        cameras.append(CameraSource(cname.strip(), frames))
+        unknown = sorted(set(entry) - set(CAMERA_KEYS))
+        if unknown:
+            raise TrialError(f"{path}: camera {cname!r}: unknown key {unknown[0]!r} "
+                             f"(expected {', '.join(CAMERA_KEYS)})")
+        offset = entry.get("time_offset_s", 0.0)
+        if isinstance(offset, bool) or not isinstance(offset, (int, float)) or not math.isfinite(offset) \
+                or abs(offset) > MAX_TIME_OFFSET_S:
+            raise TrialError(f"{path}: camera {cname!r}: time_offset_s: expected a time in seconds within "
+                             f"+-{MAX_TIME_OFFSET_S:g} s (when its frame 0 was exposed), got {offset!r}")
+        cam_fps = entry.get("fps")
+        if cam_fps is not None and (isinstance(cam_fps, bool) or not isinstance(cam_fps, (int, float))
+                                    or not math.isfinite(cam_fps) or cam_fps <= 0):
+            raise TrialError(f"{path}: camera {cname!r}: fps: expected a positive number of frames per second, "
+                             f"got {cam_fps!r}")
+        cameras.append(CameraSource(cname.strip(), frames, float(offset), None if cam_fps is None else float(cam_fps)))
     _names([c.name for c in cameras], "cameras", path)
     body = _read_body(data.get("body"), landmarks, path, text=text)
     settings = _read_settings(data.get("settings"), path, text=text)
@@ -269,6 +310,16 @@ def _read_body(value, landmarks, path: Path, *, text: str) -> BodyModel:
     return BodyModel(model=model, sex=sex, landmarks=mapping)
 
 
+def _camera_table(c: CameraSource) -> dict:
+    """A ``[[cameras]]`` table: ``time_offset_s`` only when nonzero, ``fps`` only when the camera has its own."""
+    table = {"name": c.name, "frames": c.frames}
+    if c.time_offset_s != 0.0:
+        table["time_offset_s"] = float(c.time_offset_s)
+    if c.fps is not None:
+        table["fps"] = float(c.fps)
+    return table
+
+
 def trial_to_toml(spec: TrialSpec) -> str:
     """The text of ``trial.toml`` for ``spec`` (a ``[body]`` table only where it is not the default)."""
     data = {
@@ -276,7 +327,7 @@ def trial_to_toml(spec: TrialSpec) -> str:
         "name": spec.name,
         "fps": float(spec.fps),
         "landmarks": list(spec.landmarks),
-        "cameras": [{"name": c.name, "frames": c.frames} for c in spec.cameras],
+        "cameras": [_camera_table(c) for c in spec.cameras],
     }
     diff = settings_diff(spec.settings, RunSettings())
     if diff:

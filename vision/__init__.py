@@ -5,7 +5,9 @@ with the origin at the centre of the top-left pixel
 (``docs/conventions.md``). This package holds what one camera's images
 show: frame sources and a decode-once cache, template matching, marker
 centres and profiles, the template tracker of one camera (with re-tracking
-after a correction) and marker detection and linking. Everything that
+after a correction), marker detection and linking, and the registration of
+a camera's frames to its reference geometry (:mod:`vision.register`:
+scanned film that moves in the scanner). Everything that
 tracks across cameras is :mod:`vision.multiview`; the synthetic trial
 renderer is :mod:`vision.synth` (neither is loaded by ``import vision``).
 """
@@ -22,6 +24,18 @@ from .frames import (
     to_grey_float32,
 )
 from .marker_fit import MarkerFit, MarkerProfile, fit_marker, marker_profile
+from .register import (
+    Registration,
+    RegistrationSettings,
+    identity_registration,
+    moving_region_distance,
+    register_frames,
+    register_points,
+    resample_image,
+    similarity_matrix,
+    unregister_points,
+    warp_to_reference,
+)
 from .run_extend import extend_runs
 from .subpixel import Match, ScoreMap, correlation_map, extract_template, find_peaks, match_template, subpixel_peak
 from .track import KEY_STATUSES, TrackResult, retrack_camera, track_camera
@@ -60,4 +74,14 @@ __all__ = [
     "link_tracklets",
     "extend_runs",
     "CachedFrames",
+    "Registration",
+    "RegistrationSettings",
+    "identity_registration",
+    "moving_region_distance",
+    "register_frames",
+    "register_points",
+    "resample_image",
+    "similarity_matrix",
+    "unregister_points",
+    "warp_to_reference",
 ]

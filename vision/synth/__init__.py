@@ -12,6 +12,8 @@ per module:
 * :mod:`.background` -- each camera's static background (ground, circle, backdrop);
 * :mod:`.render` -- frames: shaded body, occlusion, marker exposure and
   visibility, noise, blur, brightness drift;
+* :mod:`.scan` -- the scanner look: each frame shifted, rotated, scaled and
+  exposed a little differently (:class:`ScanJitter`);
 * :mod:`.trial` -- :func:`render_synthetic_trial` writes a trial folder
   (frames, calibration images, ground truth) and returns a :class:`SynthTrial`.
 
@@ -58,6 +60,7 @@ from .render import (
     render_calibration_image,
     render_frame,
 )
+from .scan import ScanJitter, apply_scan, scan_jitter
 from .scene import (
     SynthSettings,
     build_cameras,
@@ -108,6 +111,10 @@ __all__ = [
     "frame_gain",
     "render_frame",
     "render_calibration_image",
+    # the scanner look
+    "ScanJitter",
+    "scan_jitter",
+    "apply_scan",
     # checkerboard (lens calibration fixture)
     "board_corners_m",
     "render_checkerboard",

@@ -19,6 +19,8 @@ at ``(x, y) = (j, i)``.
   over it, nor by the image border), computed from the very coverage values
   that are drawn; a landmark is *visible* when its exposure is at least
   :data:`VISIBLE_EXPOSURE` (one half).
+* **Scanner** (:mod:`.scan`): where the settings ask for it, the drawing is
+  resampled through the frame's similarity and exposed with its gain.
 * **Camera effects** (:func:`finish_image`): gain (brightness drift), Gaussian
   blur, Gaussian noise, rounding to 8 or 16 bits. Frames are deterministic:
   each frame's noise comes from ``np.random.default_rng([seed, 1, camera,
@@ -44,6 +46,7 @@ from .markers import (
     disk_coverage,
     draw_markers,
 )
+from .scan import apply_scan, scan_jitter
 from .scene import SynthSettings, check_settings, control_points_m
 from .segments import SEGMENTS, Segment, body_segments, segment_endpoints
 
@@ -402,16 +405,19 @@ def render_frame(
         :func:`render_background` of this camera.
     frame_index : int
         0-based frame number (sets the time ``frame_index / fps`` for the
-        gain and the noise stream).
+        gain, the noise stream and the scanner look).
     camera_index : int
         Position of the camera in the trial (sets the noise stream).
 
     Returns
     -------
     image : (H, W) uint8 or uint16
+        With the scanner look (:mod:`.scan`) where the settings ask for it:
+        the drawing resampled through the frame's similarity and its gain
+        times the frame's exposure.
     exposure : (K,) float
-        Share of each marker that shows (:func:`marker_exposure`); visible
-        where ``exposure >= VISIBLE_EXPOSURE``.
+        Share of each marker that shows (:func:`marker_exposure`, in the
+        camera's own geometry); visible where ``exposure >= VISIBLE_EXPOSURE``.
     """
     settings = check_settings(settings)
     for name, v in (("frame_index", frame_index), ("camera_index", camera_index)):
@@ -419,8 +425,10 @@ def render_frame(
             raise ValueError(f"{name}: expected a non-negative int, got {v!r}")
     img, exposure = draw_body(background, positions_m, camera, marker_radius_m=settings.marker_radius_m,
                               segments=body_segments(settings.limb_girth))
+    jitter = scan_jitter(settings, camera_index=int(camera_index), frame_index=int(frame_index))
+    img = apply_scan(img, jitter)
     rng = np.random.default_rng([settings.seed, _STREAM_FRAME, int(camera_index), int(frame_index)])
-    gain = frame_gain(frame_index / settings.fps, settings)
+    gain = frame_gain(frame_index / settings.fps, settings) * jitter.exposure
     return finish_image(img, settings=settings, gain=gain, rng=rng), exposure
 
 

@@ -141,6 +141,23 @@ class SynthSettings:
         Clicks on the throwing circle's rim per camera (evenly spaced around
         it from a random start; those outside the image are dropped), in
         ``[5, 360]``.
+    scan_shift_px : float, px, default 0
+        The scanner look (:mod:`vision.synth.scan`): standard deviation per
+        axis of each frame's shift, in ``[0, 50]``.
+    scan_rotation_deg : float, deg, default 0
+        Standard deviation of each frame's rotation about the image centre,
+        in ``[0, 10]``.
+    scan_scale : float, default 0
+        Standard deviation of each frame's relative scale change, in
+        ``[0, 0.1]``.
+    scan_exposure : float, default 0
+        Standard deviation of each frame's relative exposure (gain) change,
+        in ``[0, 0.5]``.
+    time_offsets_s : tuple of float, s, default ()
+        Per camera: frame ``k`` of camera ``c`` is exposed at ``k / fps +
+        time_offsets_s[c]`` (a camera started late has a positive offset);
+        empty: all cameras synchronised. Each in ``[0, turn_duration_s -
+        duration_s]``: every frame films the turn.
     """
 
     n_cameras: int = 2
@@ -170,6 +187,11 @@ class SynthSettings:
     camera_names: tuple[str, ...] = ()
     click_sigma_px: float = 0.5
     rim_clicks: int = 20
+    scan_shift_px: float = 0.0
+    scan_rotation_deg: float = 0.0
+    scan_scale: float = 0.0
+    scan_exposure: float = 0.0
+    time_offsets_s: tuple[float, ...] = ()
 
     def __post_init__(self):
         n = _integer(self.n_cameras, "n_cameras")
@@ -290,6 +312,26 @@ class SynthSettings:
         if not 5 <= rim <= 360:
             raise ValueError(f"rim_clicks: expected 5 to 360 clicks, got {rim}")
         object.__setattr__(self, "rim_clicks", rim)
+        for name, top in (("scan_shift_px", 50.0), ("scan_rotation_deg", 10.0), ("scan_scale", 0.1),
+                          ("scan_exposure", 0.5)):
+            v = _number(getattr(self, name), name)
+            if not 0.0 <= v <= top:
+                raise ValueError(f"{name}: expected a standard deviation in [0, {top:g}], got {v}")
+            object.__setattr__(self, name, v)
+        offsets = self.time_offsets_s
+        if isinstance(offsets, str) or not isinstance(offsets, (tuple, list)):
+            raise TypeError(f"time_offsets_s: expected a tuple of seconds, one per camera, got {type(offsets).__name__}")
+        offsets = tuple(_number(v, "time_offsets_s") for v in offsets)
+        if offsets and len(offsets) != n:
+            raise ValueError(f"time_offsets_s: expected {n} offsets (n_cameras) or none, got {len(offsets)}")
+        for c, v in enumerate(offsets):
+            if v < -1e-12 or v + self.duration_s > self.turn_duration_s * (1 + 1e-12):
+                raise ValueError(
+                    f"time_offsets_s: camera {c}'s frames would be exposed from {v:g} to {v + self.duration_s:g} s, "
+                    f"outside the turn (0 to turn_duration_s = {self.turn_duration_s:g} s): expected offsets in "
+                    f"[0, turn_duration_s - duration_s]"
+                )
+        object.__setattr__(self, "time_offsets_s", offsets)
         self._check_distortion()
 
     # -- derived values --------------------------------------------------------
@@ -304,6 +346,11 @@ class SynthSettings:
     def n_frames(self) -> int:
         """Number of frames: every ``i / fps <= duration_s``."""
         return int(math.floor(self.duration_s * self.fps * (1 + 1e-12) + 1e-9)) + 1
+
+    @property
+    def offsets_s(self) -> tuple[float, ...]:
+        """Each camera's time offset, s (``time_offsets_s`` or zeros)."""
+        return self.time_offsets_s or (0.0,) * self.n_cameras
 
     @property
     def focal_length_px(self) -> float:

@@ -22,12 +22,19 @@ are dropped).
 
 ``truth.npz`` holds ``time_s (T,)``, ``positions_m (T,K,3)``,
 ``velocities_m_s (T,K,3)``, ``accelerations_m_s2 (T,K,3)``, ``points2d_px
-(C,T,K,2)`` (true distorted projections), ``visible (C,T,K)`` bool,
+(C,T,K,2)`` (true distorted projections, where the landmarks appear in the
+frames), ``visible (C,T,K)`` bool,
 ``exposure (C,T,K)`` (share of each marker that shows), ``marker_radius_px
 (C,T,K)``, ``landmarks (K,)``, ``cameras (C,)``, ``control_points_m
 (P,3)``, ``control_points_px (C,P,2)``, ``control_point_names (P,)``,
 ``image_size (2,)`` and ``fps`` (scalar); strings are unicode arrays, so
-``np.load(..., allow_pickle=False)`` reads it.
+``np.load(..., allow_pickle=False)`` reads it. The alignment of the frames
+(issue 23): ``time_offsets_s (C,)`` (frame ``k`` of camera ``c`` was
+exposed at ``k / fps + time_offsets_s[c]``; the positions are at camera 0's
+times, ``time_s``), ``scan_params (C,T,4)`` (each frame's scanner similarity
+``(a, b, tx, ty)``, camera pixel -> frame pixel, :mod:`.scan`),
+``scan_exposure (C,T)`` (its gain) and ``points2d_camera_px (C,T,K,2)`` (the
+projections before the scanner moved them).
 
 It writes neither ``trial.toml`` nor ``calibration.toml``: the returned
 :class:`SynthTrial` holds what they need (cameras in order, landmarks, fps,
@@ -58,6 +65,7 @@ from calib import (
 from .background import render_background
 from .body import LANDMARKS, body_motion
 from .render import VISIBLE_EXPOSURE, marker_radii_px, render_calibration_image, render_frame
+from .scan import scan_jitter
 from .scene import (
     SynthSettings,
     build_cameras,
@@ -278,9 +286,16 @@ def render_synthetic_trial(out_dir, settings: SynthSettings | None = None, *, pr
         (out / d).mkdir(parents=True, exist_ok=True)
     _log.info("rendering a synthetic trial: %d cameras, %d frames, into %s", len(cameras), s.n_frames, out)
 
-    t = frame_times_s(s)
+    offsets = s.offsets_s
+    t = frame_times_s(s) + offsets[0]  # the trial's clock: camera 0's exposures
     pos, vel, acc = body_motion(t, duration_s=s.turn_duration_s)
     T, K, C = len(t), len(LANDMARKS), len(cameras)
+    # each camera sees the athlete at its own exposure times
+    cam_pos = [pos if off == offsets[0] else body_motion(t - offsets[0] + off, duration_s=s.turn_duration_s)[0]
+               for off in offsets]
+    jitter = [[scan_jitter(s, camera_index=c, frame_index=f) for f in range(T)] for c in range(C)]
+    scan_params = np.array([[j.params for j in per] for per in jitter]).reshape(C, T, 4)
+    scan_gain = np.array([[j.exposure for j in per] for per in jitter]).reshape(C, T)
     cp = control_points_m()
     cp_names = control_point_names()
     cp_px = np.empty((C, len(cp), 2))
@@ -300,7 +315,7 @@ def render_synthetic_trial(out_dir, settings: SynthSettings | None = None, *, pr
     for f in range(T):
         for c, cam in enumerate(cameras):
             img, exposure[c, f] = render_frame(
-                pos[f], cam, s, background=backgrounds[c], frame_index=f, camera_index=c
+                cam_pos[c][f], cam, s, background=backgrounds[c], frame_index=f, camera_index=c
             )
             atomic_write_bytes(out / frame_dirs[c] / FRAME_NAME_FORMAT.format(f), _png(img))
         if progress is not None:
@@ -313,8 +328,11 @@ def render_synthetic_trial(out_dir, settings: SynthSettings | None = None, *, pr
                 path.unlink()
     exposure = np.nan_to_num(exposure, nan=0.0)
     visible = exposure >= VISIBLE_EXPOSURE
-    pts2d = np.stack([project(pos, cam) for cam in cameras])
-    radii = np.stack([marker_radii_px(pos, cam, marker_radius_m=s.marker_radius_m) for cam in cameras])
+    pts_camera = np.stack([project(cam_pos[c], cam) for c, cam in enumerate(cameras)])
+    m = np.array([[j.matrix for j in per] for per in jitter]).reshape(C, T, 1, 2, 3)
+    pts2d = np.einsum("ctkij,ctkj->ctki", m[..., :2], pts_camera) + m[..., 2]
+    radii = np.stack([marker_radii_px(cam_pos[c], cam, marker_radius_m=s.marker_radius_m)
+                      for c, cam in enumerate(cameras)])
 
     buf = io.BytesIO()
     np.savez(
@@ -334,6 +352,10 @@ def render_synthetic_trial(out_dir, settings: SynthSettings | None = None, *, pr
         control_point_names=np.array(cp_names),
         image_size=np.array(s.image_size),
         fps=np.float64(s.fps),
+        time_offsets_s=np.array(offsets, dtype=float),
+        scan_params=scan_params,
+        scan_exposure=scan_gain,
+        points2d_camera_px=pts_camera,
     )
     atomic_write_bytes(out / "truth" / "truth.npz", buf.getvalue())
     csvs = _truth_csvs(names, landmarks, t, pos, vel, acc, pts2d, visible, exposure, cp_names, cp, cp_px)
