@@ -63,8 +63,8 @@ theta_k'^T Sigma_k^{-1} theta_k'`` (``theta'`` the deviation from the
 identity, 4 degrees of freedom), the camera is *moving* when some frame's
 ``chi2_k`` exceeds the ``1 - p / T`` quantile (Bonferroni over the ``T``
 frames), ``p`` the two-sided tail of ``significance_sigma`` standard
-deviations (0.0027 at 3 sigma). No constant tuned on renders enters the
-decision. The sum of the ``chi2_k`` (about ``4 (T - 1)`` on a still
+deviations (0.0027 at 3 sigma), and that frame's transform displaces some
+pixel of the image by more than ``min_motion_px`` (0.1 px). The sum of the ``chi2_k`` (about ``4 (T - 1)`` on a still
 camera) is reported as a check of the covariance: on still synthetic
 frames it is 1.1-1.3 times that (``benchmarks/results/alignment.md``), which
 a test over the sum would take for motion, and the largest single frame
@@ -150,6 +150,12 @@ class RegistrationSettings:
         In a trial: register to ``calibration_images/<camera>.png`` where
         the trial has it (the geometry the calibration describes;
         ``register_frames(reference_image=)``).
+    min_motion_px : float, px
+        A frame counts as moved only where its transform also displaces
+        some pixel of the image by more than this: on still synthetic frames
+        the covariance of the dense fit is 1.1-1.3 times too small, and a
+        false alarm of a few hundredths of a pixel is below the tracker's
+        own noise (about 0.1 px).
     max_features : int
         Most background corners followed per camera.
     window_px : int
@@ -185,6 +191,7 @@ class RegistrationSettings:
     significance_sigma: float = 3.0
     reference_frame: int = -1
     calibration_image: bool = True
+    min_motion_px: float = 0.1
     max_features: int = 500
     window_px: int = 21
     pyramid_levels: int = 3
@@ -202,6 +209,7 @@ class RegistrationSettings:
         if not isinstance(self.calibration_image, bool):
             raise ValueError(f"calibration_image: expected true or false, got {self.calibration_image!r}")
         _number("significance_sigma", self.significance_sigma)
+        _number("min_motion_px", self.min_motion_px, strict=False)
         _integer("reference_frame", self.reference_frame, low=-1)
         _integer("max_features", self.max_features, low=8)
         _integer("window_px", self.window_px, low=5)
@@ -470,10 +478,10 @@ def register_points(points_px, registration: Registration, *, sigma_px=None, cov
     if sigma_px is not None and cov_px2 is not None:
         raise ValueError("sigma_px, cov_px2: give one of them, not both")
     if sigma_px is not None:
-        sig = np.broadcast_to(np.asarray(sigma_px, dtype=float), lead) if np.ndim(sigma_px) else \
-            np.full(lead, float(sigma_px))
-        if sig.shape != lead:
-            raise ValueError(f"sigma_px: expected shape {lead}, got {np.shape(sigma_px)}")
+        try:
+            sig = np.broadcast_to(np.asarray(sigma_px, dtype=float), lead)
+        except ValueError:
+            raise ValueError(f"sigma_px: expected shape {lead} (or one value), got {np.shape(sigma_px)}") from None
         own = sig[..., None, None] ** 2 * np.eye(2)
     elif cov_px2 is not None:
         own = np.asarray(cov_px2, dtype=float)
@@ -1188,7 +1196,12 @@ def register_frames(frames, *, moving_px=None, reference_image=None, settings: R
             pass
     n_good = int(np.isfinite(chi2).sum())
     frame_limit = float(stats.chi2.isf(s.p_value / max(n_good, 1), 4))
-    is_moving = bool(n_good >= 1 and np.nanmax(chi2) > frame_limit)
+    # the largest displacement a frame's transform makes in the image (at its corners), px
+    corners = np.array([[0.0, 0.0], [w - 1.0, 0.0], [0.0, h - 1.0], [w - 1.0, h - 1.0]]) - center
+    zq = (params[:, 0] - 1.0 + 1j * params[:, 1])[:, None] * (corners[:, 0] + 1j * corners[:, 1])[None]
+    reach = np.max(np.abs(zq + (params[:, 2] + 1j * params[:, 3])[:, None]), axis=1)
+    significant = (chi2 > frame_limit) & (reach > s.min_motion_px)
+    is_moving = bool(n_good >= 1 and significant.any())
     dof = 4 * max(n_good - (1 if (exclude is None and not by_image) else 0), 1)
     reference = -2 if by_image else (exclude if exclude is not None else -1)
     return Registration(center_px=center, params=params, cov=cov, residual_px=resid, n_features=n_in,
