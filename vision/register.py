@@ -64,11 +64,12 @@ identity, 4 degrees of freedom), the camera is *moving* when some frame's
 ``chi2_k`` exceeds the ``1 - p / T`` quantile (Bonferroni over the ``T``
 frames), ``p`` the two-sided tail of ``significance_sigma`` standard
 deviations (0.0027 at 3 sigma), and that frame's transform displaces some
-pixel of the image by more than ``min_motion_px`` (0.1 px). The sum of the ``chi2_k`` (about ``4 (T - 1)`` on a still
-camera) is reported as a check of the covariance: on still synthetic
-frames it is 1.1-1.3 times that (``benchmarks/results/alignment.md``), which
-a test over the sum would take for motion, and the largest single frame
-does not.
+pixel of the image by more than ``min_motion_px`` (0.1 px). The sum of
+the ``chi2_k`` (about ``4 (T - 1)`` on a still camera) is reported as a
+check of the covariance: on still synthetic frames it was 1.1-1.3 times
+that (seen while developing, not a benchmark figure), which a test over the
+sum would take for motion; the largest single frame can still exceed its
+limit by chance, hence ``min_motion_px``.
 
 **Uncertainty.** ``Sigma_k`` is the sandwich ``H^{-1} V H^{-1}`` of the
 dense fit, ``H`` its Gauss-Newton matrix and ``V`` the outer products of
