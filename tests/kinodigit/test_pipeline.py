@@ -72,6 +72,7 @@ def test_run_small_trial_end_to_end(small_trial):
     # bring it to 0)
     assert np.median(err) < 1.0 and ev["unflagged_gross"] <= 1
     paths = write_outputs(small_trial, result)
-    assert [p.name for p in paths] == ["tracks2d.csv", "points3d.csv", "kinematics.csv", "summary.json"]
+    assert [p.name for p in paths] == ["tracks2d.csv", "tracks2d_aligned.csv", "points3d.csv", "kinematics.csv",
+                                        "summary.json"]
     summary = json.loads((small_trial / "out" / "summary.json").read_text())
     assert summary["format_version"] == 1 and sum(summary["status_counts_2d"].values()) == good.size
