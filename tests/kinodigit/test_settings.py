@@ -54,7 +54,9 @@ def test_every_key_has_a_unit_or_meaning_in_the_printed_tree():
     keys = [line.split(" = ")[0] for line in text.splitlines() if " = " in line]
     commented = [line.split(" = ")[0] for line in text.splitlines() if " = " in line and "  # " in line]
     assert keys and keys == commented  # each key's line carries its description
-    assert sum(len(dataclasses.fields(s)) for _, s in _sections(RunSettings())) - 5 - 4 == len(keys)  # sections
+    sections = list(_sections(RunSettings()))
+    n_subsections = sum(dataclasses.is_dataclass(getattr(s, f.name)) for _, s in sections for f in dataclasses.fields(s))
+    assert sum(len(dataclasses.fields(s)) for _, s in sections) - n_subsections == len(keys)  # sections are no keys
 
 
 def test_times_are_per_second_where_the_frame_rate_is_known():
