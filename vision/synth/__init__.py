@@ -13,6 +13,8 @@ per module:
 * :mod:`.render` -- frames: shaded body, occlusion, marker exposure and
   visibility, noise, blur, brightness drift;
 * :mod:`.checkerboard`, :mod:`.wand` -- calibration boards and a wand (calibration fixtures);
+* :mod:`.scan` -- the scanner look: each frame shifted, rotated, scaled and
+  exposed a little differently (:class:`ScanJitter`);
 * :mod:`.trial` -- :func:`render_synthetic_trial` writes a trial folder
   (frames, calibration images, ground truth) and returns a :class:`SynthTrial`.
 
@@ -93,6 +95,7 @@ from .render import (
     render_calibration_image,
     render_frame,
 )
+from .scan import ScanJitter, apply_scan, scan_jitter
 from .scene import (
     SynthSettings,
     build_cameras,
@@ -146,6 +149,10 @@ __all__ = [
     "frame_gain",
     "render_frame",
     "render_calibration_image",
+    # the scanner look
+    "ScanJitter",
+    "scan_jitter",
+    "apply_scan",
     # checkerboard (lens calibration fixture)
     "board_corners_m",
     "render_checkerboard",
