@@ -252,8 +252,11 @@ def _candidates(tracks_a, tracks_b, norm_a, norm_b, cam_a: Camera, cam_b: Camera
         return []
     lo, hi = lo[ia, ib], hi[ia, ib]
     mid = (lo + hi) // 2
-    qa = np.array([norm_a[i][m - fa[i, 0]] for i, m in zip(ia, mid)])
-    qb = np.array([norm_b[j][m - fb[j, 0]] for j, m in zip(ib, mid)])
+    # every tracklet's points in one array: tracklet i's frame f is row start[i] + f - first frame
+    start_a = np.r_[0, np.cumsum([len(n) for n in norm_a])[:-1]]
+    start_b = np.r_[0, np.cumsum([len(n) for n in norm_b])[:-1]]
+    qa = np.concatenate(norm_a)[start_a[ia] + mid - fa[ia, 0]]
+    qb = np.concatenate(norm_b)[start_b[ib] + mid - fb[ib, 0]]
     e = _frame_errors(qa, qb, cam_a, cam_b)
     keep = np.isfinite(e) & (e < limit_px * np.sqrt(hi - lo + 1))
     return list(zip(ia[keep].tolist(), ib[keep].tolist()))
