@@ -139,11 +139,14 @@ def test_default_look_renders_byte_identical_to_before(tmp_path):
     x = body_positions(frame_times_s(s))
     img, e = render_frame(x[60], cam, s, background=render_background(cam, s), frame_index=60, camera_index=1)
     assert _hash(img, e) == "80402e18ef8687e8"
-    # the truth too, apart from the two new arrays
+    # the truth too, apart from the new arrays (the looks' and the scanner's), which say "no look" here
     render_synthetic_trial(tmp_path, small)
+    new = ("kind", "marker_kind", "time_offsets_s", "scan_params", "scan_exposure", "points2d_camera_px")
     with np.load(tmp_path / "truth" / "truth.npz", allow_pickle=False) as z:
-        assert _hash(*[z[k] for k in sorted(z.files) if k not in ("kind", "marker_kind")]) == "1516be3fe6cce66b"
+        assert _hash(*[z[k] for k in sorted(z.files) if k not in new]) == "1516be3fe6cce66b"
         assert z["kind"].tolist() == ["marker"] * 23 and z["marker_kind"].tolist() == ["ring"] * 23
+        assert not z["time_offsets_s"].any() and np.array_equal(z["points2d_camera_px"], z["points2d_px"])
+        assert np.all(z["scan_exposure"] == 1.0)
 
 
 def test_the_look_table():
