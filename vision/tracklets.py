@@ -257,13 +257,13 @@ def link_tracklets(detections, *, gate_px: float = 3.0, gate_speed_factor: float
             preds = [_predict([r[:2] for r in rows[-3:]], gate_speed_factor, gate_px, first_gate_px)
                      for _, rows in active]
             P = np.array([p for p, _ in preds])
-            D = np.hypot(P[:, None, 0] - d[None, :, 0], P[:, None, 1] - d[None, :, 1])
-            # per tracklet its nearest detection and the second nearest; per detection the same over tracklets
-            near = np.argmin(D, axis=1)
-            d1 = D[np.arange(len(active)), near]
-            d2 = np.partition(D, 1, axis=1)[:, 1] if D.shape[1] > 1 else np.full(len(active), math.inf)
-            col_best = np.argmin(D, axis=0)
-            col_second = np.partition(D, 1, axis=0)[1] if D.shape[0] > 1 else np.full(D.shape[1], math.inf)
+            # per tracklet its nearest detection and the second nearest; per detection the same over
+            # tracklets (k-d trees: a cluttered frame has thousands of both; inf where there is no second)
+            det_tree = cKDTree(d[:, :2])
+            dist, idx = det_tree.query(P, k=2)
+            d1, d2, near = dist[:, 0], dist[:, 1], idx[:, 0]
+            by_det, best = cKDTree(P).query(d[:, :2], k=2)
+            col_best, col_second = best[:, 0], by_det[:, 1]
             gates = np.array([g for _, g in preds])
             ok = ((d1 <= gates) & (col_best[near] == np.arange(len(active)))
                   & (d2 >= d1 + margin_px) & (col_second[near] >= d1 + margin_px))
@@ -277,11 +277,12 @@ def link_tracklets(detections, *, gate_px: float = 3.0, gate_speed_factor: float
             # a tracklet of one sample has no velocity: near other markers the nearest test fails. Its
             # second sample is then the one candidate whose velocity leads to a detection in the next frame
             nxt = dets[t + 1] if t + 1 < len(dets) else np.zeros((0, 4))
-            blocked = {j for i in failed if len(active[i][1]) > 1 for j in np.flatnonzero(D[i] <= preds[i][1])}
+            blocked = {j for i in failed if len(active[i][1]) > 1
+                       for j in det_tree.query_ball_point(P[i], preds[i][1])}
             second: dict[int, list[int]] = {}
             for i in failed:
                 if len(active[i][1]) == 1:
-                    ok = [j for j in np.flatnonzero(D[i] <= first_gate_px)
+                    ok = [j for j in sorted(det_tree.query_ball_point(P[i], first_gate_px))
                           if j not in used and j not in blocked and _leads_on(active[i][1][0], d[j], nxt,
                                                                                 gate_px, gate_speed_factor,
                                                                                 margin_px)]
