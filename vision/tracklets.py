@@ -140,6 +140,12 @@ def detect_markers(image, template, *, min_score: float = 0.75, min_separation_p
     # each peak's sub-pixel fit and sigma, all at once: a local maximum is the best of its 3x3 square
     xy, score, sigma = match_near(img, tpl, np.c_[smap.origin_xy_px[0] + cols, smap.origin_xy_px[1] + rows],
                                   radius_px=1)
+    for i in np.flatnonzero(~np.isfinite(xy[:, 0])):
+        # a peak tied with a neighbour to float32 rounding (a marker centred between pixels): numpy's best
+        # of the 3x3 square may be the neighbour, on the square's edge; fit at OpenCV's own peak instead
+        m = smap.match((int(rows[i]), int(cols[i])))
+        if m.found:
+            xy[i], score[i], sigma[i] = m.xy_px, m.score, m.sigma_px
     ok = np.flatnonzero(np.isfinite(xy[:, 0]))
     ok = ok[np.argsort(-score[ok], kind="stable")]
     return _keep_rows(np.c_[xy[ok], score[ok], sigma[ok]], min_separation_px)

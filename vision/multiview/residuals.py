@@ -27,7 +27,7 @@ Over a trial the residuals of a camera pair have
 
 Both are measured on the trial itself; no threshold here was tuned on a
 render. A landmark with too few residuals (fewer than ``min_pairs``) takes
-the factor of its kind of landmarks in the trial (all of them pooled).
+the factor of all the trial's landmarks pooled.
 """
 
 from __future__ import annotations

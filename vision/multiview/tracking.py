@@ -147,8 +147,13 @@ def _load(path: Path, key: str) -> TrackResult | None:
         return None
 
 
+#: Changed whenever what happens after the per-camera tracking changes: an older ``trial.npz`` is then redone.
+_TRIAL_CACHE_VERSION = 1
+
+
 def _trial_key(frames_paths, cameras, seeds, n_landmarks, ts: TrackingSettings, rigid, fps) -> str:
-    blob = json.dumps({"frames": [_fingerprint(p) for p in frames_paths], "cameras": [asdict(c) for c in cameras],
+    blob = json.dumps({"version": _TRIAL_CACHE_VERSION,
+                       "frames": [_fingerprint(p) for p in frames_paths], "cameras": [asdict(c) for c in cameras],
                        "seeds": [{str(k): sorted(v) for k, v in sc.items()} for sc in seeds],
                        "n_landmarks": n_landmarks, "settings": asdict(ts), "rigid": rigid, "fps": fps},
                       sort_keys=True, default=str)
@@ -164,7 +169,7 @@ def _save_trial(path: Path, key: str, tt: TrialTracks) -> None:
                   flagged=tt.flagged)
     if tt.sigma_factors is not None:
         arrays["sigma_factors"] = tt.sigma_factors
-    np.savez(buf, key=np.array(key), meta=np.array(json.dumps(meta)), **arrays)
+    np.savez(buf, key=np.array(key), meta=np.array(json.dumps(meta, default=float)), **arrays)
     path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_bytes(path, buf.getvalue())
 

@@ -419,3 +419,18 @@ def test_name_tracklets_pair_prefilter_gives_what_testing_every_pair_gives(monke
     assert tested == [43 * 43]
     assert fast[0] == slow[0] and fast[1] == slow[1] and np.array_equal(fast[2], slow[2])
     assert fast[0][0][:K] == [0, 1, 2] and fast[0][1][:K] == [0, 1, 2]
+
+
+def test_detect_markers_small_template_keeps_markers_centred_between_pixels():
+    # a blob at (x.5, y.5) ties four pixels of the score map to float32 rounding: every marker is still found,
+    # at its centre (by construction), by the full-size search of a small template
+    yy, xx = np.mgrid[0:100, 0:160]
+    truth = np.array([[20.5 + 30 * i, 25.5 + 40 * j] for i in range(5) for j in range(2)])
+    img = sum(np.exp(-((xx - x) ** 2 + (yy - y) ** 2) / 4.0) for x, y in truth).astype(np.float32)
+    tpl = np.exp(-((xx[:9, :9] - 4) ** 2 + (yy[:9, :9] - 4) ** 2) / 4.0).astype(np.float32)
+    got = detect_markers(img, tpl, min_score=0.8, min_separation_px=3, coarse_score=None)
+    assert len(got) == len(truth)
+    d = np.hypot(*(got[:, None, :2] - truth[None]).transpose(2, 0, 1))  # (found, true)
+    assert sorted(np.argmin(d, axis=1).tolist()) == list(range(len(truth)))  # one detection per marker
+    # the quadratic peak fit of a peak between pixels lands within a few hundredths of the centre
+    assert d.min(axis=1).max() < 0.05
