@@ -231,6 +231,10 @@ def _frame_errors(a, b, cam_a: Camera, cam_b: Camera) -> np.ndarray:
     return np.maximum(*err)
 
 
+#: Tracklet pairs tested at once by :func:`_candidates` (bounds its memory: about 1 kB a pair).
+_CHUNK = 1 << 16
+
+
 def _candidates(tracks_a, tracks_b, norm_a, norm_b, cam_a: Camera, cam_b: Camera, min_common: int, limit_px: float):
     """The tracklet pairs ``(a, b)`` of two cameras whose :func:`_pair_rms` can be below ``limit_px``.
 
@@ -250,15 +254,17 @@ def _candidates(tracks_a, tracks_b, norm_a, norm_b, cam_a: Camera, cam_b: Camera
     ia, ib = np.nonzero(hi - lo + 1 >= min_common)
     if ia.size == 0:
         return []
-    lo, hi = lo[ia, ib], hi[ia, ib]
-    mid = (lo + hi) // 2
     # every tracklet's points in one array: tracklet i's frame f is row start[i] + f - first frame
     start_a = np.r_[0, np.cumsum([len(n) for n in norm_a])[:-1]]
     start_b = np.r_[0, np.cumsum([len(n) for n in norm_b])[:-1]]
-    qa = np.concatenate(norm_a)[start_a[ia] + mid - fa[ia, 0]]
-    qb = np.concatenate(norm_b)[start_b[ib] + mid - fb[ib, 0]]
-    e = _frame_errors(qa, qb, cam_a, cam_b)
-    keep = np.isfinite(e) & (e < limit_px * np.sqrt(hi - lo + 1))
+    all_a, all_b = np.concatenate(norm_a), np.concatenate(norm_b)
+    keep = np.zeros(ia.size, dtype=bool)
+    for c0 in range(0, ia.size, _CHUNK):  # in chunks: a cluttered scene has millions of pairs
+        i, j = ia[c0:c0 + _CHUNK], ib[c0:c0 + _CHUNK]
+        first, last = lo[i, j], hi[i, j]
+        mid = (first + last) // 2
+        e = _frame_errors(all_a[start_a[i] + mid - fa[i, 0]], all_b[start_b[j] + mid - fb[j, 0]], cam_a, cam_b)
+        keep[c0:c0 + _CHUNK] = np.isfinite(e) & (e < limit_px * np.sqrt(last - first + 1))
     return list(zip(ia[keep].tolist(), ib[keep].tolist()))
 
 
