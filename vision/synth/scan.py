@@ -26,8 +26,8 @@ Examples
 --------
 >>> from vision.synth import SynthSettings
 >>> j = scan_jitter(SynthSettings(scan_shift_px=1.0), camera_index=0, frame_index=3)
->>> j.params.shape, j.rotation_deg, j.exposure
-((4,), 0.0, 1.0)
+>>> j.params.shape, j.rotation_deg == 0.0, j.exposure  # only shifts asked for (a rotation of -0.0 is 0)
+((4,), True, 1.0)
 >>> scan_jitter(SynthSettings(), camera_index=0, frame_index=3).still
 True
 """
