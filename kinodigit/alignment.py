@@ -47,6 +47,7 @@ from kinematics import TimeOffsets, estimate_time_offsets, resample
 from vision import (
     FrameError,
     Registration,
+    identity_registration,
     list_frame_files,
     register_frames,
     register_points,
@@ -215,14 +216,18 @@ def register_inputs(inputs, *, settings: RunSettings, progress=None) -> tuple[Ca
         key = _key(path, settings, reference)
         cache = out / f"{tag}.npz"
         reg = _load_registration(cache, key) if cache.is_file() else None
+        screened = reg is not None and not np.isfinite(reg.frame_limit)
         if reg is None:
             cb = None if progress is None else (lambda d, t, name=src.name: progress(f"register {name}", d, t))
             try:
                 ref_img = None if reference is None else _read_grey(reference)
                 if ref_img is not None and ref_img.shape[::-1] != tuple(inputs.frame_sources[c].image_size):
                     ref_img = None  # another camera set-up: the frames' own reference
-                reg = register_frames(inputs.frame_sources[c], reference_image=ref_img,
-                                      settings=settings.registration, progress=cb)
+                reg = _screened(inputs.frame_sources[c], reference_image=ref_img, settings=settings.registration)
+                screened = reg is not None
+                if reg is None:  # the screen saw motion: every frame
+                    reg = register_frames(inputs.frame_sources[c], reference_image=ref_img,
+                                          settings=settings.registration, progress=cb)
             except ValueError as exc:
                 msg = f"camera {src.name!r}: frames not registered ({exc}); taken as still"
                 logger.warning("%s", msg)
@@ -231,13 +236,53 @@ def register_inputs(inputs, *, settings: RunSettings, progress=None) -> tuple[Ca
             out.mkdir(parents=True, exist_ok=True)
             _save_registration(cache, reg, key)
         if not reg.moving:
-            result.append(CameraRegistration(src.name, reg, False, path, "no significant motion"))
+            result.append(CameraRegistration(src.name, reg, False, path, "no significant motion" + (
+                f" in {SCREEN_FRAMES} frames spread over the trial (the rest not registered)" if screened else "")))
             continue
         cb = None if progress is None else (lambda d, t, name=src.name: progress(f"registered {name}", d, t))
         notes = _write_registered_frames(out / tag, out / f"{tag}.frames", inputs.frame_sources[c], reg, key,
                                          progress=cb)
         result.append(CameraRegistration(src.name, reg, True, out / tag, "; ".join(notes)))
     return tuple(result)
+
+
+#: Frames of a camera registered first to see whether it moves at all (spread over the trial).
+SCREEN_FRAMES = 12
+
+
+class _Every:
+    """Every ``step``-th frame of a frame source (``len`` and indexing), for the screen."""
+
+    def __init__(self, frames, index):
+        self.frames, self.index = frames, [int(i) for i in index]
+
+    def __len__(self):
+        return len(self.index)
+
+    def __getitem__(self, k):
+        return self.frames[self.index[k]]
+
+
+def _screened(frames, *, reference_image, settings) -> Registration | None:
+    """A still camera's registration from a screen of :data:`SCREEN_FRAMES` frames, or None where it moves.
+
+    Registering every frame costs about as much as tracking. Scanner jitter
+    and camera shake move every frame on its own, so frames spread over the
+    trial show them as surely as all the frames do (each frame's own test,
+    ``chi2`` against its limit, is the same); a slow drift shows between the
+    first and the last. Only where the screen finds no significant motion is
+    the camera taken as still without registering the rest (identity
+    transforms); otherwise None, and every frame is registered. With a
+    chosen ``reference_frame`` there is no screen.
+    """
+    T = len(frames)
+    if settings.reference_frame != -1 or T <= 2 * SCREEN_FRAMES:
+        return None
+    index = np.unique(np.linspace(0, T - 1, SCREEN_FRAMES).round().astype(int))
+    reg = register_frames(_Every(frames, index), reference_image=reference_image, settings=settings)
+    if reg.moving:
+        return None
+    return identity_registration(T, image_size=frames.image_size, reference_frame=settings.reference_frame)
 
 
 def registered_seeds(seeds, registrations) -> tuple[Seed, ...]:

@@ -183,3 +183,6 @@ def test_registration_off_by_a_setting(small_trial):
     assert [r.registration for r in regs] == [None, None] and not any(r.applied for r in regs)
     on = register_inputs(inputs, settings=inputs.spec.settings)
     assert all(r.registration is not None and not r.applied for r in on)  # a still trial: measured, not moving
+    # 31 frames: a screen of 12 spread over the trial found no motion, and the rest were not registered
+    assert all("12 frames spread over the trial" in r.note for r in on)
+    assert all(r.registration.n_frames == inputs.n_frames and not r.registration.shift_px.any() for r in on)
