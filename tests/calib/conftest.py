@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from calib import look_at_camera
 
@@ -26,3 +27,17 @@ def cameras():
 def scene_points():
     rng = np.random.default_rng(20261213)
     return rng.uniform([-1.5, -1.5, 0.0], [1.5, 1.5, 2.2], size=(500, 3))
+
+
+def relative_errors(est, truth):
+    """Each camera's pose relative to camera 0 against truth: centre error over the baseline, rotation error (deg).
+
+    The rig itself, apart from where its world frame is (one board's pose, which has its own noise).
+    """
+    def rel(cams):
+        R0, c0 = cams[0].R, cams[0].center_m
+        return [(c.R @ R0.T, R0 @ (c.center_m - c0)) for c in cams[1:]]
+    pairs = list(zip(rel(est), rel(truth)))
+    centre = np.array([np.linalg.norm(ce - ct) / np.linalg.norm(ct) for (_, ce), (_, ct) in pairs])
+    rot = np.array([np.degrees(Rotation.from_matrix(Re @ Rt.T).magnitude()) for (Re, _), (Rt, _) in pairs])
+    return centre, rot

@@ -17,6 +17,8 @@ from calib import (
 )
 from vision.synth import rig_board_poses
 
+from .conftest import relative_errors
+
 BOARD = parse_board_spec("checkerboard:9x6:0.08")
 CHARUCO = parse_board_spec("charuco:10x8:0.1:0.075:DICT_4X4_50")
 #: Corner detection noise, px per axis: what calib.detect_board leaves on a sharp rendered board (~0.04-0.08 px).
@@ -61,20 +63,6 @@ def _errors(est, truth):
     return centre, rot
 
 
-def _relative_errors(est, truth):
-    """Each camera's pose relative to camera 0 against truth: centre error over the baseline, rotation error (deg).
-
-    The rig itself, apart from where its world frame is (one board's pose, which has its own noise).
-    """
-    def rel(cams):
-        R0, c0 = cams[0].R, cams[0].center_m
-        return [(c.R @ R0.T, R0 @ (c.center_m - c0)) for c in cams[1:]]
-    pairs = list(zip(rel(est), rel(truth)))
-    centre = np.array([np.linalg.norm(ce - ct) / np.linalg.norm(ct) for (_, ce), (_, ct) in pairs])
-    rot = np.array([np.degrees(Rotation.from_matrix(Re @ Rt.T).magnitude()) for (Re, _), (Rt, _) in pairs])
-    return centre, rot
-
-
 @pytest.fixture(scope="module")
 def three_camera_rig():
     cams = _rig(3)
@@ -90,7 +78,7 @@ def test_three_cameras_against_truth(three_camera_rig):
     cams, poses, px, rig = three_camera_rig
     assert rig.success and not rig.rejected.any()
     assert rig.used.all()  # every board was posed inside every camera's image
-    centre, rot = _relative_errors(rig.cameras, cams)
+    centre, rot = relative_errors(rig.cameras, cams)
     # the issue's acceptance: centres within 0.1 % of their distance, rotations within 0.05 deg. Measured here
     # 0.06 % and 0.04 deg: the free principal points dominate (held, 0.002 deg; the errors grow with the noise,
     # 3x at 0.15 px, so they are noise, not bias)
@@ -144,7 +132,7 @@ def test_a_bad_view_is_rejected_and_reported():
     assert rig.worst_views(1)[0][:2] == (1, 4)
     assert rig.models == ("given", "given")
     assert_allclose([c.K for c in rig.cameras], [c.K for c in cams])  # given lenses are held
-    centre, rot = _relative_errors(rig.cameras, cams)
+    centre, rot = relative_errors(rig.cameras, cams)
     assert centre.max() < 1e-3 and rot.max() < 0.05  # the acceptance bounds, the bad view left out (lens given)
 
 
@@ -160,7 +148,7 @@ def test_charuco_partly_out_of_view_four_cameras():
     rig = calibrate_board_rig(px, CHARUCO.object_points_m, image_sizes=[c.image_size for c in cams],
                               names=[c.name for c in cams], distortion="k1k2", fix_principal_point=True)
     assert not rig.rejected.any()
-    centre, rot = _relative_errors(rig.cameras, cams)
+    centre, rot = relative_errors(rig.cameras, cams)
     assert centre.max() < 1e-3 and rot.max() < 0.05  # acceptance (measured 0.03 %, 0.002 deg)
     # focal length with the centre held at the true centre: measured within 0.02 %
     assert_allclose([c.fx_px for c in rig.cameras], 1200, rtol=1e-3)

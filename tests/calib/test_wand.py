@@ -3,10 +3,11 @@
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
-from scipy.spatial.transform import Rotation
 
 from calib import CalibrationError, LensModel, calibrate_wand, look_at_camera, project, transform_rig
 from vision.synth import wand_motion
+
+from .conftest import relative_errors
 
 WAND_M = 0.5
 #: Centroid noise of a tracked marker, px per axis.
@@ -33,17 +34,6 @@ def _observe(cams, ends, *, sigma=SIGMA_PX, seed=0):
     return out
 
 
-def _relative_errors(est, truth):
-    """Camera c's pose relative to camera 0 against truth: centre error over the baseline, rotation error (deg)."""
-    def rel(cams):
-        R0, c0 = cams[0].R, cams[0].center_m
-        return [(c.R @ R0.T, R0 @ (c.center_m - c0)) for c in cams[1:]]
-    pairs = list(zip(rel(est), rel(truth)))
-    centre = np.array([np.linalg.norm(ce - ct) / np.linalg.norm(ct) for (_, ce), (_, ct) in pairs])
-    rot = np.array([np.degrees(Rotation.from_matrix(Re @ Rt.T).magnitude()) for (Re, _), (Rt, _) in pairs])
-    return centre, rot
-
-
 @pytest.fixture(scope="module")
 def wand_rig():
     cams = _rig(3)
@@ -56,7 +46,7 @@ def wand_rig():
 def test_three_cameras_against_truth(wand_rig):
     cams, ends, obs, rig = wand_rig
     assert rig.success
-    centre, rot = _relative_errors(rig.cameras, cams)
+    centre, rot = relative_errors(rig.cameras, cams)
     # the issue's acceptance: centres within 0.1 % of their distance, rotations within 0.05 deg (300 wand frames
     # at 0.1 px: measured a few hundredths of that)
     assert centre.max() < 1e-3 and rot.max() < 0.05
@@ -109,7 +99,7 @@ def test_outliers_are_dropped():
     obs[1, hit, 0] += rng.uniform(15, 30, (8, 2))  # a tracker that jumped to a reflection in eight frames
     rig = calibrate_wand(obs, cams, wand_m=WAND_M)
     assert rig.rejected[1, hit, 0].all() and rig.rejected.sum() <= 10
-    centre, rot = _relative_errors(rig.cameras, cams)
+    centre, rot = relative_errors(rig.cameras, cams)
     assert centre.max() < 1e-3 and rot.max() < 0.05  # the acceptance bounds, the jumps left out
 
 
