@@ -32,6 +32,7 @@ class Status(enum.IntEnum):
     PREDICTED = 4
     INTERPOLATED = 5
     LOST = 6
+    ESTIMATED = 7
 
     @property
     def label(self) -> str:
@@ -48,10 +49,12 @@ class Status(enum.IntEnum):
             raise ValueError(f"status: expected one of {allowed}, got {label!r}") from None
 
 
-#: The statuses of the samples a person or the tracker vouches for (the ones that go into 3-D).
-VOUCHED = (int(Status.SEEDED), int(Status.CORRECTED), int(Status.TRACKED))
+#: The statuses of the samples a person or the tracker vouches for (the ones that go into 3-D). An
+#: ``ESTIMATED`` sample is a person's estimate of a landmark they cannot see: it goes into 3-D with its
+#: own, larger sigma.
+VOUCHED = (int(Status.SEEDED), int(Status.CORRECTED), int(Status.TRACKED), int(Status.ESTIMATED))
 
-#: The statuses of a person's clicks.
+#: The statuses of a person's clicks on a landmark they see (the key frames that give the tracker a template).
 CLICKED = (int(Status.SEEDED), int(Status.CORRECTED))
 
 
@@ -60,20 +63,22 @@ def vouched(status) -> np.ndarray:
 
     Examples
     --------
-    >>> vouched([1, 2, 3, 4, 6]).tolist()
-    [True, True, True, False, False]
+    >>> vouched([1, 2, 3, 4, 6, 7]).tolist()
+    [True, True, True, False, False, True]
     """
     return np.isin(np.asarray(status), VOUCHED)
 
 
-_USABLE = (Status.SEEDED, Status.CORRECTED, Status.TRACKED, Status.PREDICTED, Status.INTERPOLATED)
+#: The usable statuses, most trustworthy first (the order :func:`combine_status` ranks by).
+_USABLE = (Status.SEEDED, Status.CORRECTED, Status.TRACKED, Status.ESTIMATED, Status.PREDICTED, Status.INTERPOLATED)
 
 
 def combine_status(status, *, axis: int = 0) -> np.ndarray:
     """Status of a quantity computed from several samples.
 
     The result is the least trustworthy usable status along ``axis``, in the
-    order ``seeded < corrected < tracked < predicted < interpolated``;
+    order ``seeded < corrected < tracked < estimated < predicted <
+    interpolated``;
     ``missing`` and ``lost`` samples are ignored (they contribute no data),
     and where no sample is usable the result is ``missing``.
 
@@ -91,15 +96,18 @@ def combine_status(status, *, axis: int = 0) -> np.ndarray:
 
     Examples
     --------
-    >>> combine_status([[1, 3, 0], [3, 4, 6]]).tolist()
-    [3, 4, 0]
+    >>> combine_status([[1, 3, 0, 7], [3, 4, 6, 4]]).tolist()
+    [3, 4, 0, 4]
     """
     s = np.asarray(status)
     if not np.issubdtype(s.dtype, np.integer):
         raise TypeError(f"status: expected an integer array of Status codes, got dtype {s.dtype}")
-    usable = np.isin(s, np.asarray(_USABLE, dtype=s.dtype))
-    worst = np.where(usable, s, -1).max(axis=axis)
-    return np.where(worst < 0, int(Status.MISSING), worst).astype(np.int8)
+    rank = np.full(len(Status), -1, dtype=np.int8)  # code -> trust rank (-1: contributes nothing)
+    rank[[int(u) for u in _USABLE]] = np.arange(len(_USABLE))
+    codes = np.asarray(_USABLE, dtype=np.int8)
+    valid = (s >= 0) & (s < len(Status))
+    worst = np.where(valid, rank[np.clip(s, 0, len(Status) - 1)], -1).max(axis=axis)
+    return np.where(worst < 0, int(Status.MISSING), codes[np.maximum(worst, 0)]).astype(np.int8)
 
 
 def status_names(status) -> np.ndarray:

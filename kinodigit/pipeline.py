@@ -25,7 +25,7 @@ from calib import (
     read_calibration,
 )
 from kinematics import BodyMap, map_body
-from vision import FrameError, open_frames
+from vision import FrameError, apply_estimates, open_frames
 from vision.multiview import TrialTracks, track_summary, track_trial
 
 from .alignment import (
@@ -49,14 +49,15 @@ from .tracks_io import write_tracks2d, write_tracks2d_aligned
 from .trial import (
     TrialError,
     TrialSpec,
+    estimates_by_camera,
     frames_path,
     read_seeds,
     read_trial,
     seeds_by_camera,
 )
 
-__all__ = ["INPUT_ERRORS", "RunResult", "RunSettings", "load_trial_inputs", "reconstruct", "run_trial", "trial_body",
-           "write_outputs"]
+__all__ = ["INPUT_ERRORS", "RunResult", "RunSettings", "apply_trial_estimates", "load_trial_inputs", "reconstruct",
+           "run_trial", "trial_body", "write_outputs"]
 
 logger = logging.getLogger(__name__)
 
@@ -168,7 +169,9 @@ def track_inputs(inputs: TrialInputs, *, settings: RunSettings | None = None, wo
     whose frames move (:func:`kinodigit.alignment.register_inputs`, run here
     unless ``registrations`` are given) is tracked in its registered frames,
     from its seeds mapped into them; the tracks returned are in every
-    camera's own frames either way.
+    camera's own frames either way. The estimated clicks (a person's
+    estimates of hidden landmarks) are not tracked from; they are applied
+    to the tracks afterwards (:func:`apply_trial_estimates`).
     """
     spec = inputs.spec
     settings = spec.settings if settings is None else settings
@@ -182,7 +185,34 @@ def track_inputs(inputs: TrialInputs, *, settings: RunSettings | None = None, wo
                          resume=resume, progress=progress)
     if any(r.applied for r in registrations):
         tracks = dataclasses.replace(tracks, xy_px=to_frame_coordinates(tracks.xy_px, registrations))
-    return tracks
+    return apply_trial_estimates(tracks, inputs.seeds, spec, estimated_sigma_px=settings.tracking.template.estimated_sigma_px)
+
+
+def apply_trial_estimates(tracks: TrialTracks, seeds, spec: TrialSpec, *, estimated_sigma_px: float) -> TrialTracks:
+    """Every camera's tracks with the trial's estimated clicks applied (:func:`vision.apply_estimates`).
+
+    A tracked run that disagrees with an estimate is flagged, and said so in
+    ``skipped`` (naming the camera, landmark, frames and distance).
+    """
+    per_cam = estimates_by_camera(seeds, tracks.status.shape[0])
+    if not any(per_cam):
+        return tracks
+    xy, sigma, score = tracks.xy_px.copy(), tracks.sigma_px.copy(), tracks.score.copy()
+    status, flagged = tracks.status.copy(), tracks.flagged.copy()
+    notes = []
+    for c, est in enumerate(per_cam):
+        if not est:
+            continue
+        out = apply_estimates(xy[c], sigma[c], score[c], status[c], est, estimated_sigma_px=estimated_sigma_px)
+        xy[c], sigma[c], score[c], status[c] = out.xy_px, out.sigma_px, out.score, out.status
+        flagged[c] = (flagged[c] | out.flagged) & (out.status != Status.ESTIMATED)
+        for cut in out.cuts:
+            notes.append(f"camera {spec.camera_names[c]}: landmark {spec.landmarks[cut.landmark]}: frames "
+                         f"{cut.first}-{cut.last} flagged: the tracked run is {cut.distance_px:.1f} px from the "
+                         f"estimate at frame {cut.frame}")
+            logger.warning("%s", notes[-1])
+    return dataclasses.replace(tracks, xy_px=xy, sigma_px=sigma, score=score, status=status, flagged=flagged,
+                               skipped=tuple(tracks.skipped) + tuple(notes))
 
 
 def run_trial(folder, *, settings: RunSettings | None = None, progress=None, workers: int | None = None,

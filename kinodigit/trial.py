@@ -35,6 +35,7 @@ __all__ = [
     "read_seeds",
     "read_trial",
     "seeds_by_camera",
+    "estimates_by_camera",
     "write_seeds",
     "write_trial",
 ]
@@ -46,7 +47,7 @@ CAMERA_KEYS = ("name", "frames", "time_offset_s", "fps")
 MAX_TIME_OFFSET_S = 3600.0
 SEEDS_COLUMNS = ("camera", "frame", "landmark", "x_px", "y_px")
 #: The values of the optional ``status`` column of ``seeds.csv`` (empty means ``seeded``).
-SEED_STATUSES = {"seeded": int(Status.SEEDED), "corrected": int(Status.CORRECTED)}
+SEED_STATUSES = {"seeded": int(Status.SEEDED), "corrected": int(Status.CORRECTED), "estimated": int(Status.ESTIMATED)}
 
 
 class TrialError(ValueError):
@@ -131,7 +132,9 @@ class Seed:
     """One manual click: ``camera`` and ``landmark`` are indices into the trial's lists.
 
     ``status`` is ``Status.SEEDED`` (a seed) or ``Status.CORRECTED`` (a
-    person's correction of a tracked sample); both are key frames.
+    person's correction of a tracked sample), both key frames, or
+    ``Status.ESTIMATED`` (a person's estimate of a landmark they cannot
+    see: a position, never a template; :mod:`vision.estimated`).
     """
 
     camera: int
@@ -440,7 +443,7 @@ def read_seeds(folder, spec: TrialSpec) -> tuple[Seed, ...]:
             )
         kind = row.get("status", "") or "seeded"
         if kind not in SEED_STATUSES:
-            raise TrialError(f"{where}: status: expected {' or '.join(SEED_STATUSES)} (or empty), got {kind!r}")
+            raise TrialError(f"{where}: status: expected {', '.join(SEED_STATUSES)} (or empty), got {kind!r}")
         seed = Seed(
             cams[row["camera"]],
             _int(row["frame"], "frame", where),
@@ -466,14 +469,14 @@ def read_seeds(folder, spec: TrialSpec) -> tuple[Seed, ...]:
 def write_seeds(folder, seeds, spec: TrialSpec) -> Path:
     """Write ``folder/seeds.csv`` atomically, sorted by camera (trial order), frame, landmark.
 
-    The ``status`` column (``seeded`` or ``corrected``) is written when any
-    seed is a correction.
+    The ``status`` column (``seeded``, ``corrected`` or ``estimated``) is
+    written when any seed is not a plain seed.
     """
     names = {v: k for k, v in SEED_STATUSES.items()}
     bad = [s.status for s in seeds if s.status not in names]
     if bad:
-        raise ValueError(f"seeds: status: expected Status.SEEDED or Status.CORRECTED, got {bad[0]!r}")
-    with_status = any(s.status != Status.SEEDED for s in seeds)  # the column is written once there is a correction
+        raise ValueError(f"seeds: status: expected Status.SEEDED, Status.CORRECTED or Status.ESTIMATED, got {bad[0]!r}")
+    with_status = any(s.status != Status.SEEDED for s in seeds)  # the column is written once it says something
     lines = [",".join((*SEEDS_COLUMNS, "status") if with_status else SEEDS_COLUMNS)]
     for s in sorted(seeds, key=lambda s: (s.camera, s.frame, s.landmark)):
         lines.append(
@@ -487,15 +490,30 @@ def seeds_by_camera(seeds, n_cameras: int) -> list[dict[int, list[tuple]]]:
     """Group seeds for the tracker: per camera, ``landmark -> [(frame, x_px, y_px), ...]``.
 
     A correction is ``(frame, x_px, y_px, Status.CORRECTED)``: the tracker
-    keeps that status for the key frame.
+    keeps that status for the key frame. Estimates (``Status.ESTIMATED``) are
+    not key frames and are left out: :func:`estimates_by_camera` has them.
     """
     out: list[dict[int, list[tuple]]] = [{} for _ in range(n_cameras)]
     for s in seeds:
+        if s.status == Status.ESTIMATED:
+            continue
         key = (s.frame, s.x_px, s.y_px) if s.status == Status.SEEDED else (s.frame, s.x_px, s.y_px, int(s.status))
         out[s.camera].setdefault(s.landmark, []).append(key)
     for per_cam in out:
         for clicks in per_cam.values():
             clicks.sort()
+    return out
+
+
+def estimates_by_camera(seeds, n_cameras: int) -> list[dict[int, list[tuple[int, float, float]]]]:
+    """The estimated clicks: per camera, ``landmark -> [(frame, x_px, y_px), ...]`` (for :func:`vision.apply_estimates`)."""
+    out: list[dict[int, list[tuple[int, float, float]]]] = [{} for _ in range(n_cameras)]
+    for s in seeds:
+        if s.status == Status.ESTIMATED:
+            out[s.camera].setdefault(s.landmark, []).append((s.frame, s.x_px, s.y_px))
+    for per_cam in out:
+        for rows in per_cam.values():
+            rows.sort()
     return out
 
 

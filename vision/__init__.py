@@ -13,6 +13,7 @@ renderer is :mod:`vision.synth` (neither is loaded by ``import vision``).
 """
 
 from .cache import CachedFrames
+from .estimated import EstimatedTracks, RunCut, apply_estimates
 from .frames import (
     IMAGE_SUFFIXES,
     ArrayFrames,
@@ -74,6 +75,9 @@ __all__ = [
     "link_tracklets",
     "extend_runs",
     "CachedFrames",
+    "EstimatedTracks",
+    "RunCut",
+    "apply_estimates",
     "Registration",
     "RegistrationSettings",
     "identity_registration",

@@ -96,6 +96,12 @@ class TrackerSettings:
         would otherwise match noise on a flat occluder), in [0, 1].
     seed_sigma_px : float
         ``sigma_px`` given to seeded (clicked) samples, px.
+    estimated_sigma_px : float
+        ``sigma_px`` of a person's estimate of a landmark they cannot see
+        (``seeds.csv`` status ``estimated``; :mod:`vision.estimated`), px. The
+        default, 3 px, is a few times a click on a visible point (about 1 cm on
+        an athlete 2 m tall filling 400 px); a lab that measured its
+        operators' estimates sets its own.
     snap_seeds_px : float
         Largest correction of a click to the centre of a point-symmetric
         feature under it (a marker; :func:`vision.subpixel.symmetric_centre`),
@@ -220,6 +226,7 @@ class TrackerSettings:
     reacquire_score: float = 0.9
     min_contrast_ratio: float = 0.2
     seed_sigma_px: float = 0.5
+    estimated_sigma_px: float = 3.0
     snap_seeds_px: float = 1.5
     snap_min_symmetry: float = 0.8
     fb_tolerance_px: float = 1.0
@@ -293,6 +300,7 @@ class TrackerSettings:
         at_least("reacquire_score", "min_score")
         real("min_contrast_ratio", 0.0, 1.0)
         real("seed_sigma_px", 0.0, math.inf, open_low=True)
+        real("estimated_sigma_px", 0.0, math.inf, open_low=True)
         real("snap_seeds_px", 0.0, math.inf)
         real("snap_min_symmetry", -1.0, 1.0)
         real("flag_min_symmetry", -1.0, 1.0)

@@ -11,8 +11,15 @@ def test_combine_takes_least_trustworthy_usable_view():
     assert out.tolist() == [Status.TRACKED, Status.PREDICTED, Status.MISSING, Status.SEEDED, Status.INTERPOLATED]
 
 
+def test_combine_ranks_an_estimate_between_tracked_and_predicted():
+    # ESTIMATED has the highest code but is not the least trustworthy: the rank is by trust, not by code
+    s = np.array([[Status.ESTIMATED, Status.ESTIMATED, Status.ESTIMATED, Status.ESTIMATED],
+                  [Status.TRACKED, Status.PREDICTED, Status.INTERPOLATED, Status.LOST]])
+    assert combine_status(s).tolist() == [Status.ESTIMATED, Status.PREDICTED, Status.INTERPOLATED, Status.ESTIMATED]
+
+
 def test_names_round_trip():
-    codes = np.array([[0, 1, 2], [3, 4, 6]], dtype=np.int8)
+    codes = np.array([[0, 1, 2, 7], [3, 4, 6, 5]], dtype=np.int8)
     names = status_names(codes)
     assert names[1, 2] == "lost"
     assert (status_from_names(names) == codes).all()
@@ -24,6 +31,7 @@ def test_names_round_trip():
         (lambda: Status.from_label("good"), ValueError, "expected one of missing"),
         (lambda: combine_status(np.array([1.0, 2.0])), TypeError, "integer"),
         (lambda: status_names(np.array([9])), ValueError, "codes must be in"),
+        (lambda: status_names(np.array([-1])), ValueError, "codes must be in"),
     ],
 )
 def test_bad_status(call, exc, match):

@@ -8,6 +8,7 @@ from kinodigit import (
     TrialSpec,
     read_seeds,
     read_trial,
+    estimates_by_camera,
     seeds_by_camera,
     write_seeds,
     write_trial,
@@ -44,8 +45,21 @@ def test_seeds_with_corrections_round_trip_and_reach_the_tracker_as_key_frames(t
     assert seeds_by_camera(back, 2)[1] == {2: [(4, 10.125, 20.5), (9, 11.0, 21.0, int(Status.CORRECTED))]}
     write_seeds(tmp_path, seeds[:1], SPEC)  # seeds only: the documented five columns
     assert (tmp_path / "seeds.csv").read_text().splitlines()[0] == "camera,frame,landmark,x_px,y_px"
-    with pytest.raises(ValueError, match="seeds: status: expected Status.SEEDED or Status.CORRECTED, got 3"):
+    with pytest.raises(ValueError, match="seeds: status: expected Status.SEEDED, Status.CORRECTED or Status.ESTIMATED, got 3"):
         write_seeds(tmp_path, [Seed(0, 0, 0, 1.0, 1.0, status=int(Status.TRACKED))], SPEC)
+
+
+def test_estimated_clicks_round_trip_and_are_kept_from_the_tracker(tmp_path):
+    seeds = [Seed(0, 3, 1, 50.5, 60.25), Seed(0, 7, 1, 55.0, 61.0, status=int(Status.ESTIMATED)),
+             Seed(1, 7, 1, 12.0, 13.0, status=int(Status.ESTIMATED))]
+    write_seeds(tmp_path, seeds, SPEC)
+    assert (tmp_path / "seeds.csv").read_text().splitlines()[2] == "B,7,l_wrist,55.0,61.0,estimated"
+    back = read_seeds(tmp_path, SPEC)
+    assert [(s.camera, s.frame, s.landmark, s.x_px, s.y_px, s.status) for s in back] == [
+        (s.camera, s.frame, s.landmark, s.x_px, s.y_px, s.status) for s in seeds]
+    # an estimate never reaches the tracker as a key frame (it would give a template of what hides the landmark)
+    assert seeds_by_camera(back, 2) == [{1: [(3, 50.5, 60.25)]}, {}]
+    assert estimates_by_camera(back, 2) == [{1: [(7, 55.0, 61.0)]}, {1: [(7, 12.0, 13.0)]}]
 
 
 def test_seeds_bom_and_windows_line_ends(tmp_path):
@@ -105,7 +119,7 @@ HEADER = "camera,frame,landmark,x_px,y_px\n"
         ("", "empty file"),
         (HEADER, "no seeds"),
         ("camera,frame,landmark,x_px,y_px,status\nA,0,r_wrist,1,2,tracked\n",
-         "line 2: status: expected seeded or corrected \\(or empty\\), got 'tracked'"),
+         "line 2: status: expected seeded, corrected, estimated \\(or empty\\), got 'tracked'"),
     ],
 )
 def test_bad_seeds(tmp_path, text, match):
