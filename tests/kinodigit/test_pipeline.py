@@ -76,3 +76,45 @@ def test_run_small_trial_end_to_end(small_trial):
                                         "summary.json"]
     summary = json.loads((small_trial / "out" / "summary.json").read_text())
     assert summary["format_version"] == 1 and sum(summary["status_counts_2d"].values()) == good.size
+
+
+def test_a_click_on_a_hidden_landmark_marked_estimated_is_a_position_not_a_template(small_trial):
+    from kinodigit import Seed, read_tracks2d, write_seeds
+    from kinodigit.demo import simulated_clicks
+
+    truth = load_truth(small_trial)
+    spec = read_trial(small_trial)
+    # the first camera and landmark (trial order) hidden for a run of >= 4 frames with visible frames on both sides;
+    # the operator clicks it in the middle of that run, where they cannot see it
+    pick = None
+    for c in range(truth.visible.shape[0]):
+        for k in range(truth.visible.shape[2]):
+            v = truth.visible[c, :, k]
+            d = np.diff(np.r_[1, v.astype(np.int8), 1])
+            for start, stop in zip(np.flatnonzero(d == -1), np.flatnonzero(d == 1)):
+                if stop - start >= 4 and start > 0 and stop < v.size and pick is None:
+                    pick = c, k, int((start + stop) // 2)
+    assert pick is not None, "the small trial has no landmark hidden mid-trial"
+    c, k, f = pick
+    seeds = [s for s in simulated_clicks(truth.points2d_px, truth.visible, click_sigma_px=0.5, seed=1)
+             if (s.camera, s.landmark) != (c, k)]
+    x, y = truth.points2d_px[c, f, k]
+    seeds.append(Seed(c, f, k, float(x), float(y), status=int(Status.ESTIMATED)))
+    write_seeds(small_trial, seeds, spec)
+    result = run_trial(small_trial)
+    st = result.status2d[c, :, k]
+    assert st[f] == Status.ESTIMATED
+    assert_allclose(result.tracks_px[c, f, k], (x, y), rtol=0, atol=1e-9)  # the estimate itself, as clicked
+    assert result.sigma_px[c, f, k] == result.settings.tracking.template.estimated_sigma_px
+    # the tracker followed nothing from the click: every other vouched-for sample of that landmark there is right.
+    # Measured at d21cf5d (the pick is r_hip, camera 0, frame 18): the same click as a seed gave 6 vouched-for
+    # samples 2-8.8 px off (the tracker followed what hides the hip); as an estimate, none
+    err = np.linalg.norm(result.tracks_px[c, :, k] - truth.points2d_px[c, :, k], axis=-1)
+    others = np.isin(st, [Status.SEEDED, Status.CORRECTED, Status.TRACKED])
+    assert not (others & ~(err <= 2.0)).any(), err[others]
+    # the estimate reaches 3-D with its status where another camera sees the landmark
+    if np.isin(result.status2d[:, f, k], [Status.SEEDED, Status.CORRECTED, Status.TRACKED]).any():
+        assert result.recon.status3d[f, k] == Status.ESTIMATED
+    write_outputs(small_trial, result)
+    _, _, _, back = read_tracks2d(small_trial / "out" / "tracks2d.csv", spec, result.tracks_px.shape[1])
+    assert back[c, f, k] == Status.ESTIMATED
