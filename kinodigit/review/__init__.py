@@ -8,7 +8,7 @@ functions.
 """
 
 from .flags import flagged_samples, read_3d_flags
-from .retrack import read_or_empty_tracks, retrack_click
+from .retrack import read_or_empty_tracks, retrack_click, retrack_origin
 from .server import ReviewServer, create_app, serve_review
 from .store import EDITS_FILE, EDITS_FORMAT_VERSION, UNSEEN, Click, Edit, ReviewStore, StaleEdit
 
@@ -26,5 +26,6 @@ __all__ = [
     "read_3d_flags",
     "read_or_empty_tracks",
     "retrack_click",
+    "retrack_origin",
     "serve_review",
 ]

@@ -4,8 +4,13 @@
 made them, its 3-D points and segment-length checks) into a list of runs of
 doubtful samples: lost, flagged by the tracker (a doubtful match, a
 forward-backward disagreement, a run the other cameras contradict: status
-``predicted``), tracked with a large ``sigma_px``, a large ray gap, or a
-segment-length outlier.
+``predicted``; among them a tracked run that disagrees with a person's
+estimate, :mod:`vision.estimated`), tracked with a large ``sigma_px``, a
+large ray gap, or a segment-length outlier.
+
+An estimated sample (status ``estimated``: a person's estimate of a
+landmark hidden there) is never flagged, though its ``sigma_px`` is large by
+design: it is the person's own statement, not the tracker's doubt.
 """
 
 from __future__ import annotations
@@ -57,7 +62,8 @@ def flagged_samples(status, sigma_px, *, ray_gap_m=None, segment_frames=None, ma
         ``{"camera": c or None (3-D flags), "landmark": k, "frame": first
         frame, "frames": run length, "why": "lost" | "flagged" |
         "uncertain" | "ray gap" | "segment length"}``. Lost runs are only
-        listed for landmarks tracked somewhere in that camera.
+        listed for landmarks vouched for somewhere in that camera. Estimated
+        samples are not listed (the module docstring).
 
     Examples
     --------

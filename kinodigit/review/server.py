@@ -7,6 +7,11 @@ other request gets 403. Nothing is served by path except the page's own
 three static files: frames, tracks and clicks are addressed by camera,
 frame and landmark indices. Every edit is saved by :class:`ReviewStore`
 before the answer is sent.
+
+Edits are JSON ``POST`` s: ``/api/click``, ``/api/delete``, ``/api/estimated``
+(mark a click as a person's estimate, or no longer) and ``/api/undo``; each
+answers the edit, or ``{"error": message}`` with 400 (bad input), 404 (no
+click there) or 409 (another tab changed that click first).
 """
 
 from __future__ import annotations
@@ -27,7 +32,7 @@ from calib import Status, epipolar_curve, read_calibration, status_names
 
 from ..trial import TrialError, frames_path, read_trial
 from .flags import flagged_samples, read_3d_flags
-from .retrack import read_or_empty_tracks, retrack_click
+from .retrack import read_or_empty_tracks, retrack_click, retrack_origin
 from .store import UNSEEN, ReviewStore, StaleEdit, click_from
 
 __all__ = ["create_app", "serve_review", "ReviewServer"]
@@ -196,24 +201,16 @@ def create_app(folder, *, token: str):
         except TrialError as exc:
             raise ValueError(str(exc)) from None
 
-    @app.post("/api/click")
-    def click():
-        d = body()
-        try:
-            edit = trial.store.click(camera=d.get("camera"), frame=d.get("frame"), landmark=d.get("landmark"),
-                                     x_px=d.get("x_px"), y_px=d.get("y_px"), before=seen(d))
-        except ValueError as exc:
-            return bad(exc)
-        except StaleEdit as exc:
-            return bad(exc, 409)
-        return edit_answer(edit)
+    def store_edit(method, *fields):
+        """The answer of ``method`` of the store on the request's camera, frame, landmark, ``fields`` and ``before``.
 
-    @app.post("/api/delete")
-    def delete():
+        400 for bad input, 404 when there is no click to edit, 409 when
+        another tab changed that click first (:class:`StaleEdit`).
+        """
         d = body()
         try:
-            edit = trial.store.delete(camera=d.get("camera"), frame=d.get("frame"), landmark=d.get("landmark"),
-                                      before=seen(d))
+            edit = method(camera=d.get("camera"), frame=d.get("frame"), landmark=d.get("landmark"), before=seen(d),
+                          **{name: d.get(name) for name in fields})
         except ValueError as exc:
             return bad(exc)
         except StaleEdit as exc:
@@ -221,6 +218,18 @@ def create_app(folder, *, token: str):
         except KeyError as exc:
             return bad(exc.args[0], 404)
         return edit_answer(edit)
+
+    @app.post("/api/click")
+    def click():
+        return store_edit(trial.store.click, "x_px", "y_px")
+
+    @app.post("/api/delete")
+    def delete():
+        return store_edit(trial.store.delete)
+
+    @app.post("/api/estimated")
+    def estimated():
+        return store_edit(trial.store.set_estimated, "estimated")
 
     @app.post("/api/undo")
     def undo():
@@ -245,9 +254,12 @@ def create_app(folder, *, token: str):
         except ValueError as exc:
             return bad(exc)
         snapshot = trial.store.clicks()
-        if (c, f, k) not in snapshot:
-            return bad(f"no click of landmark {trial.spec.landmarks[k]!r} at frame {f} in camera "
-                       f"{trial.spec.camera_names[c]!r} to re-track from", 404)
+        try:
+            retrack_origin(trial.spec, snapshot, camera=c, landmark=k, frame=f)
+        except KeyError as exc:
+            return bad(exc.args[0], 404)
+        except ValueError as exc:  # an estimate
+            return bad(exc)
         job_id = secrets.token_hex(8)
         job = {"id": job_id, "state": "running", "done": 0, "total": trial.n_frames, "changed": [], "error": "",
                "camera": c, "landmark": k, "frame": f}
@@ -266,7 +278,8 @@ def create_app(folder, *, token: str):
                 frames = open_frames(frames_path(trial.folder, src), camera=src.name)
                 try:
                     job["changed"] = retrack_click(trial.folder, trial.spec, frames, snapshot, camera=c, landmark=k,
-                                                   frame=f, progress=progress, write_lock=trial.tracks_lock)
+                                                   frame=f, settings=trial.spec.settings.tracking.template,
+                                                   progress=progress, write_lock=trial.tracks_lock)
                 finally:
                     frames.close()
                 job["state"] = "done"

@@ -16,6 +16,10 @@ with :class:`StaleEdit`, nothing written; the page reloads and shows the
 newer click. Undo names the edit it undoes (``n``), so one tab cannot undo
 another's. Two tabs clicking different landmarks are both saved, one at a
 time.
+
+A click may be marked ``estimated`` (:meth:`ReviewStore.set_estimated`): the
+person's estimate of a landmark they cannot see there. It is a position,
+never a key frame of the tracker (:mod:`vision.estimated`).
 """
 
 from __future__ import annotations
@@ -35,7 +39,7 @@ __all__ = ["Click", "Edit", "ReviewStore", "StaleEdit", "EDITS_FILE", "EDITS_FOR
 
 EDITS_FILE = "edits.json"
 EDITS_FORMAT_VERSION = 1
-_STATUS = {"seeded": int(Status.SEEDED), "corrected": int(Status.CORRECTED)}
+_STATUS = {"seeded": int(Status.SEEDED), "corrected": int(Status.CORRECTED), "estimated": int(Status.ESTIMATED)}
 _NAMES = {v: k for k, v in _STATUS.items()}
 
 
@@ -49,7 +53,12 @@ UNSEEN = object()
 
 @dataclass(frozen=True)
 class Click:
-    """A click's position ``(x_px, y_px)`` (distorted image px) and its status ``"seeded"`` or ``"corrected"``."""
+    """A click's position ``(x_px, y_px)`` (distorted image px) and its status.
+
+    ``status`` is ``"seeded"`` or ``"corrected"`` (a key frame of the
+    tracker), or ``"estimated"`` (a person's estimate of a landmark hidden
+    there: a position, never a key frame).
+    """
 
     x_px: float
     y_px: float
@@ -63,7 +72,8 @@ class Click:
 class Edit:
     """One edit of the review: the click of ``camera`` (index), ``frame``, ``landmark`` (index) before and after.
 
-    ``kind`` is ``"click"`` (set or moved) or ``"delete"``; ``before`` /
+    ``kind`` is ``"click"`` (set or moved), ``"delete"`` or ``"status"``
+    (marked estimated, or no longer); ``before`` /
     ``after`` are ``None`` where there was or is no click. ``n`` numbers the
     edits of the trial from 1, never reused.
     """
@@ -260,8 +270,10 @@ class ReviewStore:
     def click(self, *, camera: int, frame: int, landmark: int, x_px: float, y_px: float, before=UNSEEN) -> Edit:
         """Set (or move) the click of a landmark at a frame; saved before returning.
 
-        Its status: that of the click it moves; else ``"seeded"`` for the
-        landmark's first click in this camera, ``"corrected"`` after that.
+        Its status: that of the click it moves (an estimate stays one); else
+        ``"seeded"`` for the landmark's first key frame in this camera,
+        ``"corrected"`` after that (estimated clicks are not key frames and
+        are not counted).
         ``before`` (a :class:`Click` or ``None``): the click the caller saw
         there; :class:`StaleEdit` if the store holds another.
         """
@@ -275,12 +287,62 @@ class ReviewStore:
             self._fresh()
             self._check_before(key, before)
             old = self._clicks.get(key)
-            if old is not None:
-                status = old.status
-            else:
-                others = any(c == camera and k == landmark for (c, _, k) in self._clicks)
-                status = "corrected" if others else "seeded"
+            status = old.status if old is not None else self._key_status(key)
             return self._apply("click", key, Click(float(x_px), float(y_px), status))
+
+    def _key_status(self, key) -> str:
+        """``"seeded"`` for the landmark's only key frame in the camera (a click at ``key``), else ``"corrected"``."""
+        camera, frame, landmark = key
+        others = any(c == camera and k == landmark and f != frame and v.status != "estimated"
+                     for (c, f, k), v in self._clicks.items())
+        return "corrected" if others else "seeded"
+
+    def set_estimated(self, *, camera: int, frame: int, landmark: int, estimated: bool, before=UNSEEN) -> Edit:
+        """Mark the click of a landmark at a frame as a person's estimate (or no longer); saved before returning.
+
+        Parameters
+        ----------
+        camera, frame, landmark : int
+            Indices into the trial.
+        estimated : bool
+            True: the click becomes ``"estimated"`` (the landmark is hidden
+            there; never a key frame of the tracker). False: it becomes a key
+            frame again, ``"seeded"`` if it is the landmark's only
+            non-estimated click in this camera, else ``"corrected"`` (the
+            rule of :meth:`click`).
+        before : Click or None, optional
+            The click the caller saw there; :class:`StaleEdit` if the store
+            holds another.
+
+        Returns
+        -------
+        Edit
+            Of kind ``"status"``; :meth:`undo` restores the status before.
+
+        Raises
+        ------
+        KeyError
+            No click there.
+        ValueError
+            Bad indices, ``estimated`` not a bool, or the click already has
+            that status (nothing is written).
+        """
+        key = self._check(camera, frame, landmark)
+        if not isinstance(estimated, bool):
+            raise ValueError(f"estimated: expected true or false, got {estimated!r}")
+        with self._lock:
+            self._fresh()
+            self._check_before(key, before)
+            old = self._clicks.get(key)
+            if old is None:
+                raise KeyError(f"no click of landmark {self.spec.landmarks[landmark]!r} at frame {frame} in camera "
+                               f"{self.spec.camera_names[camera]!r} to mark as estimated: click it first")
+            if (old.status == "estimated") == estimated:
+                now = "already estimated" if estimated else f"not estimated (it is {old.status})"
+                raise ValueError(f"estimated: the click of {self.spec.landmarks[landmark]!r} at frame {frame} in "
+                                 f"camera {self.spec.camera_names[camera]!r} is {now}")
+            status = "estimated" if estimated else self._key_status(key)
+            return self._apply("status", key, Click(old.x_px, old.y_px, status))
 
     def delete(self, *, camera: int, frame: int, landmark: int, before=UNSEEN) -> Edit:
         """Remove the click of a landmark at a frame; ``KeyError`` if there is none, :class:`StaleEdit` as ``click``."""

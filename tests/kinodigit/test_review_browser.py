@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from calib import distance_to_curve
+from calib import Status, distance_to_curve
 from kinodigit import load_truth, read_seeds, read_tracks2d, read_trial, write_tracks2d
 from kinodigit.review import ReviewServer
 
@@ -201,3 +201,41 @@ def test_two_tabs_on_one_click(page_on):
     page2.close()
     # Chromium logs the refused request itself (409) as a console error; nothing else may be logged
     assert [e for e in errors if "status of 409" not in e] == []
+
+
+def test_e_marks_the_click_estimated_in_seeds_csv_and_again_makes_it_a_key_frame(page_on):
+    page, folder, errors = page_on
+    spec = read_trial(folder)
+
+    def status_on_disk(frame, landmark):
+        return {(s.frame, s.landmark): s.status for s in read_seeds(folder, spec) if s.camera == 0}.get(
+            (frame, landmark))
+
+    _goto(page, frame=6, landmark=5)
+    assert status_on_disk(6, 5) is None
+    page.evaluate("document.activeElement.blur()")  # keys typed into the frame box are the box's
+    page.keyboard.press("e")  # no click here yet: nothing saved, and the page says why
+    _settle(page)
+    assert "no click of" in page.inner_text("#status") and status_on_disk(6, 5) is None
+    cx, cy = page.evaluate("window.kd.imageToClient(210.5, 140.5)")
+    page.mouse.click(cx, cy)
+    page.keyboard.press("e")  # at once: sent after the click, in order
+    _settle(page)
+    assert status_on_disk(6, 5) == int(Status.ESTIMATED), page.inner_text("#status")
+    assert "estimated" in (folder / "seeds.csv").read_text()
+    assert page.evaluate("window.kd.pointOf(0, 6, 5).status") == "estimated"
+    assert "is estimated" in page.inner_text("#status")
+    page.keyboard.press("e")  # again: a key frame (landmark 5 has its seed in camera A already)
+    _settle(page)
+    assert status_on_disk(6, 5) == int(Status.CORRECTED)
+    page.keyboard.press("z")  # undo: estimated again
+    _settle(page)
+    assert status_on_disk(6, 5) == int(Status.ESTIMATED)
+    page.reload()
+    page.wait_for_function("window.kd && window.kd.ready === true", timeout=30_000)
+    assert page.evaluate("window.kd.clicks.get('0/6/5').status") == "estimated"
+    legend = page.inner_text("#legend")
+    assert "estimated" in legend
+    assert page.evaluate("getComputedStyle(document.querySelector('#legend [data-status=estimated]')).borderStyle") \
+        == "dashed"
+    assert errors == []

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from calib import distance_to_curve
+from calib import Status, distance_to_curve
 from kinodigit import load_truth, read_seeds, read_tracks2d, read_trial, write_tracks2d
 from kinodigit.review import ReviewServer, create_app
 
@@ -344,3 +344,126 @@ def test_a_second_server_on_one_trial_is_refused_until_the_first_stops(tracked_t
     finally:
         first.stop()
     ReviewServer(tracked_trial).stop()  # the lock went with the first server
+
+
+# -- estimated clicks ---------------------------------------------------------------------------------------
+def test_marking_a_click_estimated_through_the_api_is_saved_and_undone(client):
+    c, folder = client
+    spec = read_trial(folder)
+    r = c.post("/api/click", json={"camera": 1, "frame": 4, "landmark": 2, "x_px": 100.125, "y_px": 80.5},
+               headers=_h())
+    seen = r.json["edit"]["after"]
+    r = c.post("/api/estimated", json={"camera": 1, "frame": 4, "landmark": 2, "estimated": True, "before": seen},
+               headers=_h())
+    assert r.status_code == 200, r.json
+    assert r.json["edit"]["kind"] == "status" and r.json["edit"]["after"] == {**seen, "status": "estimated"}
+    status = {(s.camera, s.frame, s.landmark): s.status for s in read_seeds(folder, spec)}
+    assert status[(1, 4, 2)] == int(Status.ESTIMATED)
+    shown = [x for x in c.get("/api/clicks", headers=_h()).json["clicks"] if (x["camera"], x["frame"]) == (1, 4)]
+    assert [x["status"] for x in shown if x["landmark"] == 2] == ["estimated"]
+    r = c.post("/api/estimated", json={"camera": 1, "frame": 4, "landmark": 2, "estimated": False,
+                                       "before": {**seen, "status": "estimated"}}, headers=_h())
+    assert r.json["edit"]["after"]["status"] == "corrected"  # landmark 2 has its seed in camera 1 already
+    c.post("/api/undo", json={}, headers=_h())
+    status = {(s.camera, s.frame, s.landmark): s.status for s in read_seeds(folder, spec)}
+    assert status[(1, 4, 2)] == int(Status.ESTIMATED)
+
+
+@pytest.mark.parametrize("body, code, match", [
+    ({"camera": 5, "frame": 0, "landmark": 0, "estimated": True}, 400, "camera: expected an index"),
+    ({"camera": 0, "frame": 0, "landmark": 0, "estimated": "true"}, 400, "estimated: expected true or false"),
+    ({"camera": 0, "frame": 0, "landmark": 0}, 400, "estimated: expected true or false, got None"),
+    ({"camera": 0, "frame": 9, "landmark": 22, "estimated": True}, 404, "no click of landmark .* to mark as estimated"),
+    ({"camera": 0, "frame": 0, "landmark": 0, "estimated": True, "before": None}, 409, "changed in another tab"),
+    ({"camera": 0, "frame": 0, "landmark": 0, "estimated": True, "before": {"x_px": 1}}, 400,
+     "before: expected null or"),
+])
+def test_bad_estimated_edits_get_a_message(client, body, code, match):
+    c, folder = client
+    before = (folder / "seeds.csv").read_bytes()
+    assert (0, 0, 0) in {(s.camera, s.frame, s.landmark) for s in read_seeds(folder, read_trial(folder))}
+    r = c.post("/api/estimated", json=body, headers=_h())
+    assert r.status_code == code and re.search(match, r.json["error"]), r.json
+    assert (folder / "seeds.csv").read_bytes() == before
+
+
+def test_a_retrack_from_an_estimated_click_is_refused(client):
+    c, folder = client
+    c.post("/api/click", json={"camera": 0, "frame": 9, "landmark": 3, "x_px": 100.0, "y_px": 80.0}, headers=_h())
+    c.post("/api/estimated", json={"camera": 0, "frame": 9, "landmark": 3, "estimated": True}, headers=_h())
+    tracks = (folder / "out" / "tracks2d.csv").read_bytes()
+    r = c.post("/api/retrack", json={"camera": 0, "frame": 9, "landmark": 3}, headers=_h())
+    assert r.status_code == 400 and "\n" not in r.json["error"]
+    assert re.search(r"the click of landmark '\w+' at frame 9 in camera 'A' is an estimate \(the landmark is "
+                     r"hidden there\), never a key frame: re-track from a click on a frame where it is visible",
+                     r.json["error"]), r.json
+    assert (folder / "out" / "tracks2d.csv").read_bytes() == tracks
+
+
+def _mistracked(folder, f):
+    """The trial's camera A tracks with a 5 px mistrack of its best-tracked landmark from frame ``f`` on."""
+    spec = read_trial(folder)
+    truth = load_truth(folder)
+    path = folder / "out" / "tracks2d.csv"
+    xy, score, sigma, status = read_tracks2d(path, spec, truth.visible.shape[1])
+    k = int(np.argmax(np.isin(status[0], (1, 3)).sum(axis=0)))
+    assert np.isin(status[0, 6:, k], (1, 3)).all()
+    xy[0, f:, k] += (4.0, -3.0)
+    write_tracks2d(path, spec, xy, score, sigma, status)
+    return spec, truth, k
+
+
+@pytest.mark.parametrize("offset_px, sigma_px", [(15.0, 3.0), (1.0, 2.0)])
+def test_retrack_goes_through_estimates_and_writes_them_as_estimated(tracked_trial, offset_px, sigma_px):
+    """An estimate is never a key frame: the re-track passes it (back on the marker after it), the estimate
+    takes its frame with the settings' sigma, and a run farther than 3 combined sigmas from it is flagged."""
+    from kinodigit.review import Click, retrack_click
+    from kinodigit.trial import frames_path
+    from vision import TrackerSettings, open_frames
+
+    f, g = 12, 17
+    spec, truth, k = _mistracked(tracked_trial, f)
+    clicks = {(s.camera, s.frame, s.landmark): Click(s.x_px, s.y_px, "seeded") for s in read_seeds(tracked_trial, spec)}
+    clicks[(0, f, k)] = Click(*map(float, truth.points2d_px[0, f, k]), "corrected")
+    est = truth.points2d_px[0, g, k] + (offset_px, 0.0)
+    clicks[(0, g, k)] = Click(*map(float, est), "estimated")
+    frames = open_frames(frames_path(tracked_trial, spec.cameras[0]), camera="A")
+    try:
+        changed = retrack_click(tracked_trial, spec, frames, clicks, camera=0, landmark=k, frame=f,
+                                settings=TrackerSettings(estimated_sigma_px=sigma_px))
+    finally:
+        frames.close()
+    T = truth.visible.shape[1]
+    xy, _, sigma, st = read_tracks2d(tracked_trial / "out" / "tracks2d.csv", spec, T)
+    assert st[0, g, k] == int(Status.ESTIMATED) and sigma[0, g, k] == sigma_px
+    assert_allclose(xy[0, g, k], est, rtol=0, atol=1e-9)  # the estimate as given (CSV repr round trip)
+    after = [t for t in range(g + 1, T) if truth.visible[0, t, k] and st[0, t, k] != int(Status.LOST)][:5]
+    assert len(after) >= 3 and g in changed and after[0] in changed
+    # past the estimate the re-track is back on the marker: the estimate did not stop it as a key frame would
+    assert np.max(np.hypot(*(xy[0, after, k] - truth.points2d_px[0, after, k]).T)) < 0.5
+    cut = offset_px > 3 * np.hypot(sigma_px, 0.5)  # far beyond 3 combined sigmas, or well within
+    want = int(Status.PREDICTED) if cut else int(Status.TRACKED)
+    assert [int(s) for s in st[0, f + 1:g, k]] == [want] * (g - f - 1)
+    assert all(int(s) == want for s in st[0, after, k])
+
+
+def test_the_page_retracks_with_the_trials_own_estimate_sigma(tracked_trial):
+    """``[settings.tracking.template] estimated_sigma_px`` of trial.toml is the sigma the re-track writes."""
+    toml = tracked_trial / "trial.toml"
+    assert "[settings" not in toml.read_text()
+    toml.write_text(toml.read_text() + "\n[settings.tracking.template]\nestimated_sigma_px = 2.5\n")
+    f, g = 12, 17
+    spec, truth, k = _mistracked(tracked_trial, f)
+    c = create_app(tracked_trial, token=TOKEN).test_client()
+    for t, dx in ((f, 0.0), (g, 1.0)):
+        x, y = truth.points2d_px[0, t, k]
+        r = c.post("/api/click", json={"camera": 0, "frame": t, "landmark": k, "x_px": float(x) + dx,
+                                       "y_px": float(y)}, headers=_h())
+        assert r.status_code == 200, r.json
+    r = c.post("/api/estimated", json={"camera": 0, "frame": g, "landmark": k, "estimated": True}, headers=_h())
+    assert r.json["edit"]["after"]["status"] == "estimated"
+    _retrack(c, camera=0, frame=f, landmark=k)
+    _, _, sigma, st = read_tracks2d(tracked_trial / "out" / "tracks2d.csv", spec, truth.visible.shape[1])
+    assert (st[0, g, k], sigma[0, g, k]) == (int(Status.ESTIMATED), 2.5)
+    tr = c.get("/api/tracks/0", headers=_h()).json
+    assert tr["status"][g][k] == "estimated" and tr["sigma_px"][g][k] == 2.5

@@ -274,3 +274,123 @@ def test_undo_names_the_edit_it_undoes(tmp_path):
     assert st.undo(n=e2.n) == e2 and st.undo(n=e1.n) == e1 and st.clicks() == {}
     with pytest.raises(ValueError, match="n: expected an edit number"):
         st.undo(n="1")
+
+
+# -- estimated clicks: a person's estimate of a landmark hidden there ----------------------------------------
+def _on_disk(folder):
+    return {(s.camera, s.frame, s.landmark): s.status for s in read_seeds(folder, SPEC)}
+
+
+def test_a_click_marked_estimated_is_saved_as_estimated_and_undo_restores_its_status(tmp_path):
+    st = _store(tmp_path)
+    st.click(camera=0, frame=2, landmark=1, x_px=10.25, y_px=20.5)
+    e = st.set_estimated(camera=0, frame=2, landmark=1, estimated=True, before=Click(10.25, 20.5, "seeded"))
+    assert (e.kind, e.before, e.after) == ("status", Click(10.25, 20.5, "seeded"), Click(10.25, 20.5, "estimated"))
+    assert _on_disk(tmp_path) == {(0, 2, 1): int(Status.ESTIMATED)}
+    assert "estimated" in (tmp_path / "seeds.csv").read_text()
+    assert json.loads((tmp_path / EDITS_FILE).read_text())["edits"][-1]["kind"] == "status"
+    moved = st.click(camera=0, frame=2, landmark=1, x_px=11.0, y_px=21.0)  # moving an estimate keeps it one
+    assert moved.after == Click(11.0, 21.0, "estimated")
+    assert st.undo() == moved and st.undo() == e
+    assert st.clicks() == {(0, 2, 1): Click(10.25, 20.5, "seeded")}
+    assert _on_disk(tmp_path) == {(0, 2, 1): int(Status.SEEDED)}
+
+
+def test_only_key_frames_decide_seeded_or_corrected(tmp_path):
+    """Estimates are not key frames: a click beside only estimates is the seed; one no longer estimated is
+    the seed if it is the landmark's only key frame in that camera, else a correction."""
+    st = _store(tmp_path)
+    st.click(camera=0, frame=2, landmark=0, x_px=5.0, y_px=5.0)
+    st.set_estimated(camera=0, frame=2, landmark=0, estimated=True)
+    assert st.click(camera=0, frame=5, landmark=0, x_px=6.0, y_px=6.0).after.status == "seeded"
+    assert st.click(camera=0, frame=7, landmark=0, x_px=7.0, y_px=7.0).after.status == "corrected"
+    assert st.click(camera=1, frame=2, landmark=0, x_px=7.0, y_px=7.0).after.status == "seeded"  # camera B
+    assert st.set_estimated(camera=0, frame=2, landmark=0, estimated=False).after.status == "corrected"
+    for f in (5, 7):
+        st.set_estimated(camera=0, frame=f, landmark=0, estimated=True)
+    st.set_estimated(camera=0, frame=2, landmark=0, estimated=True)
+    assert st.set_estimated(camera=0, frame=2, landmark=0, estimated=False).after.status == "seeded"
+    assert _on_disk(tmp_path) == {(0, 2, 0): int(Status.SEEDED), (0, 5, 0): int(Status.ESTIMATED),
+                                  (0, 7, 0): int(Status.ESTIMATED), (1, 2, 0): int(Status.SEEDED)}
+
+
+def test_estimated_clicks_and_their_edits_survive_a_restart(tmp_path):
+    st = _store(tmp_path)
+    st.click(camera=1, frame=3, landmark=2, x_px=1.5, y_px=2.5)
+    st.set_estimated(camera=1, frame=3, landmark=2, estimated=True)
+    again = _store(tmp_path)
+    assert again.clicks() == {(1, 3, 2): Click(1.5, 2.5, "estimated")} and again.edits() == st.edits()
+    assert again.undo().kind == "status"
+    assert _store(tmp_path).clicks() == {(1, 3, 2): Click(1.5, 2.5, "seeded")}
+
+
+def test_an_edit_log_written_before_estimates_still_loads(tmp_path):
+    (tmp_path / "seeds.csv").write_text("camera,frame,landmark,x_px,y_px\nA,1,a,5.0,6.0\n")
+    (tmp_path / EDITS_FILE).write_text(json.dumps(
+        {"format_version": 1, "units": "px", "pixel_origin": "center of top-left pixel", "next_n": 2,
+         "edits": [{"n": 1, "kind": "click", "camera": "A", "frame": 1, "landmark": "a", "before": None,
+                    "after": {"x_px": 5.0, "y_px": 6.0, "status": "seeded"}}]}))
+    st = _store(tmp_path)
+    assert [e.n for e in st.edits()] == [1]
+    assert st.set_estimated(camera=0, frame=1, landmark=0, estimated=True).n == 2
+
+
+def test_marking_an_estimate_estimated_again_is_refused(tmp_path):
+    st = _store(tmp_path)
+    st.click(camera=0, frame=1, landmark=0, x_px=5.0, y_px=6.0)
+    st.set_estimated(camera=0, frame=1, landmark=0, estimated=True)
+    with pytest.raises(ValueError, match=r"estimated: the click of 'a' at frame 1 in camera 'A' is already estimated"):
+        st.set_estimated(camera=0, frame=1, landmark=0, estimated=True)
+    assert len(st.edits()) == 2
+
+
+def test_marking_a_stale_view_estimated_is_refused_and_nothing_is_written(tmp_path):
+    from kinodigit.review import StaleEdit
+
+    st = _store(tmp_path)
+    st.click(camera=0, frame=1, landmark=0, x_px=5.0, y_px=6.0)
+    st.click(camera=0, frame=1, landmark=0, x_px=7.0, y_px=8.0)  # another tab moved it
+    files = {n: (tmp_path / n).read_bytes() for n in ("seeds.csv", EDITS_FILE)}
+    with pytest.raises(StaleEdit, match=r"was changed in another tab or program \(now \(7\.00, 8\.00\) px, seeded\)"):
+        st.set_estimated(camera=0, frame=1, landmark=0, estimated=True, before=Click(5.0, 6.0, "seeded"))
+    with pytest.raises(StaleEdit, match="changed in another tab"):
+        st.set_estimated(camera=0, frame=1, landmark=0, estimated=True, before=None)
+    assert {n: (tmp_path / n).read_bytes() for n in files} == files
+
+
+@pytest.mark.parametrize("kw, error, match", [
+    ({"camera": 2}, ValueError, r"camera: expected an index 0\.\.1, got 2"),
+    ({"frame": 10}, ValueError, r"frame: expected an index 0\.\.9, got 10"),
+    ({"landmark": "a"}, ValueError, r"landmark: expected an index 0\.\.2, got 'a'"),
+    ({"estimated": "yes"}, ValueError, r"estimated: expected true or false, got 'yes'"),
+    ({"estimated": 1}, ValueError, r"estimated: expected true or false, got 1"),
+    ({"estimated": None}, ValueError, r"estimated: expected true or false, got None"),
+    ({"estimated": False}, ValueError, r"estimated: the click of 'a' at frame 1 in camera 'A' is not estimated "
+                                       r"\(it is seeded\)"),
+    ({"frame": 2}, KeyError, r"no click of landmark 'a' at frame 2 in camera 'A' to mark as estimated"),
+])
+def test_bad_estimated_edits_are_refused_and_nothing_is_written(tmp_path, kw, error, match):
+    st = _store(tmp_path)
+    st.click(camera=0, frame=1, landmark=0, x_px=5.0, y_px=6.0)
+    files = {n: (tmp_path / n).read_bytes() for n in ("seeds.csv", EDITS_FILE)}
+    with pytest.raises(error, match=match):
+        st.set_estimated(**{"camera": 0, "frame": 1, "landmark": 0, "estimated": True, **kw})
+    assert {n: (tmp_path / n).read_bytes() for n in files} == files and len(st.edits()) == 1
+
+
+def test_an_estimate_is_not_a_flag_but_the_run_that_disagrees_with_it_is():
+    """A tracked run 12 px from a person's estimate (sigma 3 px) is cut; the estimate itself is not listed."""
+    from vision import apply_estimates
+
+    T = 8
+    xy = np.zeros((T, 1, 2))
+    xy[:, 0, 0] = np.arange(T, dtype=float)
+    st = np.array([[int(Status.SEEDED)]] + [[int(Status.TRACKED)]] * (T - 1), np.int8)
+    est = apply_estimates(xy, np.full((T, 1), 0.1), np.ones((T, 1)), st, {0: [(4, 16.0, 0.0)]},
+                          estimated_sigma_px=3.0)
+    assert est.status[4, 0] == int(Status.ESTIMATED) and est.sigma_px[4, 0] == 3.0  # > max_sigma_px 0.5
+    out = flagged_samples(est.status[None], est.sigma_px[None])
+    assert [(f["frame"], f["frames"], f["why"]) for f in out] == [(1, 3, "flagged"), (5, 3, "flagged")]
+    only = np.full((1, T, 1), int(Status.TRACKED), np.int8)
+    only[0, 4, 0] = int(Status.ESTIMATED)  # an estimate that agrees: nothing to look at
+    assert flagged_samples(only, np.where(only == int(Status.ESTIMATED), 3.0, 0.1)) == []

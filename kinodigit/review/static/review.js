@@ -10,10 +10,17 @@ const params = new URLSearchParams(location.search);
 const TOKEN = params.get("token") || "";
 const COLOURS = {
   seeded: "#36c5f0", corrected: "#b388ff", tracked: "#3ddc84", predicted: "#ffab40",
-  interpolated: "#cddc39", lost: "#ff5252", missing: "#888888",
+  interpolated: "#cddc39", lost: "#ff5252", missing: "#888888", estimated: "#ff80ab",
 };
 const LOUPE_ZOOM = 8;
 const UNCERTAIN_PX = 0.5;  // a tracked sample with a larger sigma_px is drawn dashed (and listed as flagged)
+
+// the ring's dash: long dashes for an estimate (a person's estimate of a hidden landmark), short for an
+// uncertain tracked sample, solid otherwise
+function ringDash(p) {
+  if (p.status === "estimated") return [5, 3];
+  return p.sigma != null && p.sigma > UNCERTAIN_PX ? [3, 3] : [];
+}
 
 const kd = {  // the page's state; exposed as window.kd for tests
   info: null, camera: 0, frame: 0, landmark: 0, scale: 1, ox: 0, oy: 0,
@@ -207,13 +214,17 @@ function draw() {
     const selected = k === kd.landmark;
     ctx.strokeStyle = colour;
     ctx.lineWidth = selected ? 2.5 : 1.5;
-    if (p.sigma != null && p.sigma > UNCERTAIN_PX) ctx.setLineDash([3, 3]);  // confidence: dashed = uncertain
+    ctx.setLineDash(ringDash(p));
     ctx.beginPath();
     ctx.arc(cx, cy, selected ? 9 : 6, 0, 2 * Math.PI);
     ctx.stroke();
     ctx.setLineDash([]);
-    ctx.beginPath();  // a cross at the exact point
-    ctx.moveTo(cx - 3, cy); ctx.lineTo(cx + 3, cy); ctx.moveTo(cx, cy - 3); ctx.lineTo(cx, cy + 3);
+    ctx.beginPath();  // a cross at the exact point: upright, or diagonal for an estimate
+    if (p.status === "estimated") {
+      ctx.moveTo(cx - 2, cy - 2); ctx.lineTo(cx + 2, cy + 2); ctx.moveTo(cx - 2, cy + 2); ctx.lineTo(cx + 2, cy - 2);
+    } else {
+      ctx.moveTo(cx - 3, cy); ctx.lineTo(cx + 3, cy); ctx.moveTo(cx, cy - 3); ctx.lineTo(cx, cy + 3);
+    }
     ctx.stroke();
     if (!kd.labels && !selected) return;
     ctx.fillStyle = "rgba(0,0,0,0.65)";
@@ -248,9 +259,11 @@ function drawLoupe() {
     const lx = (p.x - x) * z + c, ly = (p.y - y) * z + c;
     lctx.strokeStyle = COLOURS[p.status] || "#fff";
     lctx.lineWidth = 1.5;
+    lctx.setLineDash(ringDash(p));
     lctx.beginPath();
     lctx.arc(lx, ly, 5, 0, 2 * Math.PI);
     lctx.stroke();
+    lctx.setLineDash([]);
   });
   lctx.strokeStyle = "#ffff66";
   lctx.lineWidth = 1;
@@ -360,6 +373,25 @@ function deleteClick() {
   });
 }
 
+// E: the click of the selected landmark at this frame becomes an estimate (the landmark is hidden here), or a
+// key frame again; the server decides its status and saves it
+function toggleEstimated() {
+  const c = kd.camera, f = kd.frame, k = kd.landmark;
+  enqueue("estimated", async () => {
+    const seen = seenAt(c, f, k);  // after the edits queued before this one
+    if (!seen) {
+      status(`no click of ${kd.info.landmarks[k]} at frame ${f} to mark as estimated: click it first`, true);
+      return "";
+    }
+    const r = await api("/api/estimated", { camera: c, frame: f, landmark: k,
+      estimated: seen.status !== "estimated", before: seen }).catch(refused);
+    applyEdit(r.edit);
+    kd.mine.push(r.edit.n);
+    draw();
+    return `saved edit ${r.edit.n}: ${kd.info.landmarks[k]} at frame ${f} is ${r.edit.after.status}`;
+  });
+}
+
 function undo() {
   enqueue("undo", async () => {
     const n = kd.mine.length ? kd.mine[kd.mine.length - 1] : kd.loadedEdit;
@@ -440,7 +472,7 @@ window.addEventListener("keydown", (e) => {
     f: () => gotoFlag(kd.flagIndex + 1),
     F: () => gotoFlag(kd.flagIndex - 1),
     Delete: deleteClick, Backspace: deleteClick,
-    z: undo, r: retrack, "0": fit,
+    z: undo, r: retrack, e: toggleEstimated, "0": fit,
     l: () => { kd.labels = !kd.labels; draw(); },
     "+": () => zoomAt(canvas.width / 2, canvas.height / 2, 1.25),
     "-": () => zoomAt(canvas.width / 2, canvas.height / 2, 0.8),
@@ -458,6 +490,7 @@ $("fit").onclick = fit;
 $("undo").onclick = undo;
 $("delete").onclick = deleteClick;
 $("retrack").onclick = retrack;
+$("estimated").onclick = toggleEstimated;
 window.addEventListener("resize", () => { resize(); draw(); });
 window.addEventListener("beforeunload", (e) => { if (kd.pending) { e.preventDefault(); e.returnValue = ""; } });
 
@@ -470,6 +503,9 @@ async function main() {
     $("slider").max = kd.info.n_frames - 1;
     $("frame").max = kd.info.n_frames - 1;
     $("camera").replaceChildren(...kd.info.cameras.map((c, i) => new Option(c.name, i)));
+    for (const ring of document.querySelectorAll("#legend [data-status]")) {
+      ring.style.borderColor = COLOURS[ring.dataset.status];
+    }
     resize();
     await loadClicks();
     await Promise.all(kd.info.cameras.map((_, c) => loadTracks(c)));
