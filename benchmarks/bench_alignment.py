@@ -8,7 +8,7 @@ Run from the repository root::
 
 Every trial is rendered fresh (``vision.synth``, two cameras, 100 frames/s,
 a seed of its own) into a temporary folder and seeded with one simulated
-click per visible run (``kinodigit.demo.simulated_clicks``). Each trial is
+click per visible run (``kinodigit.simulated_operator.simulated_clicks``). Each trial is
 run twice through ``kinodigit.run_trial``, without and with the
 correction:
 
@@ -62,7 +62,7 @@ from kinodigit import (  # noqa: E402
     write_seeds,
 )
 from kinodigit.cli import main as cli_main  # noqa: E402
-from kinodigit.demo import simulated_clicks  # noqa: E402
+from kinodigit.simulated_operator import simulated_clicks  # noqa: E402
 from kinodigit.htmlreport import machine_info  # noqa: E402
 from kinodigit.settings import apply_overrides  # noqa: E402
 from vision.synth import SynthSettings  # noqa: E402

@@ -41,7 +41,7 @@ SIZE = (320, 240)
 
 def _render(n_frames: int) -> Path:
     from kinodigit import load_truth, make_synthetic_trial, read_trial, write_seeds
-    from kinodigit.demo import simulated_clicks
+    from kinodigit.simulated_operator import simulated_clicks
     from vision.synth import SynthSettings
 
     folder = CACHE / f"{n_frames}"

@@ -15,7 +15,7 @@ Synthetic trials are rendered by ``kinodigit.make_synthetic_trial`` into
 ``benchmarks/.cache/`` (git-ignored) and reused while their settings and the
 renderer's source are unchanged. Every trial is seeded like an operator would:
 one click per landmark per camera at its first visible frame, truth plus
-0.5 px Gaussian noise per axis (``kinodigit.demo.simulated_clicks``, seed 0).
+0.5 px Gaussian noise per axis (``kinodigit.simulated_operator.simulated_clicks``, seed 0).
 
 Sections:
 
@@ -77,7 +77,7 @@ from kinodigit import (
     tracking_accuracy,
     write_seeds,
 )
-from kinodigit.demo import simulated_clicks
+from kinodigit.simulated_operator import simulated_clicks
 from kinodigit.trial import frames_path
 from vision import TrackerSettings, open_frames, track_camera
 

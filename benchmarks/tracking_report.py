@@ -95,7 +95,7 @@ def markdown(report: dict) -> str:
         f"Trials: `kinodigit.make_synthetic_trial` with {json.dumps(BASE_SYNTH)} and the default motion "
         "(limb occlusions included), other fields default (`vision.synth.SynthSettings`); seeds: one simulated click per "
         f"landmark per camera at its first visible frame, truth + N(0, {CLICK_SIGMA_PX} px) per axis "
-        f"(`kinodigit.demo.simulated_clicks`, seed {CLICK_SEED}). Trackers: `vision.track_camera` and `vision.multiview.track_trial` "
+        f"(`kinodigit.simulated_operator.simulated_clicks`, seed {CLICK_SEED}). Trackers: `vision.track_camera` and `vision.multiview.track_trial` "
         "with the default `TrackerSettings` and `MultiviewSettings` (recorded in the JSON). "
         f"Trials rendered during this run: {len(report['rendered'])} ({sum(r[1] for r in report['rendered']):.0f} s); "
         "the others were reused from `benchmarks/.cache/` (rendered earlier with the same settings and renderer "

@@ -26,10 +26,11 @@ from ..htmlreport import (
     png_base64,
     write_csv,
 )
+from ..simulated_operator import ROUND_COLUMNS, round_rows
 from .paper import table1_rows, table2_rows, table3_rows
 from .runner import METHODS
 
-__all__ = ["write_report", "machine_info", "scenario_rows"]
+__all__ = ["write_report", "machine_info", "operator_section", "scenario_rows"]
 
 _LABELS = {"ours": "kinodigit (tracked, one click per landmark and camera)",
            "manual": "manual digitizing, paper's operator error",
@@ -167,7 +168,30 @@ def _reprojection_figure(r, out: Path):
     return png_base64(fig)
 
 
-def write_report(results, out_dir, *, command: str, wall_s: float, machine: dict | None = None) -> Path:
+def operator_section(review, scenario: str) -> str:
+    """The report's section on the simulated operator's rounds (:class:`kinodigit.simulated_operator.OperatorRounds`)."""
+    rows = round_rows(review)
+    last = review.rounds[-1]
+    verdict = ("complete" if last.coverage >= review.coverage_target else "incomplete") + " coverage, " + (
+        "no gross error" if last.clean else f"{last.gross_visible + last.gross_hidden} gross error(s)")
+    return (
+        f"<h2>Simulated operator ({html.escape(scenario)})</h2>"
+        f"<p>A copy of the scenario's trial, seeded with one click per landmark and camera (round 0), then reviewed "
+        f"round after round: a click at the first frame of every run of visible samples with no vouched-for one, "
+        f"and a correction (truth plus click noise) at every visible vouched-for sample that is not a click and is "
+        f"more than {review.max_error_px:g} px off; the trial is re-run after each round "
+        f"(<code>kinodigit.simulated_operator.operator_rounds</code>, docs/bench.md). clicks_pct: all clicks so far "
+        f"over the {review.full_manual_clicks} of a fully manual digitization (every visible sample); coverage_pct: "
+        f"visible samples vouched for and within {review.max_error_px:g} px; gross: vouched-for samples more than "
+        f"{review.max_error_px:g} px off, visible and hidden; wrong_outside: those away from the round's clicks, "
+        f"wrong_outside_before: the same samples in the run before. After round {last.round}: "
+        f"{html.escape(verdict)} (target {100 * review.coverage_target:g} %).</p>"
+        + html_table(ROUND_COLUMNS, [["" if row[c] is None else row[c] for c in ROUND_COLUMNS] for row in rows])
+    )
+
+
+def write_report(results, out_dir, *, command: str, wall_s: float, machine: dict | None = None,
+                 operator=None, operator_scenario: str | None = None) -> Path:
     """Write ``report.html``, ``scenarios.csv``, ``calibration.csv``, ``timings.csv`` and ``fig_*.csv``.
 
     Parameters
@@ -181,6 +205,10 @@ def write_report(results, out_dir, *, command: str, wall_s: float, machine: dict
         The run's wall time.
     machine : dict, optional
         Default :func:`machine_info`.
+    operator : kinodigit.simulated_operator.OperatorRounds, optional
+        The simulated operator's rounds: a section of the report and ``operator.csv``.
+    operator_scenario : str, optional
+        The scenario they ran on (named in the report; default the first).
 
     Returns
     -------
@@ -229,6 +257,9 @@ def write_report(results, out_dir, *, command: str, wall_s: float, machine: dict
                                                "the scenarios that list them") + ".</p>",
         html_table(main_cols, [[row[c] for c in main_cols] for row in rows]),
     ]
+    if operator is not None:
+        write_csv(out / "operator.csv", ROUND_COLUMNS, round_rows(operator))
+        parts.append(operator_section(operator, operator_scenario or base.scenario.name))
     if cal_rows:
         parts += ["<h2>Estimated calibration</h2><p>DLT from the trial's clicked control points (0.5 px click "
                   "noise) against the true cameras; reprojection: the true 3-D landmarks through both.</p>",

@@ -49,7 +49,7 @@ from kinematics import (
 )
 
 from ..calibrate import calibrate_trial, write_calibration_outputs
-from ..demo import simulated_clicks
+from ..simulated_operator import simulated_clicks
 from ..evaluate import error_stats, evaluate_run, load_truth
 from ..pipeline import RunResult, run_trial, write_outputs
 from ..reconstruct import Reconstruction, reconstruct

@@ -8,7 +8,7 @@ from kinodigit import (
     read_trial,
     write_seeds,
 )
-from kinodigit.demo import simulated_clicks
+from kinodigit.simulated_operator import simulated_clicks
 from vision.synth import SynthSettings
 
 # A small trial: big enough for the tracker (markers ~6 px radius), small enough to render in seconds.

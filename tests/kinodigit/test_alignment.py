@@ -12,7 +12,7 @@ from calib import Status
 from kinodigit import CameraSource, TrialError, TrialSpec, load_truth, make_synthetic_trial, read_trial, write_seeds
 from kinodigit.alignment import align_in_time, common_times, register_inputs
 from kinodigit.cli import main
-from kinodigit.demo import simulated_clicks
+from kinodigit.simulated_operator import simulated_clicks
 from kinodigit.pipeline import load_trial_inputs
 from kinodigit.settings import apply_overrides
 from kinodigit.tracks_io import read_tracks2d, read_tracks2d_aligned, write_tracks2d_aligned

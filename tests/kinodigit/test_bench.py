@@ -21,7 +21,7 @@ def bench(tmp_path_factory):
                  Scenario("noise_sigma=6.0", "noise_sigma", 6.0, tuple(sorted({**TINY, "noise_sigma": 6.0}.items()))),
                  Scenario("calibration=estimated", "calibration", "estimated", tuple(sorted(TINY.items())),
                           "estimated")]
-    results, report = run_bench(out, scenarios=scenarios, command="pytest reduced matrix")
+    results, report = run_bench(out, scenarios=scenarios, command="pytest reduced matrix", operator_rounds=1)
     return results, report, out
 
 
@@ -102,6 +102,30 @@ def test_tracker_baselines_run_on_the_same_clicks(bench):
             assert np.isfinite(res.per_landmark_mm[m]).any()
     # both rendered with the same noise stream: the baselines' rows differ from ours and from each other
     assert len({res.metrics[m]["2d_px_rms"] for m in ("ours", "skimage", "csrt") for res in results[:1]}) == 3
+
+
+def test_the_operator_rounds_go_into_the_report(bench):
+    """``operator.csv`` and the report's table hold the simulated operator's rounds on a copy of the first trial."""
+    from kinodigit import load_truth
+    from kinodigit.simulated_operator import ROUND_COLUMNS
+
+    results, report, out = bench
+    rows = _csv(out / "operator.csv")
+    assert list(rows[0]) == list(ROUND_COLUMNS) and 1 <= len(rows) <= 2  # round 0, and one review round at most
+    full = int(load_truth(out / "trials" / "base-operator").visible.sum())
+    assert rows[0]["round"] == "0" and rows[0]["wrong_outside_before"] == ""
+    assert int(rows[0]["clicks"]) == results[0].clicks  # the scenario's own clicks: same sigma and seed
+    for r in rows:
+        assert float(r["clicks_pct"]) == 100.0 * int(r["clicks"]) / full
+    text = report.read_text(encoding="utf-8")
+    assert "Simulated operator (base)" in text and f"over the {full} of a fully manual digitization" in text
+    assert (out / "trials" / "base" / "seeds.csv").read_text() != "" and (out / "trials" / "base-operator").is_dir()
+
+
+@pytest.mark.parametrize("rounds", [-1, True, 1.5])
+def test_run_bench_bad_operator_rounds(tmp_path, rounds):
+    with pytest.raises(ValueError, match="operator_rounds: expected a whole number >= 0"):
+        run_bench(tmp_path, scenarios=[Scenario("a", "base", "", ())], operator_rounds=rounds)
 
 
 def test_quick_runs_the_tracker_baselines_on_its_first_scenario_only(tmp_path, monkeypatch):

@@ -12,7 +12,7 @@ import json
 import shutil
 
 from kinodigit import load_truth, read_trial, write_seeds
-from kinodigit.demo import simulated_clicks
+from kinodigit.simulated_operator import simulated_clicks
 from kinodigit.cli import main
 
 from .conftest import SMALL

@@ -199,12 +199,23 @@ def test_synth_replaces_only_its_own_trials(small_trial, capsys):
     assert not list(small_trial.parent.glob(".trial.*"))  # no staging folders left
 
 
+def test_bench_operator_rounds_option():
+    from kinodigit.cli import build_parser
+
+    assert build_parser().parse_args(["bench"]).operator_rounds == 1
+    assert build_parser().parse_args(["bench", "--operator-rounds", "4"]).operator_rounds == 4
+    for bad in ("-1", "two"):
+        with pytest.raises(SystemExit):
+            build_parser().parse_args(["bench", "--operator-rounds", bad])
+
+
 def test_demo_prints_measured_table(tmp_path, capsys):
     code, out, err = run_cli(["-q", "demo", str(tmp_path / "demo"), "--image-size", "384", "288",
                               "--duration-s", "0.15", "--review-rounds", "1"], capsys)
     assert code == 0, err
     for row in ("2-D vouched-for (px)", "2-D flagged (px)", "unflagged 2-D errors > 2 px", "3-D smoothed (mm)", "CoM (mm)", "velocity (m/s)", "acceleration (m/s^2)",
-                "lost 2-D samples (fraction)", "track joint", "render synthetic trial", "clicks:"):
+                "lost 2-D samples (fraction)", "track joint", "render synthetic trial", "clicks:",
+                "simulated operator, per round:", "coverage %", "gross vis."):
         assert row in out
     assert (tmp_path / "demo" / "out" / "kinematics.csv").is_file()
     # the figures are measured: the printed 2-D RMS is the one recomputed from out/tracks2d.csv and the truth

@@ -31,7 +31,7 @@ import numpy as np
 import pytest
 
 from kinodigit import load_truth, make_synthetic_trial, read_trial, write_seeds
-from kinodigit.demo import simulated_clicks
+from kinodigit.simulated_operator import simulated_clicks
 from kinodigit.cli import main
 from vision.synth import SynthSettings
 

@@ -17,7 +17,7 @@ import pytest
 
 from kinodigit import TrialError, load_truth, make_synthetic_trial, read_trial, write_seeds, write_trial
 from kinodigit.cli import main
-from kinodigit.demo import simulated_clicks
+from kinodigit.simulated_operator import simulated_clicks
 from kinodigit.settings import (
     ReconstructionSettings,
     RunSettings,

@@ -47,7 +47,7 @@ def test_joint_method_tracks_a_three_camera_trial_saves_and_resumes(tmp_path):
     import dataclasses
 
     from kinodigit import load_truth, make_synthetic_trial, read_trial, write_seeds
-    from kinodigit.demo import simulated_clicks
+    from kinodigit.simulated_operator import simulated_clicks
 
     from .conftest import SMALL
 
