@@ -15,7 +15,8 @@ visible samples vouched for within 2 px) with no gross error after at most 4
 rounds and at most 3 % of the clicks of a manual digitization (every visible
 sample once). The tables say for each look whether it was met.
 
-Run: ``PYTHONPATH=. python3 benchmarks/bench_operator.py [--looks ring markerless ...] [--rounds 4]``.
+Run: ``PYTHONPATH=. python3 benchmarks/bench_operator.py [--looks ring markerless ...] [--rounds 4]
+[--duration-s 0.5] [--name operator]``.
 Writes ``benchmarks/results/operator.md`` and ``operator.json``; trials in
 ``benchmarks/.cache/operator/``.
 """
@@ -64,8 +65,8 @@ def machine() -> dict:
             "uncommitted_library_changes": bool(dirty), "load_average_start": list(os.getloadavg())}
 
 
-def run_look(name: str, rounds: int) -> dict:
-    settings = look_settings(name).replace(duration_s=DURATION_S, fps=FPS, seed=SEED)
+def run_look(name: str, rounds: int, duration_s: float = DURATION_S) -> dict:
+    settings = look_settings(name).replace(duration_s=duration_s, fps=FPS, seed=SEED)
     folder = REPO / "benchmarks" / ".cache" / "operator" / name
     t0 = time.perf_counter()
     make_synthetic_trial(folder, settings=settings, replace=True)
@@ -86,11 +87,12 @@ def run_look(name: str, rounds: int) -> dict:
 def markdown(report: dict) -> str:
     m = report["machine"]
     out = ["# The operator measure (issue 20, build items 3 and 6)", "",
-           f"Produced by `PYTHONPATH=. python3 benchmarks/bench_operator.py` on {m['date_utc']} at commit "
+           f"Produced by `PYTHONPATH=. python3 {report['command']}` on {m['date_utc']} at commit "
            f"`{m['git_commit']}`" + (" (with uncommitted library changes)" if m["uncommitted_library_changes"] else "")
            + f"; machine: {m['nproc']} CPUs, {m['platform']}, Python {m['python']}, load average at the start "
            f"{', '.join(f'{v:.2f}' for v in m['load_average_start'])}. Every figure is computed by the script.", "",
-           f"Trials: `look_settings(look)` with `duration_s={DURATION_S}`, `fps={FPS}`, `seed={SEED}` (two cameras, "
+           f"Trials: `look_settings(look)` with `duration_s={report['duration_s']}`, `fps={FPS}`, `seed={SEED}` "
+           "(two cameras, "
            "1024x768 px, the default turn); the simulated operator `kinodigit.simulated_operator.operator_rounds` "
            f"(click seed {CLICK_SEED}, click error per axis 0.5 px on markers, 1 px markerless; up to "
            f"{report['rounds_max']} review rounds). Round 0: one click per landmark and camera at its first visible "
@@ -128,21 +130,24 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--looks", nargs="+", default=list(DEFAULT_LOOKS), choices=list(LOOKS))
     ap.add_argument("--rounds", type=int, default=ROUNDS)
+    ap.add_argument("--duration-s", type=float, default=DURATION_S, help="trial length (default 0.5 s)")
+    ap.add_argument("--name", default="operator", help="results file name, without .md/.json (default operator)")
     ap.add_argument("--out", type=Path, default=HERE / "results")
     args = ap.parse_args(argv)
-    report = {"machine": machine(), "rounds_max": args.rounds, "seed": SEED, "click_seed": CLICK_SEED,
-              "duration_s": DURATION_S, "fps": FPS, "columns": list(ROUND_COLUMNS), "looks": []}
+    report = {"machine": machine(), "command": " ".join(["benchmarks/bench_operator.py", *(argv or sys.argv[1:])]),
+              "rounds_max": args.rounds, "seed": SEED, "click_seed": CLICK_SEED,
+              "duration_s": args.duration_s, "fps": FPS, "columns": list(ROUND_COLUMNS), "looks": []}
     for name in args.looks:
         log(f"look {name}")
-        r = run_look(name, args.rounds)
+        r = run_look(name, args.rounds, args.duration_s)
         last = r["rounds"][-1]
         log(f"  round {last['round']}: clicks {last['clicks_pct']:.2f} %, coverage {last['coverage_pct']:.2f} %, "
             f"gross {last['gross_visible']}/{last['gross_hidden']}, {r['rounds_s']:.0f} s")
         report["looks"].append(r)
     args.out.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(args.out / "operator.json", json.dumps(report, indent=1) + "\n")
-    atomic_write_text(args.out / "operator.md", markdown(report))
-    log(f"wrote {args.out / 'operator.md'}")
+    atomic_write_text(args.out / f"{args.name}.json", json.dumps(report, indent=1) + "\n")
+    atomic_write_text(args.out / f"{args.name}.md", markdown(report))
+    log(f"wrote {args.out / (args.name + '.md')}")
     return 0
 
 
