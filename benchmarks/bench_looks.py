@@ -11,7 +11,7 @@ default two-camera trial, ``--duration-s`` long, rendered with ``--seed``, a
 seed no other benchmark renders with: a look measured after a change of rule
 is rendered afresh, leave-one-look-out), the simulated operator clicks every
 landmark once per camera at its first visible frame
-(``kinodigit.demo.simulated_clicks``, the demo's click error:
+(``kinodigit.simulated_operator.simulated_clicks``, the demo's click error:
 0.5 px on markers, 1 px on features), and the trial is tracked as
 ``kinodigit track`` does (``kinodigit.track_inputs``: default settings, the
 trial's true calibration, one worker). Beside it, the plain NCC tracker of
@@ -42,7 +42,7 @@ import numpy as np
 from calib import atomic_write_text, vouched
 from kinodigit import load_trial_inputs, load_truth, make_synthetic_trial, read_trial, seeds_by_camera, track_inputs
 from kinodigit.bench.trackers import run_skimage
-from kinodigit.demo import click_sigma_for, simulated_clicks
+from kinodigit.simulated_operator import click_sigma_for, simulated_clicks
 from kinodigit.track_eval import tracking_accuracy
 from kinodigit.trial import frames_path, write_seeds
 from vision import open_frames

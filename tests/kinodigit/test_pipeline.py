@@ -80,7 +80,7 @@ def test_run_small_trial_end_to_end(small_trial):
 
 def test_a_click_on_a_hidden_landmark_marked_estimated_is_a_position_not_a_template(small_trial):
     from kinodigit import Seed, read_tracks2d, write_seeds
-    from kinodigit.demo import simulated_clicks
+    from kinodigit.simulated_operator import simulated_clicks
 
     truth = load_truth(small_trial)
     spec = read_trial(small_trial)
