@@ -28,7 +28,7 @@ than one camera (``docs/architecture.md``):
 
 from .anchors import find_anchors, find_anchors_3d, seed_templates, track_positions_3d
 from .body_check import BodyCheckSettings, rigid_check, segment_lengths
-from .completion import TrackletReport, complete_tracks
+from .completion import TrackletReport, complete_tracks, lost_regions
 from .crosscheck import MultiviewSettings, crosscheck, verify_runs
 from .joint import JointSettings, JointTrackResult, track_joint
 from .naming import TrackletSettings, name_tracklets
@@ -51,6 +51,7 @@ __all__ = [
     "calibrate_sigma",
     "camera_agreement",
     "complete_tracks",
+    "lost_regions",
     "crosscheck",
     "find_anchors",
     "find_anchors_3d",

@@ -4,6 +4,14 @@ Markers are detected and linked (:mod:`vision.tracklets`), the tracklets
 named (:mod:`vision.multiview.naming`, which also says how their samples are
 used), and every run is then extended into the frames around it with
 marker fits (:func:`vision.extend_runs`).
+
+Only the detections where a lost landmark may be are kept
+(:func:`lost_regions`): near its own samples in that camera, within the
+distance the camera's fastest tracked motion covers in the frames between.
+Marker-like blobs far from every lost landmark (a lab's furniture, blinds
+and wall charts; spectators) are not tracklets to name, and a landmark never
+identified in a camera is not completed there (click it once): on real
+footage, blobs were where completion "found" landmarks a camera cannot see.
 """
 
 from __future__ import annotations
@@ -24,7 +32,7 @@ from ..track_settings import TrackerSettings
 from ..tracklets import detect_markers, link_tracklets
 from .naming import TrackletSettings, name_tracklets
 
-__all__ = ["TrackletReport", "complete_tracks"]
+__all__ = ["TrackletReport", "complete_tracks", "lost_regions"]
 
 logger = logging.getLogger(__name__)
 
@@ -48,7 +56,9 @@ class TrackletReport:
         two landmarks' samples), ``doubted`` (the trackers' tracked samples
         flagged because a tracklet they named was refuted), ``samples_filled`` (all added samples),
         ``samples_flagged`` (of the tracklets' samples, by the refinement),
-        ``samples_extended`` (by :func:`vision.extend_runs`).
+        ``samples_extended`` (by :func:`vision.extend_runs`), ``detections``
+        (marker detections in all frames) and ``detections_near_lost`` (those
+        kept, :func:`lost_regions`).
     skipped : tuple of str
         Frames that could not be read.
     """
@@ -83,6 +93,66 @@ def _marker_template(frames, status_c, xy_c):
     if not (half <= centre[0] <= w - 1 - half and half <= centre[1] <= h - 1 - half):
         return None
     return extract_template(img, centre, half_px=half), half
+
+
+def lost_regions(xy_px, status, *, margin_px: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Where a camera's lost landmarks may be, frame by frame: a disk around each one's nearest own sample.
+
+    Parameters
+    ----------
+    xy_px : (T, K, 2) float, px
+        One camera's tracks.
+    status : (T, K) int
+        ``calib.Status`` codes (vouched for: :data:`calib.VOUCHED`).
+    margin_px : float, px
+        The radius at zero frames (the marker's size).
+
+    Returns
+    -------
+    list (T) of ((n, 2) float ndarray, (n,) float ndarray)
+        Per frame, disk centres and radii, px: for each landmark vouched for
+        in some frames of this camera and not in others, its nearest
+        vouched-for sample in time (its own sample where it is vouched for:
+        a tracklet is named by the samples it runs through), radius
+        ``margin_px + speed * frames between``, ``speed`` the camera's
+        vouched-for samples' fastest motion per frame (99th percentile of
+        the frame-to-frame steps: a few wrong samples do not set it). A
+        landmark never vouched for in the camera has no disk: it was never
+        identified there, and a blob that looks like a marker cannot say it
+        is that one.
+
+    Examples
+    --------
+    A landmark moving 2 px a frame, lost in frames 2-4, found again in frame 5:
+
+    >>> xy = np.full((6, 1, 2), np.nan); xy[[0, 1, 5], 0] = [[100.0, 100.0], [102.0, 100.0], [110.0, 100.0]]
+    >>> st = np.array([[3], [3], [6], [6], [6], [3]])
+    >>> [r.tolist() for _, r in lost_regions(xy, st, margin_px=2.0)]
+    [[2.0], [2.0], [4.0], [6.0], [4.0], [2.0]]
+    """
+    xy = np.asarray(xy_px, dtype=float)
+    ok = np.isin(np.asarray(status), VOUCHED) & np.isfinite(xy).all(axis=-1)
+    T, K = ok.shape
+    steps = np.linalg.norm(xy[1:] - xy[:-1], axis=-1)[ok[1:] & ok[:-1]]
+    speed = float(np.percentile(steps, 99)) if steps.size else 0.0
+    t_idx = np.arange(T)
+    seen = [t_idx[ok[:, k]] for k in range(K)]
+    gaps = [k for k in range(K) if 0 < seen[k].size < T]  # identified here, and lost somewhere
+    out = []
+    for t in range(T):
+        near = [int(seen[k][np.argmin(np.abs(seen[k] - t))]) for k in gaps]
+        centres = np.array([xy[tk, k] for tk, k in zip(near, gaps)], dtype=float).reshape(-1, 2)
+        out.append((centres, np.array([margin_px + speed * abs(t - tk) for tk in near], dtype=float)))
+    return out
+
+
+def _near_lost(dets: np.ndarray, region) -> np.ndarray:
+    """The rows of a frame's detections within one of ``region``'s disks (centres, radii)."""
+    centres, radii = region
+    if not len(dets) or not len(centres):
+        return dets[:0]
+    d = np.linalg.norm(dets[:, None, :2] - centres[None], axis=-1) - radii[None]
+    return dets[d.min(axis=1) <= 0.0]
 
 
 def _trimmed(score: np.ndarray, drop: float) -> np.ndarray:
@@ -146,8 +216,10 @@ def complete_tracks(frames, cameras, xy_px, status, sigma_px, score, *, fps: flo
         return TrackletReport(xy, st, sg, sc, filled, {"tracklets": 0})
     skipped: list[str] = []
     tracklets = []
+    n_found = n_kept = 0
     for c in range(C):
         tpl = _marker_template(frames[c], st[c], xy[c])
+        regions = lost_regions(xy[c], st[c], margin_px=tpl[1]) if tpl is not None else []
         dets = []
         for t in range(T if tpl is not None else 0):
             try:
@@ -156,11 +228,15 @@ def complete_tracks(frames, cameras, xy_px, status, sigma_px, score, *, fps: flo
                 skipped.append(f"camera {cameras[c].name!r}, frame {t}: {exc}")
                 dets.append(np.zeros((0, 4)))
                 continue
-            dets.append(detect_markers(img, tpl[0], min_score=s.detect_score, min_separation_px=max(tpl[1], 2)))
+            found = detect_markers(img, tpl[0], min_score=s.detect_score, min_separation_px=max(tpl[1], 2))
+            dets.append(_near_lost(found, regions[t]))
+            n_found, n_kept = n_found + len(found), n_kept + len(dets[-1])
         tracklets.append(link_tracklets(dets, gate_px=s.gate_px, gate_speed_factor=s.gate_speed_factor,
                                         first_gate_px=s.first_gate_px, margin_px=s.margin_px,
                                         min_length=s.min_length) if dets else [])
+    logger.info("tracklets: %d of %d marker detections where a lost landmark may be", n_kept, n_found)
     labels, counts, doubted = name_tracklets(tracklets, cameras, xy, st, fps=fps, rigid=rigid, settings=s)
+    counts.update(detections=n_found, detections_near_lost=n_kept)
     st[doubted] = int(Status.PREDICTED)  # the trackers' samples that named a group found wrong
     n_flag = n_ext = 0
     for c in range(C):

@@ -6,7 +6,7 @@ from numpy.testing import assert_allclose
 
 from calib import Status, look_at_camera, project
 from vision import ArrayFrames, Tracklet, detect_markers, extend_runs, link_tracklets
-from vision.multiview import TrackletSettings, complete_tracks, name_tracklets
+from vision.multiview import TrackletSettings, complete_tracks, lost_regions, name_tracklets
 
 
 def _disk_image(centres, *, size=(120, 160), radius=4.0, noise=0.0, rng=None):
@@ -220,6 +220,50 @@ def test_complete_tracks_fills_a_lost_marker_from_its_tracklets():
     off = complete_tracks(frames, cams, base, status, sigma, score, fps=100.0,
                           settings=TrackletSettings(enabled=False))
     assert not off.filled.any() and np.array_equal(off.status, status)
+
+
+def test_lost_regions_grow_from_each_lost_landmarks_nearest_own_sample():
+    T = 8
+    xy = np.full((T, 3, 2), np.nan)
+    xy[:, 0] = np.c_[10.0 + np.arange(T), np.full(T, 50.0)]  # always tracked, 1 px a frame
+    xy[:, 1] = np.c_[100.0 + 3.0 * np.arange(T), np.full(T, 20.0)]  # 3 px a frame, lost in frames 3-5
+    st = np.full((T, 3), int(Status.TRACKED), np.int8)
+    st[3:6, 1] = int(Status.LOST)
+    xy[3:6, 1] = np.nan
+    st[:, 2] = int(Status.LOST)  # never identified in this camera
+    regions = lost_regions(xy, st, margin_px=2.0)
+    # the speed is the 99th percentile of the vouched-for frame-to-frame steps (7 of 1 px, 3 of 3 px)
+    speed = np.percentile([1.0] * 7 + [3.0] * 3, 99)
+    for t, (centres, radii) in enumerate(regions):
+        tk = min((2, 6), key=lambda u: abs(u - t)) if 3 <= t <= 5 else t  # its nearest own sample (ties: earlier)
+        # only the landmark that was lost has a disk (never the one always tracked, nor the one never identified)
+        assert_allclose(centres, xy[tk, 1][None], rtol=0, atol=0)  # exact copies of its samples
+        assert_allclose(radii, [2.0 + speed * abs(t - tk)], rtol=1e-12)  # the same formula, evaluated twice
+    assert lost_regions(xy[:, [0]], st[:, [0]], margin_px=2.0)[4][0].shape == (0, 2)
+
+
+def test_complete_tracks_fills_only_landmarks_the_camera_has_identified():
+    rng = np.random.default_rng(4)
+    cams, xy = _views(T=30, cameras=_two_cameras((400, 320), 600.0))
+    T, K = xy.shape[1:3]
+    chart = (30.0, 30.0)  # a marker-like blob on the wall of camera B, far from every landmark
+    imgs = [np.stack([_disk_image(list(xy[c, t]) + ([chart] if c == 1 else []), size=(320, 400), radius=4.0,
+                                  noise=3 / 255, rng=rng) for t in range(T)]) for c in range(2)]
+    frames = [ArrayFrames(imgs[c]) for c in range(2)]
+    status = np.full((2, T, K), int(Status.TRACKED), np.int8)
+    status[:, 0] = int(Status.SEEDED)
+    status[1, 12:, 1] = int(Status.LOST)  # camera B's tracker lost marker 1
+    status[1, :, 2] = int(Status.LOST)  # marker 2 was never clicked in camera B (it shows there all the same)
+    base = np.where((status != Status.LOST)[..., None], xy, np.nan)
+    sigma = np.where(status != Status.LOST, 0.05, np.nan)
+    score = np.where(status != Status.LOST, 0.95, np.nan)
+    rep = complete_tracks(frames, cams, base, status, sigma, score, fps=100.0)
+    assert rep.filled[1, 12:, 1].all()  # the lost marker is completed from its own samples on
+    assert not rep.filled[1, :, 2].any()  # the one never identified there is not named by camera A alone
+    assert not rep.filled[0].any()
+    # the detections kept: marker 1's near its own samples in every frame of B (it is lost somewhere); not
+    # the chart's, nor marker 0's or 2's (never lost / never identified in B)
+    assert rep.counts["detections_near_lost"] == T and rep.counts["detections"] >= 3 * T
 
 
 @pytest.mark.parametrize("kwargs, match", [
