@@ -268,21 +268,22 @@ def _candidates(tracks_a, tracks_b, norm_a, norm_b, cam_a: Camera, cam_b: Camera
     return list(zip(ia[keep].tolist(), ib[keep].tolist()))
 
 
-def _explained(pair, edge, rms_pair, fits, s: TrackletSettings) -> bool:
+def _explained(pair, edge, rms_pair, fits, s: TrackletSettings, by_a, by_b) -> bool:
     """Whether a rival pair of an edge is explained: its other tracklet fits a third one far better.
 
     ``edge = (a, b)`` and the rival ``pair = (a, b2)`` (or ``(a2, b)``):
     ``b2`` (``a2``) is not a rival when it fits some other tracklet of the
     first (second) camera, present at the same frames, ``rival_ratio``
-    times better than it fits ``a`` (``b``).
+    times better than it fits ``a`` (``b``). ``by_a`` / ``by_b``: the pairs of
+    ``fits`` by their first / second tracklet.
     """
     (a, b), (a2, b2) = edge, pair
     _, lo, hi = fits[pair]
     if a2 == a:  # b2 competes for a: is b2 someone else's?
-        return any(x != a and y == b2 and r * s.rival_ratio < rms_pair and lo2 <= hi and lo <= hi2
-                   for (x, y), (r, lo2, hi2) in fits.items())
-    return any(y != b and x == a2 and r * s.rival_ratio < rms_pair and lo2 <= hi and lo <= hi2
-               for (x, y), (r, lo2, hi2) in fits.items())
+        return any(x != a and r * s.rival_ratio < rms_pair and lo2 <= hi and lo <= hi2
+                   for x, _y in by_b[b2] for r, lo2, hi2 in (fits[(x, _y)],))
+    return any(y != b and r * s.rival_ratio < rms_pair and lo2 <= hi and lo <= hi2
+               for _x, y in by_a[a2] for r, lo2, hi2 in (fits[(_x, y)],))
 
 
 class _Groups:
@@ -564,13 +565,20 @@ def name_tracklets(tracklets, cameras, xy_px, status, *, fps: float, rigid=None,
                           s.min_common_frames)
             if r is not None and r[0] < s.rival_rms_px:
                 fits[(a, b)] = r
+        by_a: dict[int, list] = {}
+        by_b: dict[int, list] = {}
+        for pair in fits:
+            by_a.setdefault(pair[0], []).append(pair)
+            by_b.setdefault(pair[1], []).append(pair)
         for (a, b), (rms, lo, hi) in fits.items():
             if rms >= s.pair_rms_px:
                 continue
             worst = min(s.rival_rms_px, max(s.rival_ratio * rms, s.rival_floor_px))
-            rival = any((a2 == a) != (b2 == b) and lo2 <= hi and lo <= hi2 and rms2 < worst
-                        and not _explained((a2, b2), (a, b), rms2, fits, s)
-                        for (a2, b2), (rms2, lo2, hi2) in fits.items())
+            # a rival shares exactly one of the two tracklets: only those pairs are looked at
+            rival = any(lo2 <= hi and lo <= hi2 and rms2 < worst
+                        and not _explained(p2, (a, b), rms2, fits, s, by_a, by_b)
+                        for p2 in [q for q in by_a[a] if q[1] != b] + [q for q in by_b[b] if q[0] != a]
+                        for rms2, lo2, hi2 in (fits[p2],))
             if not rival:
                 edges.append((rms, index[(c, a)], index[(o, b)]))
     for _, i, j in sorted(edges):
