@@ -13,10 +13,13 @@ the synthetic truth (``truth/truth.npz``):
 * :func:`operator_corrections` -- a ``CORRECTED`` click at every visible,
   vouched-for sample that is not itself a click and is more than
   ``max_error_px`` from the truth. Where a landmark is *hidden* (not visible
-  in the truth) but vouched for, a person would delete or flag the sample;
-  seeds.csv has no such entry, so the simulated operator adds nothing there
-  and the round counts the sample as a hidden gross error (when it is more
-  than ``max_error_px`` from the landmark's true, hidden, position);
+  in the truth) but the tracker vouches for a sample more than
+  ``max_error_px`` from its true, hidden, position, the operator estimates
+  where it is (with ``estimate_sigma_px``; :func:`operator_rounds` does): an
+  ``ESTIMATED`` click at the truth plus Gaussian noise of that sigma, which
+  the pipeline puts there and which flags the tracked run through it
+  (:func:`vision.apply_estimates`). The operator's own estimates are
+  theirs, not the tracker's errors, and are never counted as gross errors;
 * :func:`score_round` -- coverage and gross errors of one run;
 * :func:`operator_rounds` -- the whole loop on a trial folder: seed, run,
   re-click and correct, re-run, up to ``rounds`` times, one
@@ -218,22 +221,27 @@ def operator_reclicks(tracks_px, points2d_px, visible, *, click_sigma_px: float 
 
 
 def _wrong(tracks, status, truth, max_error_px):
-    """(C, T, K) bool: vouched-for samples farther than ``max_error_px`` from the truth (or with no position)."""
+    """(C, T, K) bool: vouched-for samples farther than ``max_error_px`` from the truth (or with no position);
+    the operator's estimates of hidden landmarks are theirs, not wrong samples of the tracker."""
     err = np.linalg.norm(tracks - truth, axis=-1)
     with np.errstate(invalid="ignore"):
-        return vouched(status) & ~(err <= max_error_px), err
+        return vouched(status) & (status != Status.ESTIMATED) & ~(err <= max_error_px), err
 
 
 def operator_corrections(tracks_px, status2d, points2d_px, visible, *, max_error_px: float = 2.0,
-                         click_sigma_px: float = 0.5, seed: int = 0) -> list[Seed]:
+                         click_sigma_px: float = 0.5, seed: int = 0,
+                         estimate_sigma_px: float | None = None) -> list[Seed]:
     """Corrections a simulated operator makes where the tracker vouches for a wrong position.
 
     Every sample that is vouched for (``calib.vouched``: seeded, corrected,
-    tracked, estimated), is not itself a click (``calib.CLICKED``), is
+    tracked), is not itself a click (``calib.CLICKED``) or an estimate, is
     visible, and lies more than ``max_error_px`` from the truth (or has no
     position) gets a ``Status.CORRECTED`` click at the truth plus Gaussian
-    click noise. Hidden samples get nothing (see the module docstring); the
-    operator's own clicks are not corrected.
+    click noise. With ``estimate_sigma_px``, such a sample where the
+    landmark is hidden gets a ``Status.ESTIMATED`` click at the truth plus
+    Gaussian noise of that sigma (a person's estimate of a point they cannot
+    see); without, hidden samples get nothing. The operator's own clicks are
+    not corrected.
 
     Parameters
     ----------
@@ -250,11 +258,15 @@ def operator_corrections(tracks_px, status2d, points2d_px, visible, *, max_error
         Standard deviation of the click error per image axis.
     seed : int
         Seed of the ``np.random.default_rng`` that draws the click errors.
+    estimate_sigma_px : float, px, optional
+        Per-axis error of the operator's estimates of hidden landmarks; None:
+        no estimates.
 
     Returns
     -------
     list of Seed
-        Sorted by camera, frame, landmark; every ``status`` is ``Status.CORRECTED``.
+        Sorted by camera, frame, landmark; ``Status.CORRECTED``, or
+        ``Status.ESTIMATED`` where the landmark is hidden.
 
     Examples
     --------
@@ -267,12 +279,19 @@ def operator_corrections(tracks_px, status2d, points2d_px, visible, *, max_error
     tracks, status, truth, vis = _check_arrays(tracks_px, status2d, points2d_px, visible)
     limit = _check_max_error(max_error_px)
     sigma = _check_sigma(click_sigma_px)
+    est_sigma = None if estimate_sigma_px is None else _check_sigma(estimate_sigma_px)
     wrong, _ = _wrong(tracks, status, truth, limit)
-    todo = np.argwhere(wrong & vis & ~np.isin(status, CLICKED))  # C-order: camera, frame, landmark
+    mine = wrong & ~np.isin(status, CLICKED)
+    todo = np.argwhere(mine & (vis if est_sigma is None else np.isfinite(truth).all(axis=-1)))  # C-order
     rng = np.random.default_rng(seed)
-    noise = rng.normal(0.0, sigma, (len(todo), 2))
-    return [Seed(int(c), int(t), int(k), float(truth[c, t, k, 0] + dx), float(truth[c, t, k, 1] + dy),
-                 status=int(Status.CORRECTED)) for (c, t, k), (dx, dy) in zip(todo, noise)]
+    noise = rng.normal(0.0, 1.0, (len(todo), 2))
+    out = []
+    for (c, t, k), (dx, dy) in zip(todo, noise):
+        seen = bool(vis[c, t, k])
+        g = sigma if seen else est_sigma
+        out.append(Seed(int(c), int(t), int(k), float(truth[c, t, k, 0] + g * dx), float(truth[c, t, k, 1] + g * dy),
+                        status=int(Status.CORRECTED if seen else Status.ESTIMATED)))
+    return out
 
 
 @dataclass(frozen=True)
@@ -426,7 +445,7 @@ def _child_seed(seed: int, round_: int, kind: int) -> int:
 
 def operator_rounds(folder, *, rounds: int = 4, click_sigma_px: float = 0.5, seed: int = 0,
                     max_error_px: float = 2.0, coverage_target: float = 0.99, min_run: int = 1,
-                    run_settings=None, progress=None) -> OperatorRounds:
+                    estimate_sigma_px: float | None = None, run_settings=None, progress=None) -> OperatorRounds:
     """Seed a synthetic trial like an operator, run it, and review it for up to ``rounds`` rounds.
 
     Round 0 writes :func:`simulated_clicks` to ``folder/seeds.csv``
@@ -458,6 +477,11 @@ def operator_rounds(folder, *, rounds: int = 4, click_sigma_px: float = 0.5, see
     min_run : int, frames
         Shortest lost run the operator re-clicks (default 1: every run of
         visible samples with no vouched-for one gets a click at its first frame).
+    estimate_sigma_px : float, px, optional
+        Error of the operator's estimates of hidden landmarks the tracker
+        vouched for wrongly (:func:`operator_corrections`); default the run's
+        ``tracking.template.estimated_sigma_px`` (the sigma the pipeline
+        gives an estimate).
     run_settings : RunSettings, optional
         The pipeline's settings (default the trial's own).
     progress : callable (stage, done, total), optional
@@ -504,8 +528,10 @@ def operator_rounds(folder, *, rounds: int = 4, click_sigma_px: float = 0.5, see
         ok = vouched(result.status2d)
         more = operator_reclicks(np.where(ok[..., None], result.tracks_px, np.nan), pts, vis, click_sigma_px=sigma,
                                  seed=_child_seed(seed, round_ + 1, 0), min_run=min_run)
+        est = result.settings.tracking.template.estimated_sigma_px if estimate_sigma_px is None else estimate_sigma_px
         fixes = operator_corrections(result.tracks_px, result.status2d, pts, vis, max_error_px=limit,
-                                     click_sigma_px=sigma, seed=_child_seed(seed, round_ + 1, 1))
+                                     click_sigma_px=sigma, seed=_child_seed(seed, round_ + 1, 1),
+                                     estimate_sigma_px=est)
         new = more + fixes
         if not new:
             break

@@ -72,9 +72,9 @@ def _hand_case():
     offset[0, 5, 0] = (4.0, 0.0)
     status[0, 5, 0] = SEEDED  # the operator's own click, 4 px off: never corrected
     offset[0, 6, 1] = (0.0, 9.0)
-    vis[0, 6, 1] = False  # hidden but vouched for, 9 px off: nothing added, a hidden gross error
+    vis[0, 6, 1] = False  # hidden but vouched for, 9 px off: a hidden gross error (estimated, when asked to)
     offset[0, 7, 1] = (-2.5, 0.0)
-    status[0, 7, 1] = int(Status.ESTIMATED)  # vouched for, not a click: corrected
+    status[0, 7, 1] = int(Status.ESTIMATED)  # the operator's own estimate, 2.5 px off: theirs, not a tracker error
     tracks = truth + offset
     tracks[0, 0, 1] = np.nan  # vouched for with no position: wrong, corrected
     return tracks, status, truth, vis
@@ -83,15 +83,21 @@ def _hand_case():
 def test_corrections_go_where_a_visible_vouched_for_non_click_is_more_than_2_px_off():
     tracks, status, truth, vis = _hand_case()
     fixes = operator_corrections(tracks, status, truth, vis, click_sigma_px=0.0)
-    assert [(s.camera, s.frame, s.landmark) for s in fixes] == [(0, 0, 1), (0, 1, 0), (0, 7, 1)]
+    assert [(s.camera, s.frame, s.landmark) for s in fixes] == [(0, 0, 1), (0, 1, 0)]
+    # asked to estimate hidden landmarks, the operator also puts an estimate where the hidden one was vouched for
+    est = operator_corrections(tracks, status, truth, vis, click_sigma_px=0.0, estimate_sigma_px=0.0)
+    assert [(s.frame, s.landmark, s.status) for s in est] == [
+        (0, 1, int(Status.CORRECTED)), (1, 0, int(Status.CORRECTED)), (6, 1, int(Status.ESTIMATED))]
+    assert (est[2].x_px, est[2].y_px) == tuple(truth[0, 6, 1])  # no noise asked for: the truth itself
     assert all(s.status == CORRECTED for s in fixes)
     for s in fixes:  # zero click noise: the true point
         assert (s.x_px, s.y_px) == tuple(truth[s.camera, s.frame, s.landmark])
-    # a looser limit leaves the 2.5 px one; a tighter one adds the 2 px and 1.70 px samples
+    # a looser limit changes nothing here (the 2.5 px sample is the operator's estimate); a tighter one adds the
+    # 2 px and 1.70 px samples
     assert [s.frame for s in operator_corrections(tracks, status, truth, vis, max_error_px=2.6,
                                                   click_sigma_px=0.0)] == [0, 1]
     assert [s.frame for s in operator_corrections(tracks, status, truth, vis, max_error_px=1.5,
-                                                  click_sigma_px=0.0)] == [0, 1, 2, 3, 7]
+                                                  click_sigma_px=0.0)] == [0, 1, 2, 3]
     before = (tracks.copy(), status.copy(), truth.copy(), vis.copy())
     operator_corrections(tracks, status, truth, vis, click_sigma_px=0.5, seed=2)
     for a, b in zip(before, (tracks, status, truth, vis)):
@@ -117,13 +123,13 @@ def test_score_round_by_hand():
     tracks, status, truth, vis = _hand_case()
     sc = score_round(tracks, status, truth, vis)
     # 15 visible: within 2 px and vouched for are frames 0, 2, 3, 6 and 7 of landmark 0 (tracked, exact or close)
-    # and frames 1-5 of landmark 1: 10; wrong visible: (1,0) 3 px, (5,0) the 4 px click, (0,1) no position,
-    # (7,1) 2.5 px; hidden: (6,1)
+    # and frames 1-5 of landmark 1: 10; wrong visible: (1,0) 3 px, (5,0) the 4 px click, (0,1) no position
+    # ((7,1), 2.5 px off, is the operator's estimate: not a tracker error); hidden: (6,1)
     assert sc.coverage == 10 / 15
-    assert (sc.gross_visible, sc.gross_hidden, sc.wrong_outside) == (4, 1, 5)
+    assert (sc.gross_visible, sc.gross_hidden, sc.wrong_outside) == (3, 1, 4)
     clicked = np.zeros(vis.shape, bool)
     clicked[0, 1, 0] = clicked[0, 6, 1] = clicked[0, 3, 0] = True  # a wrong, a hidden wrong, a right sample
-    assert score_round(tracks, status, truth, vis, clicked=clicked).wrong_outside == 3
+    assert score_round(tracks, status, truth, vis, clicked=clicked).wrong_outside == 2
     assert score_round(tracks, status, truth, vis, max_error_px=5.0).gross_visible == 1  # only the NaN one
 
 

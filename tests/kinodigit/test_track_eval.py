@@ -201,7 +201,7 @@ def _bad(**change):
     ({"sigma_px": np.zeros((3, 2))}, ValueError, "sigma_px: expected shape"),
     ({"visible": np.ones((1, 3, 1), bool)}, ValueError, "visible: expected shape"),
     ({"status": np.full((1, 3, 2), 3.0)}, TypeError, "status: expected an integer array"),
-    ({"status": np.full((1, 3, 2), 9, np.int8)}, ValueError, r"status: expected codes in 0\.\.6, got 9\.\.9"),
+    ({"status": np.full((1, 3, 2), 9, np.int8)}, ValueError, r"status: expected codes in 0\.\.7, got 9\.\.9"),
     ({"visible": np.ones((1, 3, 2), int)}, TypeError, "visible: expected a bool array"),
     ({"truth_xy_px": np.full((1, 3, 2, 2), np.nan)}, ValueError,
      "camera 0, frame 0, landmark 0 is visible but NaN"),
