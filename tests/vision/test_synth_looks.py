@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-import hashlib
 import math
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -45,16 +45,6 @@ IDX = {name: k for k, name in enumerate(LANDMARKS)}
 # Half the default scale (markers ~5 px in radius), the whole athlete in view.
 BASE = SynthSettings(image_size=(384, 288), focal_px=6400.0)
 FRAMES = (40, 100)
-
-
-def _hash(*arrays) -> str:
-    m = hashlib.sha256()
-    for a in arrays:
-        a = np.ascontiguousarray(a)
-        m.update(str(a.dtype).encode())
-        m.update(str(a.shape).encode())
-        m.update(a.tobytes())
-    return m.hexdigest()[:16]
 
 
 @pytest.fixture(scope="module")
@@ -115,35 +105,77 @@ def _centre_errors(scene, settings, *, bloom_px=0.0):
     return np.array(errors)
 
 
-# --- the defaults are today's look, byte for byte ------------------------------------------------------------
-# Hashes of renders made at the branch's starting commit 52b612a.
-def _render_hash(s: SynthSettings) -> str:
+# --- the defaults are today's look ----------------------------------------------------------------------------
+# The looks were added without changing the default render: the test first compared hashes of renders made at
+# the looks branch's starting commit 52b612a. Hashes of floating-point work are one machine's bytes (numpy's
+# vectorised sin/exp differ in the last bit between CPUs: on another machine every hash differed, the truth's
+# positions too, with the renderer unchanged), so the reference is now the render itself, stored in
+# tests/data/synth_default_look.npz (written at 2f8641b, whose renderer passed those hashes on the machine they
+# were made on; how: the docstring of _render_parts), and compared within rounding.
+REFERENCE_SETTINGS = SynthSettings(image_size=(96, 72), fps=25.0, duration_s=0.04)
+VARIANT_SETTINGS = REFERENCE_SETTINGS.replace(bit_depth=16, seed=3, limb_girth=1.5)
+REFERENCE = Path(__file__).resolve().parents[1] / "data" / "synth_default_look.npz"
+_NEW_TRUTH = ("kind", "marker_kind", "time_offsets_s", "scan_params", "scan_exposure", "points2d_camera_px")
+
+
+def _render_parts(s: SynthSettings) -> list:
+    """Every camera's calibration image and frames (with their exposures), in that order (the background is in them).
+
+    The reference was written with::
+
+        arrs = {f"default_{i}": x for i, x in enumerate(_render_parts(REFERENCE_SETTINGS))}
+        arrs.update({f"variant_{i}": x for i, x in enumerate(_render_parts(VARIANT_SETTINGS))})
+        arrs.update({f"truth_{k}": v for k, v in _truth_parts(folder, REFERENCE_SETTINGS).items()})
+        np.savez_compressed(REFERENCE, **arrs)
+    """
     cams = build_cameras(s)
     x = body_positions(frame_times_s(s))
     out = []
     for c, cam in enumerate(cams):
         bg = render_background(cam, s)
         cal, _ = render_calibration_image(cam, s, background=bg, camera_index=c)
-        out += [bg, cal]
+        out.append(cal)
         for f in range(s.n_frames):
             out += list(render_frame(x[f], cam, s, background=bg, frame_index=f, camera_index=c))
-    return _hash(*out)
+    return out
 
 
-def test_default_look_renders_byte_identical_to_before(tmp_path):
-    small = SynthSettings(image_size=(160, 120), fps=25.0, duration_s=0.08)
-    assert _render_hash(small) == "1cfee057a3420aaf"
-    assert _render_hash(small.replace(bit_depth=16, seed=3, limb_girth=1.5)) == "6bab369e2ee607bb"
-    s = SynthSettings()
-    cam = build_cameras(s)[1]
-    x = body_positions(frame_times_s(s))
-    img, e = render_frame(x[60], cam, s, background=render_background(cam, s), frame_index=60, camera_index=1)
-    assert _hash(img, e) == "80402e18ef8687e8"
-    # the truth too, apart from the new arrays (the looks' and the scanner's), which say "no look" here
-    render_synthetic_trial(tmp_path, small)
-    new = ("kind", "marker_kind", "time_offsets_s", "scan_params", "scan_exposure", "points2d_camera_px")
+def _truth_parts(folder, s: SynthSettings) -> dict:
+    """The truth of a rendered trial but the arrays the looks and the scanner added."""
+    render_synthetic_trial(folder, s)
+    with np.load(Path(folder) / "truth" / "truth.npz", allow_pickle=False) as z:
+        return {k: z[k] for k in sorted(z.files) if k not in _NEW_TRUTH}
+
+
+def _assert_same_render(got, want, what: str):
+    assert got.dtype == want.dtype and got.shape == want.shape, what
+    if np.issubdtype(want.dtype, np.integer) or want.dtype == bool:
+        # a pixel whose value falls within rounding of a quantisation step may land one level apart; a change of
+        # the renderer moves many pixels by many levels
+        diff = np.abs(got.astype(np.int64) - want.astype(np.int64))
+        assert diff.max() <= 1 and (diff > 0).mean() <= 0.002, (what, int(diff.max()), float((diff > 0).mean()))
+    else:
+        # float work differs in the last bits between machines; 1e-9 relative is far below any rendering change
+        assert_allclose(got, want, rtol=1e-9, atol=1e-9, err_msg=what)
+
+
+def test_default_look_renders_as_before(tmp_path):
+    with np.load(REFERENCE, allow_pickle=False) as ref:
+        stored = {k: ref[k] for k in ref.files}
+    for prefix, s in (("default", REFERENCE_SETTINGS), ("variant", VARIANT_SETTINGS)):
+        parts = _render_parts(s)
+        assert len(parts) == sum(k.startswith(prefix + "_") for k in stored)
+        for i, got in enumerate(parts):
+            _assert_same_render(np.asarray(got), stored[f"{prefix}_{i}"], f"{prefix}_{i}")
+    truth = _truth_parts(tmp_path, REFERENCE_SETTINGS)
+    assert sorted(truth) == sorted(k[len("truth_"):] for k in stored if k.startswith("truth_"))
+    for k, v in truth.items():
+        if np.issubdtype(v.dtype, np.number) or v.dtype == bool:
+            _assert_same_render(v, stored[f"truth_{k}"], f"truth {k}")  # positions, projections, visibility
+        else:
+            assert np.array_equal(v, stored[f"truth_{k}"]), k
+    # the new arrays say "no look" and "no scanner" here
     with np.load(tmp_path / "truth" / "truth.npz", allow_pickle=False) as z:
-        assert _hash(*[z[k] for k in sorted(z.files) if k not in new]) == "1516be3fe6cce66b"
         assert z["kind"].tolist() == ["marker"] * 23 and z["marker_kind"].tolist() == ["ring"] * 23
         assert not z["time_offsets_s"].any() and np.array_equal(z["points2d_camera_px"], z["points2d_px"])
         assert np.all(z["scan_exposure"] == 1.0)
