@@ -192,7 +192,7 @@ def board_spacing_check(corners_px, cameras, *, neighbour_pairs, square_m: float
     ...         for n, p in (("A", (0.5, -1.5, 1.5)), ("B", (-0.5, -1.5, 1.5)))]
     >>> px = np.stack([project(b.object_points_m, c)[None] for c in cams])
     >>> chk = board_spacing_check(px, cams, neighbour_pairs=b.neighbour_pairs, square_m=0.1)
-    >>> chk.n, round(chk.scale_error_percent, 9), round(chk.spread_percent, 9)
+    >>> chk.n, abs(round(chk.scale_error_percent, 9)), round(chk.spread_percent, 9)  # abs: -0.0 on some CPUs
     (17, 0.0, 0.0)
     """
     pts = np.asarray(corners_px, float)
