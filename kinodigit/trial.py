@@ -26,6 +26,7 @@ from .settings import RunSettings, settings_diff, settings_from_dict
 __all__ = [
     "TRIAL_FORMAT_VERSION",
     "CameraSource",
+    "SEED_STATUSES",
     "Seed",
     "TrialError",
     "TrialSpec",

@@ -31,15 +31,15 @@ import threading
 from dataclasses import dataclass
 from pathlib import Path
 
-from calib import Status, atomic_write_text
+from calib import atomic_write_text
 
-from ..trial import Seed, TrialError, TrialSpec, read_seeds, write_seeds
+from ..trial import SEED_STATUSES, Seed, TrialError, TrialSpec, read_seeds, write_seeds
 
 __all__ = ["Click", "Edit", "ReviewStore", "StaleEdit", "EDITS_FILE", "EDITS_FORMAT_VERSION", "UNSEEN", "click_from"]
 
 EDITS_FILE = "edits.json"
 EDITS_FORMAT_VERSION = 1
-_STATUS = {"seeded": int(Status.SEEDED), "corrected": int(Status.CORRECTED), "estimated": int(Status.ESTIMATED)}
+_STATUS = SEED_STATUSES  # a click's status names, as seeds.csv writes them
 _NAMES = {v: k for k, v in _STATUS.items()}
 
 
