@@ -117,14 +117,15 @@ def pct(v: float) -> str:
 def table(rows: list[dict]) -> str:
     head = ("| look | vouched for, % of visible | vouched > 2 px off, visible / hidden | RMS of vouched, px | "
             "axis errors within 1 / 2 sigma, % | occlusions re-acquired, % | plain NCC within 2 / 5 px, % | "
-            "plain NCC > 2 px off (visible) | track s |")
-    out = [head, "|" + "---|" * 9]
+            "flagged: samples, % > 5 px off | plain NCC > 2 px off (visible) | track s |")
+    out = [head, "|" + "---|" * 10]
     for r in rows:
         o, n = r["ours"], r["ncc"]
         reacq = o["n_reacquired"] / o["n_occlusions"] if o["n_occlusions"] else float("nan")
         out.append(f"| `{r['look']}` | {pct(o['confident_fraction'])} | {o['n_gross']} / {o['n_gross_invisible']} | "
                    f"{o['rms_px']:.3f} | {pct(o['axis_within_1sigma'])} / {pct(o['axis_within_2sigma'])} | "
                    f"{pct(reacq)} | {pct(n['within_2px'])} / {pct(n['within_5px'])} | "
+                   f"{o.get('n_flagged', '')}, {pct(o.get('flag_precision', float('nan')))} | "
                    f"{n['positioned_off_2px_visible']} | {r['track_s']:.0f} |")
     return "\n".join(out)
 
@@ -132,7 +133,9 @@ def table(rows: list[dict]) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--looks", default=",".join(LOOKS), help="comma-separated look names (default: all)")
-    ap.add_argument("--seed", type=int, default=61, help="render seed (default 61: used by no other benchmark)")
+    ap.add_argument("--seed", type=int, default=64,
+                    help="render seed (default 64: used by no other benchmark, and new since the round-marker "
+                         "templates and the per-landmark score and motion thresholds)")
     ap.add_argument("--duration-s", type=float, default=0.6)
     ap.add_argument("--out", type=Path, default=REPO / "benchmarks" / "results" / "looks")
     args = ap.parse_args(argv)
@@ -168,7 +171,8 @@ def main(argv=None) -> int:
           f"a {2 * NCC_HALF_PX + 1} px template of the click, a {2 * NCC_RADIUS_PX + 1} px window around the last "
           "position, every sample reported (no failure test).", "",
           "Acceptance of issue 20 on every look: >= 95 % vouched for, no vouched-for sample > 2 px off (visible "
-          "or hidden), RMS <= 0.15 px, axis errors within 2 sigma 90-97 %.", "",
+          "or hidden), RMS <= 0.15 px, axis errors within 2 sigma 90-97 %. Flags (issue 21): the share of the "
+          "flagged (`predicted`) samples more than 5 px from the truth, which should be most of them.", "",
           table(rows), ""]
     atomic_write_text(args.out.with_suffix(".md"), "\n".join(md))
     print(table(rows))

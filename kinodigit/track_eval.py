@@ -118,6 +118,18 @@ class TrackingAccuracy:
         Fraction of all occlusions re-acquired within ``reacquire_within``
         frames (the not re-acquired ones count against it; NaN without
         occlusions).
+    flag_wrong_px : float, px
+        A flagged sample is rightly flagged when it is farther than this from
+        the truth.
+    n_flagged : int
+        Flagged samples (``PREDICTED``: a position the tracker doubts),
+        visible or not.
+    n_flagged_wrong : int
+        Of those, the ones more than ``flag_wrong_px`` from the true
+        projection (or with no true position).
+    flag_precision : float
+        ``n_flagged_wrong / n_flagged``: how often a flag points at a wrong
+        sample, so that a person's look at it is not wasted (NaN without flags).
     """
 
     n_visible: int
@@ -144,6 +156,10 @@ class TrackingAccuracy:
     reacquire_max_frames: float
     reacquire_within: int
     reacquired_within_fraction: float
+    flag_wrong_px: float = 5.0
+    n_flagged: int = 0
+    n_flagged_wrong: int = 0
+    flag_precision: float = math.nan
 
     @property
     def n_not_reacquired(self) -> int:
@@ -184,14 +200,14 @@ def _occlusion_delays(visible: np.ndarray, confident: np.ndarray) -> tuple[int, 
 
 
 def _gross_hidden(xy, truth, hidden, gross_px: float) -> int:
-    """Confident samples where the landmark is hidden that are more than ``gross_px`` from its true projection
-    (one without a true position counts)."""
+    """The samples of mask ``hidden`` more than ``gross_px`` from their true projection (one without a true
+    position counts)."""
     d = np.hypot(*(xy[hidden] - truth[hidden]).T)
     return int((~(d <= gross_px)).sum())
 
 
 def tracking_accuracy(xy_px, status, sigma_px, truth_xy_px, visible, *, gross_px: float = 2.0,
-                      reacquire_within: int = 3) -> TrackingAccuracy:
+                      reacquire_within: int = 3, flag_wrong_px: float = 5.0) -> TrackingAccuracy:
     """Accuracy, flagging, sigma calibration and re-acquisition of 2-D tracks against the truth.
 
     Parameters
@@ -210,6 +226,9 @@ def tracking_accuracy(xy_px, status, sigma_px, truth_xy_px, visible, *, gross_px
         Errors above this are gross (> 0).
     reacquire_within : int, frames
         The delay bound for the re-acquired fraction (>= 0).
+    flag_wrong_px : float, px
+        A flagged sample farther than this from the truth is rightly flagged
+        (> 0; issue 21's flag precision uses 5 px).
 
     Returns
     -------
@@ -271,6 +290,9 @@ def tracking_accuracy(xy_px, status, sigma_px, truth_xy_px, visible, *, gross_px
         raise ValueError(f"gross_px: expected a finite number > 0 px, got {gross_px!r}")
     if isinstance(reacquire_within, bool) or not isinstance(reacquire_within, int | np.integer) or reacquire_within < 0:
         raise ValueError(f"reacquire_within: expected an integer >= 0 frames, got {reacquire_within!r}")
+    if isinstance(flag_wrong_px, bool) or not isinstance(flag_wrong_px, int | float) or not (
+            math.isfinite(flag_wrong_px) and flag_wrong_px > 0):
+        raise ValueError(f"flag_wrong_px: expected a finite number > 0 px, got {flag_wrong_px!r}")
 
     finite = np.isfinite(xy).all(axis=-1)
     confident = finite & np.isin(st, np.asarray(CONFIDENT_STATUSES, dtype=st.dtype))
@@ -294,6 +316,8 @@ def tracking_accuracy(xy_px, status, sigma_px, truth_xy_px, visible, *, gross_px
 
     n_occ, delays = _occlusion_delays(vis, confident)
     dl = np.asarray(delays, dtype=float)
+    flagged = finite & (st == Status.PREDICTED)
+    n_flag_wrong = _gross_hidden(xy, truth, flagged, flag_wrong_px)
     return TrackingAccuracy(
         n_visible=n_visible,
         n_confident=n_conf,
@@ -319,6 +343,10 @@ def tracking_accuracy(xy_px, status, sigma_px, truth_xy_px, visible, *, gross_px
         reacquire_max_frames=float(dl.max()) if dl.size else math.nan,
         reacquire_within=int(reacquire_within),
         reacquired_within_fraction=_fraction((dl <= reacquire_within).sum(), n_occ),
+        flag_wrong_px=float(flag_wrong_px),
+        n_flagged=int(flagged.sum()),
+        n_flagged_wrong=n_flag_wrong,
+        flag_precision=_fraction(n_flag_wrong, flagged.sum()),
     )
 
 
@@ -355,6 +383,8 @@ _ROWS = (
     ("  re-acq. delay median (fr)", lambda a: _frames(a.reacquire_median_frames)),
     ("  re-acq. delay max (fr)", lambda a: _frames(a.reacquire_max_frames)),
     ("  re-acquired within N fr", lambda a: _pct(a.reacquired_within_fraction)),
+    ("flagged (predicted)", lambda a: f"{a.n_flagged:d}"),
+    ("  flags rightly (> N px off)", lambda a: _pct(a.flag_precision)),
 )
 
 

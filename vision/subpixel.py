@@ -6,9 +6,11 @@ sub-pixel point (:func:`extract_template`), find it in a search window with
 correlation peak to sub-pixel precision (:func:`match_template`,
 :func:`subpixel_peak`). :func:`correlation_map` keeps the whole score map so
 that several peaks (:func:`find_peaks`) can be compared and any of them
-refined (:meth:`ScoreMap.match`). Two helpers look at the feature under a
+refined (:meth:`ScoreMap.match`). Three helpers look at the feature under a
 click: :func:`symmetric_centre` (the centre of a point-symmetric feature such
-as a marker) and :func:`blob_scale` (its size).
+as a marker), :func:`blob_scale` (its size) and :func:`round_marker` (the
+radius of a round marker and how far round surroundings reach, NaN for
+anything else).
 
 Image points are ``(x, y)`` px with the origin at the centre of the top-left
 pixel (pixel ``(row i, col j)`` is centred on ``x = j``, ``y = i``).
@@ -68,6 +70,9 @@ __all__ = [
     "normalise_template",
     "symmetric_centre",
     "blob_scale",
+    "round_marker",
+    "image_noise",
+    "expected_match_score",
 ]
 
 _SIGMA_FLOOR_PX = 0.02
@@ -518,6 +523,234 @@ def blob_scale(image, xy_px) -> float:
         lap = cv2.Laplacian(cv2.GaussianBlur(patch, (0, 0), s, borderType=cv2.BORDER_REPLICATE), cv2.CV_32F)
         best = max(best, (s * s * abs(float(lap[iy - y0, ix - x0])), s))
     return best[1]
+
+
+#: The Laplacian-like mask of Immerkaer's noise estimate (its squared coefficients sum to 36).
+_NOISE_MASK = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], dtype=np.float32)
+
+
+def image_noise(image) -> float:
+    """Standard deviation of the image's pixel noise, in its grey units (a robust Immerkaer estimate).
+
+    The image is filtered with the difference of two Laplacians
+    (``[[1, -2, 1], [-2, 4, -2], [1, -2, 1]]``), which cancels any locally
+    linear picture and multiplies white noise's standard deviation by 6;
+    the median absolute response (times 1.4826, for a normal law) rather
+    than its mean, so that edges and texture, sparse in most pictures, do
+    not count as noise. Blurred or compressed noise is smoother than white
+    noise and reads lower: what matters to a template match is the noise
+    left at the pixel scale.
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(1)
+    >>> yy, xx = np.mgrid[0:200, 0:200]
+    >>> img = (xx > 100) * 0.5 + 0.002 * yy + rng.normal(0.0, 0.02, (200, 200))
+    >>> round(image_noise(img), 2)
+    0.02
+    """
+    img = _as_image(image)
+    if min(img.shape) < 3:
+        raise ValueError(f"image: expected at least 3x3 pixels, got {img.shape[1]}x{img.shape[0]}")
+    response = cv2.filter2D(img, cv2.CV_32F, _NOISE_MASK, borderType=cv2.BORDER_REFLECT)[1:-1, 1:-1]
+    return float(_MAD_SD * np.median(np.abs(response)) / 6.0)
+
+
+_MAD_SD = 1.4826
+
+
+def expected_match_score(image, xy_px, *, half_px: int, noise: float) -> float:
+    """The NCC score a true match of the template cut at ``xy_px`` can be expected to reach, in [0, 1].
+
+    Two things keep a right match below 1, and both are measured on the
+    image itself:
+
+    * **noise**: two independent noisy views of a patch whose signal has
+      variance ``S`` correlate by ``S / (S + noise**2)``; ``S`` is the
+      template's variance less the noise's;
+    * **sub-pixel phase**: the score is read at the integer peak, up to
+      half a pixel from the true position, where the patch correlates with
+      itself by the lower of its NCCs with the patch cut half a pixel
+      along ``x`` and along ``y``: near 1 for a marker many pixels wide,
+      about 0.9 for a blob of a pixel or two (a distant target).
+
+    Their product is a lower bound of what a true match of this landmark
+    scores (the worst phase; measured: true matches score 0.02-0.13 more),
+    so that a tracker does not demand more of a small, faint target than
+    it can give.
+
+    Parameters
+    ----------
+    image : (H, W) float ndarray
+    xy_px : (2,) array_like
+        The template's centre, px.
+    half_px : int
+        The template's half size, px.
+    noise : float
+        The image's noise standard deviation (:func:`image_noise`), grey units, >= 0.
+
+    Examples
+    --------
+    >>> yy, xx = np.mgrid[0:60, 0:60]
+    >>> blob = np.exp(-((xx - 30) ** 2 + (yy - 30) ** 2) / (2 * 0.8**2)).astype(np.float32)
+    >>> round(expected_match_score(blob, (30, 30), half_px=3, noise=0.0), 2)
+    0.9
+    >>> disk = np.clip(8.5 - np.hypot(xx - 30, yy - 30), 0, 1).astype(np.float32)
+    >>> round(expected_match_score(disk, (30, 30), half_px=10, noise=0.0), 2)
+    0.98
+    """
+    if isinstance(noise, bool) or not isinstance(noise, int | float | np.floating) or not noise >= 0:
+        raise ValueError(f"noise: expected a standard deviation >= 0, got {noise!r}")
+    x, y = _as_point(xy_px, "xy_px")
+    t = normalise_template(extract_template(image, (x, y), half_px=half_px))
+    if not t.any():
+        return 0.0
+    h, w = np.asarray(image).shape[:2]
+    phase = 1.0
+    for dx, dy in ((0.5, 0.0), (0.0, 0.5)):
+        p = (min(x + dx, w - 0.5), min(y + dy, h - 0.5))
+        phase = min(phase, float(np.mean(t * normalise_template(extract_template(image, p, half_px=half_px)))))
+    var = float(np.var(extract_template(image, (x, y), half_px=half_px)))
+    signal = max(var - noise * noise, 0.0)
+    rho = signal / (signal + noise * noise) if signal > 0 else 0.0
+    return max(phase, 0.0) * rho
+
+
+#: :func:`round_marker`: a feature is round when some disk about it matches its quarter turn this well (NCC).
+ROUND_MIN_NCC = 0.5
+#: ... and it stays round out to the last radius whose quarter-turn NCC is at least this share of the best.
+ROUND_EXTENT_SHARE = 0.75
+#: An edge of the radial profile counts when its slope is at least this share of the steepest one.
+EDGE_MIN_SHARE = 0.15
+#: The surroundings stop being round where the sectors' grey levels spread (standard deviation) by more
+#: than this share of the marker's own contrast.
+ROUND_SPREAD_SHARE = 0.1
+_SECTORS = 8
+
+
+def _disk_ncc(a: np.ndarray, b: np.ndarray, mask: np.ndarray) -> float:
+    x, y = a[mask] - a[mask].mean(), b[mask] - b[mask].mean()
+    den = math.sqrt(float((x * x).sum()) * float((y * y).sum()))
+    return float((x * y).sum()) / den if den > 0 else math.nan
+
+
+def round_marker(image, xy_px, *, max_radius_px: int, step_px: float = 0.5) -> tuple[float, float]:
+    """``(radius_px, extent_px)`` of the round marker centred at a point; ``(nan, nan)`` if none is there.
+
+    A round marker looks the same turned about its centre; what surrounds it
+    (a limb, clothing, the background) need not, and it moves and turns with
+    the limb while the marker stays round. Three measures of the picture
+    about ``xy_px`` (a marker's centre, e.g. from :func:`symmetric_centre`),
+    each normalised by the picture's own contrast, so that they do not
+    depend on the image's brightness, noise or compression:
+
+    1. the NCC ``q(h)`` of the disk of radius ``h`` with its quarter turn,
+       for ``h = 2 .. max_radius_px``: the feature is round when the best
+       ``q`` is at least :data:`ROUND_MIN_NCC` (natural features, clothing
+       and texture score near 0); the edge is looked for out to the last
+       ``h`` (from the best one outward) where ``q`` keeps
+       :data:`ROUND_EXTENT_SHARE` of its best;
+    2. the mean grey level against the distance from the centre (bins of
+       ``step_px``) in each of 8 sectors of the circle: an edge that runs
+       all round (a marker's) is steep in nearly every sector, one that
+       crosses the circle (a limb's, a neighbour's) in a few, so the slope
+       at each radius is the one that three quarters of the sectors reach.
+       The marker's **radius** is its outermost edge, the last local
+       maximum of that slope that is at least :data:`EDGE_MIN_SHARE` of the
+       steepest (a ring marker has two edges, the inner disk's and the
+       ring's; a ring on a limb of nearly its own grey has a faint outer
+       edge);
+    3. the **extent**: the first radius beyond the edge (plus a pixel) at
+       which the sectors' grey levels spread by more than
+       :data:`ROUND_SPREAD_SHARE` of the marker's contrast (the range of
+       the mean profile out to the edge): out to there the picture is as
+       round as the marker (its blur, a retro-reflective marker's bloom, a
+       uniform surround); beyond it lies what turns with the limb.
+       ``max_radius_px`` if it never does.
+
+    Parameters
+    ----------
+    image : (H, W) float ndarray
+    xy_px : (2,) array_like
+        The marker's centre ``(x, y)``, px.
+    max_radius_px : int
+        Largest radius looked at, px (>= 3).
+    step_px : float
+        Width of the radial profile's bins, px, in (0, 1].
+
+    Returns
+    -------
+    (float, float), px
+        The edge's radius (within about half a pixel plus the blur) and the
+        extent (``>= radius``), or NaN for both when the feature is not round.
+
+    Examples
+    --------
+    A disk of radius 8.5 px on a limb whose edges pass 14 px from its centre:
+
+    >>> yy, xx = np.mgrid[0:80, 0:80]
+    >>> disk = np.clip(8.5 - np.hypot(xx - 40.3, yy - 39.6), 0, 1)
+    >>> limb = 0.4 * (np.abs(yy - 40 - 0.3 * (xx - 40)) < 14)
+    >>> radius, extent = round_marker(np.maximum(disk, limb), (40.3, 39.6), max_radius_px=24)
+    >>> round(radius), round(extent)
+    (8, 14)
+    >>> rng = np.random.default_rng(0)
+    >>> texture = cv2.GaussianBlur(rng.random((80, 80)).astype(np.float32), (0, 0), 2.0)
+    >>> round_marker(texture, (40, 40), max_radius_px=24)
+    (nan, nan)
+    """
+    img = _as_image(image)
+    c = _as_point(xy_px, "xy_px")
+    if isinstance(max_radius_px, bool) or not isinstance(max_radius_px, int | np.integer) or max_radius_px < 3:
+        raise ValueError(f"max_radius_px: expected an integer >= 3, got {max_radius_px!r}")
+    if isinstance(step_px, bool) or not isinstance(step_px, int | float) or not 0 < step_px <= 1:
+        raise ValueError(f"step_px: expected a number in (0, 1], got {step_px!r}")
+    none = (math.nan, math.nan)
+    n = int(max_radius_px)
+    patch = extract_template(img, c, half_px=n).astype(np.float64)
+    yy, xx = np.mgrid[-n : n + 1, -n : n + 1]
+    dist = np.hypot(xx, yy)
+    radii = np.arange(2, n + 1)
+    turned = np.rot90(patch)
+    q = np.array([_disk_ncc(patch, turned, dist <= h + 0.5) for h in radii])
+    if not np.isfinite(q).any() or not np.nanmax(q) >= ROUND_MIN_NCC:
+        return none
+    best = int(np.nanargmax(q))
+    last = best
+    while last + 1 < len(q) and q[last + 1] >= ROUND_EXTENT_SHARE * q[best]:
+        last += 1
+    q_extent = float(radii[last])
+    inside = dist <= n
+    d, v = dist[inside], patch[inside]
+    sector = ((np.arctan2(yy, xx)[inside] + math.pi) * (_SECTORS / (2 * math.pi))).astype(int) % _SECTORS
+    b = (d / step_px).astype(int)
+    nb = int(b.max()) + 1
+    r = (np.arange(nb) + 0.5) * step_px
+    profiles = np.zeros((_SECTORS, nb))
+    for k in range(_SECTORS):
+        m = sector == k
+        count = np.bincount(b[m], minlength=nb)
+        if (count > 0).sum() < 2:
+            return none
+        prof = np.bincount(b[m], v[m], nb) / np.maximum(count, 1)
+        profiles[k] = np.interp(r, r[count > 0], prof[count > 0])  # bins no pixel centre falls in
+    # an edge all round (a marker's) shows in nearly every sector; a limb's or a neighbour's in a few
+    slope = np.sort(np.abs(np.gradient(profiles, step_px, axis=1)), axis=0)[_SECTORS // 4]
+    slope[(r < 1.0) | (r > q_extent)] = 0.0
+    top = float(slope.max())
+    if not top > 0:
+        return none
+    edges = [i for i in range(1, nb - 1)
+             if slope[i] >= EDGE_MIN_SHARE * top and slope[i] >= slope[i - 1] and slope[i] >= slope[i + 1]]
+    if not edges:
+        return none
+    radius = float(r[max(edges)])
+    mean = profiles.mean(axis=0)
+    within = r <= radius + 1.0
+    contrast = float(mean[within].max() - mean[within].min())
+    beyond = np.flatnonzero((r > radius + 1.0) & (profiles.std(axis=0) > ROUND_SPREAD_SHARE * contrast))
+    extent = float(r[beyond[0]]) if beyond.size else float(n)
+    return radius, max(extent, radius)
 
 
 def match_near(image, template, centres_xy_px, *, radius_px: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

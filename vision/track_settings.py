@@ -38,7 +38,13 @@ class TrackerSettings:
         is ``template_scale`` times the feature's blob scale
         (:func:`vision.subpixel.blob_scale`), between 3 px and
         ``2 * template_half_px``, and the context template keeps its ratio to
-        it. 0 uses ``template_half_px`` and ``context_half_px`` as they are.
+        it. When the feature is a round marker
+        (:func:`vision.subpixel.round_marker`) and that template would be
+        more than 1.5 times what the marker needs (its round surround, at
+        least its edge plus 2 px), it is cut to that: a solid disk's blob
+        scale is its radius over sqrt 2, so its template reached 2.4 radii,
+        mostly the limb and the ground that turn and slide under it. 0 uses
+        ``template_half_px`` and ``context_half_px`` as they are.
     candidate_margin : float
         Peaks scoring within this margin of the best one (inside the gate)
         are candidates, compared by matching plus context score, in [0, 1].
@@ -52,11 +58,24 @@ class TrackerSettings:
     max_jump_px : float
         Gate at rest: the largest plausible distance between the match and
         the prediction, px (a farther match is a loss). While no velocity is
-        known only the search window limits the step.
+        known only the search window limits the step. Once a landmark has
+        three one-frame prediction errors the gate (and the search window
+        with it) is at least 3 times their RMS per frame predicted: a
+        motion less predictable than the model (a bat's wing beats) widens
+        its own gate.
     jump_speed_factor : float
         Gate growth per px/frame of speed, >= 0.
     min_score : float
         NCC score below which a match is doubtful (``PREDICTED``), in [-1, 1].
+        A landmark whose true matches cannot score that much (a faint or
+        tiny target: :func:`vision.subpixel.expected_match_score`, from the
+        image's noise about the seed and the template's half-pixel phase,
+        is below ``min_score``) has its own: ``doubtful_drop`` below what it
+        can reach (never below ``lost_score``); its ``reacquire_score``
+        keeps the same margin above (unless ``scores_from_image`` is false).
+    scores_from_image : bool
+        Lower ``min_score`` and ``reacquire_score`` per landmark to what its
+        true matches can reach (above); false: every landmark uses them as set.
     lost_score : float
         NCC score below which the landmark is ``LOST``; ``< min_score``.
     doubtful_drop : float
@@ -212,6 +231,7 @@ class TrackerSettings:
     max_jump_px: float = 6.0
     jump_speed_factor: float = 0.3
     min_score: float = 0.85
+    scores_from_image: bool = True
     lost_score: float = 0.35
     doubtful_drop: float = 0.1
     lost_drop: float = 0.25
@@ -315,7 +335,7 @@ class TrackerSettings:
         real("fit_min_inliers", 0.0, 1.0, open_low=True)
         real("fit_noise", 0.0, math.inf, open_low=True)
         real("fit_sigma_scale", 0.0, math.inf)
-        for name in ("refine_symmetric", "flag_asymmetric", "fit_partial"):
+        for name in ("refine_symmetric", "flag_asymmetric", "fit_partial", "scores_from_image"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name}: expected True or False, got {getattr(self, name)!r}")
         real("sigma_scale", 0.0, math.inf)

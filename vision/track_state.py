@@ -26,9 +26,12 @@ from .subpixel import (
     Match,
     blob_scale,
     correlation_map,
+    expected_match_score,
     extract_template,
     find_peaks,
+    image_noise,
     normalise_template,
+    round_marker,
     symmetric_centre,
 )
 
@@ -49,6 +52,22 @@ TRUSTED_GAP = 1
 #: per frame since its last confident sample, and at least :data:`MIN_REACH_SPEED_PX` px per frame.
 REACH_SPEED_FACTOR = 2.0
 MIN_REACH_SPEED_PX = 3.0
+#: A round marker's template reaches at least this far beyond its edge (:func:`vision.subpixel.round_marker`),
+#: px: the edge's blur (about 1 px) and a pixel of what surrounds it, so that the match sees the whole edge.
+MARKER_MARGIN_PX = 2
+#: The blob scale's template is cut down to a round marker's when it is more than this many times as
+#: large: then more than half of its area (1.5 ** 2 = 2.25 times the marker's square) is what surrounds
+#: the marker, the limb that slides and turns under it (a solid disk's blob scale is radius / sqrt 2, so
+#: its template reached 2.4 radii). Closer sizes are left as they were (a ring's, a retro dot's bloom).
+MARKER_SHRINK_RATIO = 1.5
+#: A match may lie this many times the landmark's measured RMS prediction error (one frame ahead, times
+#: the frames predicted) from the prediction, and the search window reaches that far: a 3-sigma bound
+#: on the motion's own unpredictability (a bat's wing beats, a hand's flick), measured on the track.
+INNOVATION_GATE = 3.0
+#: A landmark's score bar follows the median of this many confident scores after its click (at least 3).
+SURE_OF = 5
+#: Half size of the window about a seed in which the image's noise is measured, px (at least).
+NOISE_WINDOW_PX = 48
 
 
 @dataclass(frozen=True)
@@ -130,6 +149,23 @@ class Appearance:
         return float(np.mean(patch * normalise_template(self.template())))
 
 
+def marker_template_half(frame, xy, half: int, s: TrackerSettings) -> int:
+    """The matching template's half size at a seed, cut to the round marker there, px.
+
+    ``half`` is the blob-scale size (``template_scale`` times
+    :func:`vision.subpixel.blob_scale`); where the feature at ``xy`` (its
+    centre) is a round marker (:func:`vision.subpixel.round_marker`) and
+    ``half`` is more than :data:`MARKER_SHRINK_RATIO` times what the marker
+    needs (its round surround, at least its edge plus
+    :data:`MARKER_MARGIN_PX`), that; else ``half`` unchanged.
+    """
+    radius, extent = round_marker(frame, xy, max_radius_px=max(2 * s.template_half_px, 3))
+    if not radius >= blob_scale(frame, xy):  # NaN: not round; a disk's own blob scale is radius / sqrt 2,
+        return half  # so a larger one belongs to something bigger than this edge
+    fit = max(math.floor(extent), math.ceil(radius) + MARKER_MARGIN_PX, 3)
+    return fit if MARKER_SHRINK_RATIO * fit < half else half
+
+
 class LandmarkTrack:
     """Tracking state of one landmark during one pass."""
 
@@ -141,6 +177,10 @@ class LandmarkTrack:
         self.scores: list[float] = []  # recent confident scores
         self.core = self.context = None
         self.half = settings.template_half_px
+        self.expected = math.nan  # the score a true match can reach (set at each seed)
+        self.innovations: list[float] = []  # recent one-frame prediction errors of confident samples, px
+        self.sure: list[float] = []  # the first confident scores after the last seed
+        self.min_score, self.reacquire_score = settings.min_score, settings.reacquire_score
         self.doubtful_for = self.lost_for = 0
         self.speed_px = 0.0  # last known speed, px/frame
         self.tentative = None  # (t, sample, samples before, backfill, frame): a re-acquisition to confirm
@@ -159,7 +199,13 @@ class LandmarkTrack:
                 logger.debug("landmark %d: the click at frame %d is %.2f px from the centre of the feature",
                              self.index, t, math.dist(snapped, xy))
             xy = snapped
+        if s.template_scale > 0:  # a round marker: the template holds it and its round surround, not the limb
+            cut = marker_template_half(frame, xy, half, s)
+            if cut < half:
+                half = cut
+                ctx = max(round(s.context_half_px * half / s.template_half_px), half + 1) if ctx else 0
         self.half = half
+        self._expect(frame, xy)
         self.core = Appearance(frame, xy, half, s)
         self.context = Appearance(frame, xy, ctx, s) if ctx else None
         if self.core.flat:
@@ -170,11 +216,53 @@ class LandmarkTrack:
             pred = self.predict(t)
             keep = math.dist(pred.xy_px, xy) <= self.gate(pred)  # else no velocity across the seed
         self.samples = self.samples if keep else []
+        if not keep:
+            self.innovations = []
         self._push(t, xy)
         self.confident = (t, (float(xy[0]), float(xy[1])))
         self.scores, self.tentative = [], None
         self.mode = TRACKING
         self.doubtful_for = self.lost_for = 0
+
+    def _expect(self, frame: np.ndarray, xy) -> None:
+        """This landmark's score thresholds: the settings', lowered to what a true match of it can reach.
+
+        A faint or tiny target (a blob of a pixel or two) cannot score what a
+        large marker does: its true matches score about
+        :func:`vision.subpixel.expected_match_score` (the image's noise,
+        measured about the seed, and the template's half-pixel phase). That
+        is a lower bound: true matches score 0.03-0.13 more (measured), so a
+        landmark whose bound is at least ``min_score + doubtful_drop / 2``
+        can reach the settings' bar and keeps it (0.91-0.94 for the
+        synthetic rings). Below (0.83-0.86 for a 2 px blob in noise), its
+        ``min_score`` is ``doubtful_drop`` below what it reaches: the bound,
+        or the median of its first :data:`SURE_OF` confident scores after
+        the click where that is higher (about 0.89 for the blob); never
+        above the settings' nor below ``lost_score``. Its
+        ``reacquire_score`` keeps its margin above it (``scores_from_image``).
+        """
+        s = self.s
+        if not s.scores_from_image:
+            return
+        x, y = int(round(xy[0])), int(round(xy[1]))
+        r = max(NOISE_WINDOW_PX, 4 * self.half)
+        window = frame[max(y - r, 0) : y + r + 1, max(x - r, 0) : x + r + 1]
+        noise = image_noise(window) if min(window.shape) >= 3 else 0.0
+        self.expected = expected_match_score(frame, xy, half_px=self.half, noise=noise)
+        self.sure = []
+        self._thresholds()
+
+    def _thresholds(self) -> None:
+        """``min_score`` and ``reacquire_score`` from what this landmark's true matches score (see :meth:`_expect`)."""
+        s = self.s
+        if not self.expected < s.min_score + 0.5 * s.doubtful_drop:  # it can reach the settings' bar
+            self.min_score, self.reacquire_score = s.min_score, s.reacquire_score
+            return
+        reach = self.expected
+        if len(self.sure) >= 3:  # the frames right after a click, where it is surest: what it really scores
+            reach = max(reach, statistics.median(self.sure))
+        self.min_score = max(min(s.min_score, reach - s.doubtful_drop), s.lost_score)
+        self.reacquire_score = self.min_score + (s.reacquire_score - s.min_score)
 
     def _push(self, t: int, xy) -> None:
         self.samples = [*self.samples[-2:], (t, (float(xy[0]), float(xy[1])))]
@@ -194,16 +282,28 @@ class LandmarkTrack:
         return predict_position(self.samples, t, use_acceleration=self.s.motion_model == "acceleration",
                                 max_velocity_gap=gap)
 
+    @property
+    def motion_spread(self) -> float:
+        """RMS of the landmark's recent one-frame prediction errors, px; NaN before three of them."""
+        e = self.innovations
+        return math.sqrt(sum(v * v for v in e) / len(e)) if len(e) >= 3 else math.nan
+
+    def _motion_gate(self, steps: int) -> float:
+        """How far the motion's own measured unpredictability lets a match be from the prediction, px (0 if unknown)."""
+        spread = self.motion_spread
+        return INNOVATION_GATE * spread * max(steps, 1) if math.isfinite(spread) else 0.0
+
     def gate(self, pred: Prediction) -> float:
         if not pred.has_velocity:
             return math.inf
-        return self.s.max_jump_px + self.s.jump_speed_factor * pred.speed_px
+        return max(self.s.max_jump_px + self.s.jump_speed_factor * pred.speed_px, self._motion_gate(pred.steps))
 
     def search_radius(self, pred: Prediction) -> int:
         s = self.s
         if not pred.has_velocity:
             return min(s.initial_search_radius_px, s.reacquire_radius_px)
-        return min(math.ceil(s.search_radius_px + s.search_speed_factor * pred.speed_px), s.reacquire_radius_px)
+        radius = max(s.search_radius_px + s.search_speed_factor * pred.speed_px, self._motion_gate(pred.steps) + 2)
+        return min(math.ceil(radius), s.reacquire_radius_px)
 
     def lost_region(self, t: int) -> Region:
         """Where a lost landmark may be in frame ``t``.
@@ -218,7 +318,8 @@ class LandmarkTrack:
             return Region.around(last, s.max_jump_px)
         pred = self.predict(t)
         speed = pred.speed_px if pred.has_velocity else self.speed_px
-        gate = min(s.max_jump_px + s.jump_speed_factor * speed * pred.steps, float(s.reacquire_radius_px))
+        gate = min(max(s.max_jump_px + s.jump_speed_factor * speed * pred.steps, self._motion_gate(pred.steps)),
+                   float(s.reacquire_radius_px))
         return Region(last, pred.xy_px, gate)
 
     # -- one frame -----------------------------------------------------------------------------
@@ -277,7 +378,7 @@ class LandmarkTrack:
             typical = self.typical
 
             def good(c: Match) -> bool:
-                return c.found and c.score >= s.reacquire_score and not c.score < typical - s.doubtful_drop
+                return c.found and c.score >= self.reacquire_score and not c.score < typical - s.doubtful_drop
 
             if excess <= 0 and good(m):
                 # several candidates alike: maybe only one survives verify() (see vision.track)
@@ -310,7 +411,7 @@ class LandmarkTrack:
             return Proposal(Status.LOST, score=m.score, why=f"score {m.score:.2f} < lost_score")
         if m.score < typical - s.lost_drop:
             return Proposal(Status.LOST, score=m.score, why=f"score {m.score:.2f} fell from {typical:.2f}")
-        if m.score >= s.min_score and not m.score < typical - s.doubtful_drop and not ambiguous:
+        if m.score >= self.min_score and not m.score < typical - s.doubtful_drop and not ambiguous:
             # after doubtful frames the prediction may have drifted: verify the match like a re-acquisition
             candidate = self.doubtful_for > 0 and not confirming
             return Proposal(Status.TRACKED, m.xy_px, m.score, m.sigma_px,
@@ -326,9 +427,14 @@ class LandmarkTrack:
             pred = self.predict(t)
             if pred.has_velocity:
                 self.speed_px = pred.speed_px
+                if pred.steps == 1:
+                    self.innovations = [*self.innovations[-(TYPICAL_OF - 1):], math.dist(pred.xy_px, xy)]
         self._push(t, xy)
         self.confident = (t, (float(xy[0]), float(xy[1])))
         self.scores = [*self.scores[-(TYPICAL_OF - 1):], score]
+        if len(self.sure) < SURE_OF and self.s.scores_from_image:
+            self.sure.append(score)
+            self._thresholds()
         if update:
             self.core.update(frame, xy)
             if self.context is not None:
@@ -450,7 +556,7 @@ def verify(lm: LandmarkTrack, p: Proposal, frame, t: int, history, xy: np.ndarra
                 rivals = [pk for pk in peaks if near and pk[2] >= near[0][2] - s.candidate_margin]
                 if near and len(rivals) == 1:
                     m = smap.match(near[0][:2])
-        if m is None or not m.found or m.score < s.min_score:
+        if m is None or not m.found or m.score < lm.min_score:
             break  # it emerged from an occlusion at t_pos (or cannot be followed further)
         for j in np.flatnonzero(np.isin(status[ti], CONFIDENT)):
             if int(j) != lm.index and math.dist(m.xy_px, xy[ti, j]) < sep:

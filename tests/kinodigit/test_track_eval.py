@@ -156,6 +156,30 @@ def test_nothing_confident_gives_nan_figures_and_dashes():
     assert "RMS error (px)" in table and table.splitlines()[5].split()[-1] == "-"
 
 
+def test_flag_precision_counts_the_flags_that_point_at_wrong_samples():
+    # 10 frames, one landmark: frames 2-5 flagged; 2 of them 6 px off (rightly flagged), one 1 px off
+    # (a wasted look), one hidden and 8 px from its hidden truth (rightly), one lost (no position: no flag)
+    truth, xy, st, sig, vis = _arrays(1, 10, 1)
+    st[0, 2:6] = P
+    xy[0, 2, 0, 0] += 6.0
+    xy[0, 3, 0, 1] -= 6.0
+    xy[0, 4, 0, 0] += 1.0
+    vis[0, 5] = False
+    xy[0, 5, 0, 0] += 8.0
+    st[0, 6] = L
+    xy[0, 6] = np.nan
+    acc = tracking_accuracy(xy, st, sig, truth, vis)
+    assert (acc.n_flagged, acc.n_flagged_wrong) == (4, 3)
+    assert acc.flag_precision == 3 / 4
+    strict = tracking_accuracy(xy, st, sig, truth, vis, flag_wrong_px=7.0)  # only the hidden one is 7+ px off
+    assert (strict.n_flagged_wrong, strict.flag_precision) == (1, 1 / 4)
+    assert any(line.startswith("  flags rightly (> N px off)") and line.split()[-2:] == ["75.00", "%"]
+               for line in acc.format_table().splitlines())
+    truth, xy, st, sig, vis = _arrays(1, 3, 1)
+    none = tracking_accuracy(xy, st, sig, truth, vis)
+    assert none.n_flagged == 0 and math.isnan(none.flag_precision)
+
+
 def test_inputs_are_not_modified_and_the_result_is_frozen():
     truth, xy, st, sig, vis = _arrays(1, 4, 2)
     xy[0, 1, 0] += 0.3
@@ -188,7 +212,7 @@ def test_accuracy_table_puts_results_side_by_side():
 def _bad(**change):
     truth, xy, st, sig, vis = _arrays(1, 3, 2)
     args = {"xy_px": xy, "status": st, "sigma_px": sig, "truth_xy_px": truth, "visible": vis}
-    options = {k: change.pop(k) for k in ("gross_px", "reacquire_within") if k in change}
+    options = {k: change.pop(k) for k in ("gross_px", "reacquire_within", "flag_wrong_px") if k in change}
     args.update(change)
     return args, options
 
@@ -210,6 +234,8 @@ def _bad(**change):
     ({"gross_px": "2"}, ValueError, "gross_px"),
     ({"reacquire_within": -1}, ValueError, "reacquire_within: expected an integer >= 0"),
     ({"reacquire_within": 2.5}, ValueError, "reacquire_within"),
+    ({"flag_wrong_px": 0.0}, ValueError, "flag_wrong_px: expected a finite number > 0 px, got 0.0"),
+    ({"flag_wrong_px": True}, ValueError, "flag_wrong_px: expected a finite number > 0 px, got True"),
 ])
 def test_bad_input(change, error, match):
     args, options = _bad(**change)

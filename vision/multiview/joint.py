@@ -105,7 +105,7 @@ from ..subpixel import blob_scale, correlation_map, find_peaks, symmetric_centre
 from ..track import TrackArrays, TrackResult, parse_seeds, reconcile_passes
 from ..track_refine import fitted_sigma, symmetric_at, symmetry_thresholds
 from ..track_settings import TrackerSettings
-from ..track_state import Appearance
+from ..track_state import Appearance, marker_template_half
 from .assign import (
     Cand,
     Geometry,
@@ -589,6 +589,8 @@ def _template(frame, xy, s: TrackerSettings, scale: float) -> tuple[_Template, t
                     profile = marker_profile(frame, xy, radius_px=2.0 * sym_half)
                 except ValueError:  # too near the border for the whole marker
                     profile = None
+    if scale > 0:  # a round marker: the template holds it and its round surround, not the limb
+        half = marker_template_half(frame, xy, half, s)
     return _Template(Appearance(frame, xy, half, s), sym_half, marker, profile, profile_sym, click_sym), xy
 
 
