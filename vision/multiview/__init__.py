@@ -32,7 +32,7 @@ from .completion import TrackletReport, complete_tracks, lost_regions
 from .crosscheck import MultiviewSettings, crosscheck, verify_runs
 from .joint import JointSettings, JointTrackResult, track_joint
 from .naming import TrackletSettings, name_tracklets
-from .residuals import PairAgreement, calibrate_sigma, camera_agreement, sigma_factors
+from .residuals import PairAgreement, calibrate_sigma, camera_agreement, sigma_factors, sigma_floor
 from .rigid import pair_lengths, rigid_pairs
 from .tracking import JOINT_METHODS, TrackingSettings, TrialTracks, track_summary, track_trial
 from .workers import process_pool
@@ -63,6 +63,7 @@ __all__ = [
     "seed_templates",
     "segment_lengths",
     "sigma_factors",
+    "sigma_floor",
     "track_joint",
     "track_positions_3d",
     "track_summary",

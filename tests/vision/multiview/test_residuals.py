@@ -95,3 +95,28 @@ def test_bad_input(change, match):
     a = change({"xy_px": xy, "status": st, "sigma_px": np.full(st.shape, 0.3), "cameras": CAMS})
     with pytest.raises(ValueError, match=match):
         camera_agreement(a["xy_px"], a["status"], a["sigma_px"], a["cameras"])
+
+
+def test_the_floor_gives_back_an_error_the_sigmas_leave_out_and_none_where_they_are_honest():
+    from vision.multiview import sigma_floor
+
+    rng = np.random.default_rng(4)
+    T, K = 600, 2
+    X = rng.uniform(-0.5, 0.5, (T, K, 3)) + [0, 0, 1]
+    claimed = rng.uniform(0.01, 0.2, (3, T, K))  # what the tracker says, sample by sample
+    clean = np.stack([project(X, c) for c in CAMS])
+    st = np.full((3, T, K), int(Status.TRACKED), np.int8)
+    honest = clean + rng.normal(0, 1, clean.shape) * claimed[..., None]
+    # the sigmas explain the residuals: a floor of a few thousandths at most (measured 0.009), against 0.08 below
+    assert sigma_floor(honest, st, claimed, CAMS) < 0.02
+    noisy = clean + rng.normal(0, 1, clean.shape) * np.hypot(claimed, 0.08)[..., None]
+    # 0.08 px on every sample: the lowest quarter (about 900 residuals) gives it back within ~10 %
+    assert_allclose(sigma_floor(noisy, st, claimed, CAMS), 0.08, rtol=0.15)
+    st[:, 0] = int(Status.SEEDED)
+    sigma, _ = calibrate_sigma(noisy, st, claimed, CAMS)
+    assert np.all(sigma[:, 0] == claimed[:, 0])  # a click's sigma is the person's
+    z = np.abs(noisy - clean)[:, 1:] / sigma[:, 1:, :, None]
+    z0 = np.abs(noisy - clean)[:, 1:] / claimed[:, 1:, :, None]
+    # calibrated: about 95 % of the per-axis errors within 2 sigma (measured 0.967); before, 0.81
+    assert 0.92 <= np.mean(z <= 2) <= 0.98 and np.mean(z0 <= 2) < 0.85
+    assert sigma_floor(noisy[:, :5], st[:, :5], claimed[:, :5], CAMS) == 0.0  # too few residuals: none
