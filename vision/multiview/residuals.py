@@ -219,15 +219,18 @@ def sigma_floor(xy_px, status, sigma_px, cameras, *, min_pairs: int = 40) -> flo
 
     Examples
     --------
+    Two cameras 90 degrees apart, 2000 frames of one point; the tracker
+    claims 0.01-0.3 px per sample, and every sample has 0.1 px more:
+
     >>> from calib import look_at_camera, project
-    >>> cams = [look_at_camera(n, position_m=p, target_m=(0, 0, 1), image_size=(1000, 800), focal_px=2000.0)
-    ...         for n, p in (("A", (20, 0, 2)), ("B", (0, 20, 2)))]
+    >>> rig = [look_at_camera(name, position_m=(20 * np.cos(a), 20 * np.sin(a), 2), target_m=(0, 0, 1),
+    ...                       image_size=(1000, 800), focal_px=2000.0) for name, a in (("L", 0.0), ("R", np.pi / 2))]
     >>> rng = np.random.default_rng(2)
-    >>> X = rng.uniform(-0.5, 0.5, (2000, 1, 3)) + [0, 0, 1]
-    >>> claimed = rng.uniform(0.01, 0.3, (2, 2000, 1))  # what the tracker says, per sample
-    >>> xy = np.stack([project(X, c) for c in cams])
-    >>> xy = xy + rng.normal(0, 1, xy.shape) * np.hypot(claimed, 0.1)[..., None]  # and 0.1 px more
-    >>> round(sigma_floor(xy, np.full((2, 2000, 1), 3), claimed, cams), 2)
+    >>> points = rng.uniform(-0.5, 0.5, (2000, 1, 3)) + [0, 0, 1]
+    >>> claimed = rng.uniform(0.01, 0.3, (2, 2000, 1))
+    >>> seen = np.stack([project(points, c) for c in rig])
+    >>> seen = seen + rng.normal(0, 1, seen.shape) * np.hypot(claimed, 0.1)[..., None]
+    >>> round(sigma_floor(seen, np.full((2, 2000, 1), 3), claimed, rig), 2)
     0.1
     """
     xy, st = check_tracks(xy_px, status, cameras)
