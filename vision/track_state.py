@@ -149,18 +149,18 @@ class Appearance:
         return float(np.mean(patch * normalise_template(self.template())))
 
 
-def marker_template_half(frame, xy, half: int, s: TrackerSettings) -> int:
+def marker_template_half(frame, xy, half: int, s: TrackerSettings, *, scale_px: float) -> int:
     """The matching template's half size at a seed, cut to the round marker there, px.
 
-    ``half`` is the blob-scale size (``template_scale`` times
-    :func:`vision.subpixel.blob_scale`); where the feature at ``xy`` (its
+    ``half`` is the blob-scale size (``template_scale`` times ``scale_px``,
+    :func:`vision.subpixel.blob_scale` at the click); where the feature at ``xy`` (its
     centre) is a round marker (:func:`vision.subpixel.round_marker`) and
     ``half`` is more than :data:`MARKER_SHRINK_RATIO` times what the marker
     needs (its round surround, at least its edge plus
     :data:`MARKER_MARGIN_PX`), that; else ``half`` unchanged.
     """
     radius, extent = round_marker(frame, xy, max_radius_px=max(2 * s.template_half_px, 3))
-    if not radius >= blob_scale(frame, xy):  # NaN: not round; a disk's own blob scale is radius / sqrt 2,
+    if not radius >= scale_px:  # NaN: not round; a disk's own blob scale is radius / sqrt 2,
         return half  # so a larger one belongs to something bigger than this edge
     fit = max(math.floor(extent), math.ceil(radius) + MARKER_MARGIN_PX, 3)
     return fit if MARKER_SHRINK_RATIO * fit < half else half
@@ -189,8 +189,10 @@ class LandmarkTrack:
     def seed(self, frame: np.ndarray, t: int, xy: tuple[float, float]) -> None:
         s = self.s
         half, ctx = s.template_half_px, s.context_half_px
+        scale = math.nan
         if s.template_scale > 0:  # template sizes from the size of the feature under the click
-            half = int(min(max(round(s.template_scale * blob_scale(frame, xy)), 3), 2 * s.template_half_px))
+            scale = blob_scale(frame, xy)
+            half = int(min(max(round(s.template_scale * scale), 3), 2 * s.template_half_px))
             ctx = max(round(s.context_half_px * half / s.template_half_px), half + 1) if ctx else 0
         if s.snap_seeds_px > 0:
             snapped, _ = symmetric_centre(frame, xy, half_px=half, max_shift_px=s.snap_seeds_px,
@@ -200,7 +202,7 @@ class LandmarkTrack:
                              self.index, t, math.dist(snapped, xy))
             xy = snapped
         if s.template_scale > 0:  # a round marker: the template holds it and its round surround, not the limb
-            cut = marker_template_half(frame, xy, half, s)
+            cut = marker_template_half(frame, xy, half, s, scale_px=scale)
             if cut < half:
                 half = cut
                 ctx = max(round(s.context_half_px * half / s.template_half_px), half + 1) if ctx else 0

@@ -590,7 +590,7 @@ def _template(frame, xy, s: TrackerSettings, scale: float) -> tuple[_Template, t
                 except ValueError:  # too near the border for the whole marker
                     profile = None
     if scale > 0:  # a round marker: the template holds it and its round surround, not the limb
-        half = marker_template_half(frame, xy, half, s)
+        half = marker_template_half(frame, xy, half, s, scale_px=blob)
     return _Template(Appearance(frame, xy, half, s), sym_half, marker, profile, profile_sym, click_sym), xy
 
 
