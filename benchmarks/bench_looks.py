@@ -5,6 +5,8 @@ Run from the repository root::
 
     PYTHONPATH=. python benchmarks/bench_looks.py              # every look of vision.synth.LOOKS
     PYTHONPATH=. python benchmarks/bench_looks.py --looks ring,markerless --seed 62
+    PYTHONPATH=. python benchmarks/bench_looks.py --looks disc,dark --with exposure_s=0.004 --seed 65 \
+        --out benchmarks/results/looks_blur_s65     # looks combined: fresh looks for a rule fixed before
 
 For each look (``vision.synth.look_settings``: the look's fields on the
 default two-camera trial, ``--duration-s`` long, rendered with ``--seed``, a
@@ -27,6 +29,7 @@ figure is computed in the run. Trials are rendered into ``benchmarks/.cache/look
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import datetime
 import json
 import os
@@ -55,9 +58,13 @@ CLICK_SEED = 0
 NCC_HALF_PX, NCC_RADIUS_PX = 10, 30
 
 
-def render(look: str, seed: int, duration_s: float) -> tuple[Path, SynthSettings, float]:
+def render(look: str, seed: int, duration_s: float, extra: dict | None = None) -> tuple[Path, SynthSettings, float]:
     settings = look_settings(look, base=SynthSettings(duration_s=duration_s, seed=seed))
-    folder = CACHE / f"{look}-s{seed}-d{duration_s:g}"
+    extra = extra or {}
+    if extra:  # a look combined with more fields: a fresh look for a rule fixed before
+        settings = dataclasses.replace(settings, **extra)
+    tag = "".join(f"-{k}{v}" for k, v in sorted(extra.items()))
+    folder = CACHE / f"{look}-s{seed}-d{duration_s:g}{tag}"
     if (folder / "truth" / "truth.npz").is_file() and (folder / "trial.toml").is_file():
         return folder, settings, 0.0
     t0 = time.perf_counter()
@@ -65,8 +72,8 @@ def render(look: str, seed: int, duration_s: float) -> tuple[Path, SynthSettings
     return folder, settings, time.perf_counter() - t0
 
 
-def measure(look: str, seed: int, duration_s: float) -> dict:
-    folder, settings, render_s = render(look, seed, duration_s)
+def measure(look: str, seed: int, duration_s: float, extra: dict | None = None) -> dict:
+    folder, settings, render_s = render(look, seed, duration_s, extra)
     truth = load_truth(folder)
     spec = read_trial(folder)
     clicks = simulated_clicks(truth.points2d_px, truth.visible, click_sigma_px=click_sigma_for(settings),
@@ -92,7 +99,7 @@ def measure(look: str, seed: int, duration_s: float) -> dict:
            "positioned_off_2px_visible": int((vis & (err > 2.0)).sum()),
            "positioned_hidden": int((~vis & np.isfinite(err)).sum()), "seconds": ncc_s}
     off = ~np.isfinite(tracks.xy_px).all(-1)
-    return {"look": look, "fields": dict(LOOKS[look]), "folder": str(folder.relative_to(REPO)), "render_s": render_s,
+    return {"look": look, "fields": {**dict(LOOKS[look]), **(extra or {})}, "folder": str(folder.relative_to(REPO)), "render_s": render_s,
             "track_s": track_s, "n_clicks": len(clicks), "ours": ours.as_dict(),
             "ours_within_2px": float((vis & ~off & (np.linalg.norm(tracks.xy_px - truth.points2d_px, axis=-1) <= 2.0)
                                       & vouched(tracks.status)).sum() / n_vis),
@@ -138,7 +145,20 @@ def main(argv=None) -> int:
                          "templates and the per-landmark score and motion thresholds)")
     ap.add_argument("--duration-s", type=float, default=0.6)
     ap.add_argument("--out", type=Path, default=REPO / "benchmarks" / "results" / "looks")
+    ap.add_argument("--with", dest="extra", action="append", default=[], metavar="FIELD=VALUE",
+                    help="a vision.synth.SynthSettings field set on top of every look (repeat as needed; "
+                         "e.g. --with exposure_s=0.004 for the looks with motion blur)")
     args = ap.parse_args(argv)
+    names = {f.name for f in dataclasses.fields(SynthSettings)}
+    extra = {}
+    for item in args.extra:
+        key, sep, text = item.partition("=")
+        if not sep or key not in names:
+            ap.error(f"--with {item!r}: expected FIELD=VALUE with a field of vision.synth.SynthSettings")
+        try:
+            extra[key] = json.loads(text)
+        except json.JSONDecodeError:
+            extra[key] = text
     looks = [s.strip() for s in args.looks.split(",") if s.strip()]
     bad = [s for s in looks if s not in LOOKS]
     if bad:
@@ -147,13 +167,13 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     rows = []
     for look in looks:
-        rows.append(measure(look, args.seed, args.duration_s))
+        rows.append(measure(look, args.seed, args.duration_s, extra))
         r = rows[-1]
         sys.stderr.write(f"{look}: vouched {pct(r['ours']['confident_fraction'])} %, gross {r['ours']['n_gross']}/"
                          f"{r['ours']['n_gross_invisible']}, NCC within 2 px {pct(r['ncc']['within_2px'])} % "
                          f"({r['track_s']:.0f} s)\n")
     info["minutes"] = (time.perf_counter() - t0) / 60
-    doc = {"format_version": 1, "machine": info, "seed": args.seed, "duration_s": args.duration_s,
+    doc = {"format_version": 1, "machine": info, "seed": args.seed, "duration_s": args.duration_s, "with": extra,
            "click_seed": CLICK_SEED, "ncc": {"template_half_px": NCC_HALF_PX, "window_radius_px": NCC_RADIUS_PX},
            "rows": rows}
     args.out.parent.mkdir(parents=True, exist_ok=True)
@@ -165,7 +185,9 @@ def main(argv=None) -> int:
           f"Python {info['python']}, numpy {info['numpy']}, OpenCV {info['opencv']}. Every figure is computed by "
           "the script.", "",
           f"Trials: the default two-camera trial, {args.duration_s:g} s at 100 frames/s, each look's fields "
-          f"(`vision.synth.LOOKS`, `docs/synth-looks.md`), rendered with seed {args.seed}. Clicks: one per landmark "
+          f"(`vision.synth.LOOKS`, `docs/synth-looks.md`)"
+          f"{' with ' + ', '.join(f'`{k} = {v}`' for k, v in extra.items()) + ' on top' if extra else ''}, "
+          f"rendered with seed {args.seed}. Clicks: one per landmark "
           "and camera at its first visible frame, truth + N(0, 0.5 px) on markers, N(0, 1 px) on features. "
           "Tracked as `kinodigit track` does (default settings, true calibration, one worker). Plain NCC: "
           f"a {2 * NCC_HALF_PX + 1} px template of the click, a {2 * NCC_RADIUS_PX + 1} px window around the last "
