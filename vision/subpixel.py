@@ -525,6 +525,8 @@ def blob_scale(image, xy_px) -> float:
     return best[1]
 
 
+#: A normal law's standard deviation from its median absolute deviation.
+_MAD_SD = 1.4826
 #: The Laplacian-like mask of Immerkaer's noise estimate (its squared coefficients sum to 36).
 _NOISE_MASK = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], dtype=np.float32)
 
@@ -554,9 +556,6 @@ def image_noise(image) -> float:
         raise ValueError(f"image: expected at least 3x3 pixels, got {img.shape[1]}x{img.shape[0]}")
     response = cv2.filter2D(img, cv2.CV_32F, _NOISE_MASK, borderType=cv2.BORDER_REFLECT)[1:-1, 1:-1]
     return float(_MAD_SD * np.median(np.abs(response)) / 6.0)
-
-
-_MAD_SD = 1.4826
 
 
 def expected_match_score(image, xy_px, *, half_px: int, noise: float) -> float:

@@ -69,10 +69,12 @@ class TrackerSettings:
         NCC score below which a match is doubtful (``PREDICTED``), in [-1, 1].
         A landmark whose true matches cannot score that much (a faint or
         tiny target: :func:`vision.subpixel.expected_match_score`, from the
-        image's noise about the seed and the template's half-pixel phase,
-        is below ``min_score``) has its own: ``doubtful_drop`` below what it
-        can reach (never below ``lost_score``); its ``reacquire_score``
-        keeps the same margin above (unless ``scores_from_image`` is false).
+        image's noise about the seed and the template's half-pixel phase, a
+        lower bound, is below ``min_score + doubtful_drop / 2``) has its
+        own: ``doubtful_drop`` below what it reaches (that bound, or the
+        median of its first confident scores; never below ``lost_score``);
+        its ``reacquire_score`` keeps the same margin above (unless
+        ``scores_from_image`` is false; :mod:`vision.track_state`).
     scores_from_image : bool
         Lower ``min_score`` and ``reacquire_score`` per landmark to what its
         true matches can reach (above); false: every landmark uses them as set.
